@@ -1,6 +1,9 @@
 """numba kernels for joint hulls and CSG on the sparse grid (private; see carve.py).
 
-A hull is described by a float64 parameter row (see ``HULL_FIELDS`` in carve.py).
+A hull is described by a float64 parameter row (layout below; shared fields
+written by ``carve.JointHull.params``, each type's own by ``joint.fill_params``).
+``hull_sdf_point`` dispatches on the row's TYPE to the type's own hull
+(``ball_hull_sdf_point`` here, the hinge's in ``_hinge_kernels``).
 """
 
 from __future__ import annotations
@@ -12,10 +15,25 @@ import numpy as np
 
 from ._grid_kernels import B
 
-# parameter row layout
+# parameter row layout: fields shared by every joint type, then one block per type
 (CX, CY, CZ, NX, NY, NZ, R, RP, H, ALPHA, BETA, D, RCUT, ZLO, ZTOP, RMAX,
  UX, UY, UZ, VX, VY, VZ, A0, B0, Z0, STEP, DZ) = range(27)
-NPARAM = 27
+#: joint type code: 0 ball-and-socket, 1 hinge
+TYPE = 27
+#: joint frame [a, n, f] (§5.2 User-Intervention): a = hinge axis, f = theta 0
+AX, AY, AZ, FX, FY, FZ = range(28, 34)
+#: hinge block (owned by _hinge_kernels): HINGE0 .. HINGE0 + 19
+HINGE0 = 34
+#: ball-and-socket extensions (elliptical opening etc.): BALLX0 .. BALLX0 + 11
+BALLX0 = 54
+#: friction bumps: count, radius r_b, then up to MAX_BUMPS centres (world x, y, z)
+NBUMP = 66
+RBUMP = 67
+BUMP0 = 68
+MAX_BUMPS = 16
+NPARAM = BUMP0 + 3 * MAX_BUMPS
+TYPE_BALL = 0.0
+TYPE_HINGE = 1.0
 
 
 @nb.njit(cache=True, inline="always")
@@ -66,6 +84,12 @@ def cone_sdf(rho, z, theta):
 
 @nb.njit(cache=True)
 def hull_sdf_point(prm, zone, x, y, z):
+    """Signed distance to the joint hull (the removed volume), negative inside; by type."""
+    return ball_hull_sdf_point(prm, zone, x, y, z)
+
+
+@nb.njit(cache=True)
+def ball_hull_sdf_point(prm, zone, x, y, z):
     """Signed distance to the removed volume (the joint hull) of a ball-and-socket.
 
     Negative inside the hull. See carve.py for the regions.

@@ -82,17 +82,20 @@ class JointHull:
         return cls(location, joint, build_zone(grid, location, joint))
 
     def params(self) -> np.ndarray:
-        """Parameter row for the numba kernels (layout in _carve_kernels)."""
+        """Parameter row for the numba kernels (layout in _carve_kernels).
+
+        The shared fields (centre, frame, zone) are written here, the joint
+        type's own by ``joint.fill_params``.
+        """
+        from .joints import joint_frame
+
         j, loc, zn = self.joint, self.location, self.zone
-        n = loc.normal / np.linalg.norm(loc.normal)
+        a, n, f = joint_frame(loc.normal, getattr(j, "frame_rotation", 0.0))
         p = np.zeros(_k.NPARAM)
         p[_k.CX:_k.CZ + 1] = loc.center
         p[_k.NX:_k.NZ + 1] = n
-        p[_k.R] = j.r
-        p[_k.RP] = j.r - j.d
-        p[_k.H] = j.h
-        p[_k.ALPHA] = j.alpha
-        p[_k.BETA] = j.beta
+        p[_k.AX:_k.AZ + 1] = a
+        p[_k.FX:_k.FZ + 1] = f
         p[_k.D] = j.d
         p[_k.RCUT] = zn.radius
         p[_k.ZLO] = zn.z_lo
@@ -102,6 +105,7 @@ class JointHull:
         p[_k.VX:_k.VZ + 1] = zn.v
         p[_k.A0], p[_k.B0], p[_k.Z0] = zn.a0, zn.b0, zn.z0
         p[_k.STEP], p[_k.DZ] = zn.step, zn.dz
+        j.fill_params(p)
         return p
 
     def aabb(self, margin: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -133,15 +137,18 @@ class JointHull:
         _k.joint_volume_sdf_points(self.params(), self.zone.sdf, pts, out)
         return out
 
+    @property
+    def normal(self) -> np.ndarray:
+        n = self.location.normal
+        return n / np.linalg.norm(n)
+
     def child_point(self) -> np.ndarray:
-        """A point of the child part: the ball's centre."""
-        return self.location.center.copy()
+        """A point of the child part (the ball's centre, the hinge's pin)."""
+        return self.joint.child_point(self.location.center, self.normal)
 
     def parent_point(self) -> np.ndarray:
-        """A point of the parent part: inside the socket's wall below the cavity."""
-        j, loc = self.joint, self.location
-        depth = j.r + 0.5 * max(loc.r_max - j.r, 0.0)
-        return loc.center - depth * loc.normal / np.linalg.norm(loc.normal)
+        """A point of the parent part (inside the socket's wall)."""
+        return self.joint.parent_point(self.location.center, self.normal, self.location.r_max)
 
 
 #: The zone reaches at most this many times the transition loop's radius from c.
@@ -160,17 +167,18 @@ def build_zone(grid: SparseGrid, loc: JointLocation, joint: BallSocket, *,
     """
     n = loc.normal / np.linalg.norm(loc.normal)
     u, v = plane_basis(n)
-    d, beta = joint.d, joint.beta
-    z_lo = -(joint.r + d) - grid.voxel
+    d = joint.d
+    z_lo = joint.zone_z_lo() - grid.voxel
     pad = grid.band + 0.5 * math.sqrt(3.0) * BRICK * grid.voxel + 2 * grid.voxel
-    reach = max(ZONE_LOOP_FACTOR * loc.loop_radius, joint.r + 2 * d) + 2 * grid.voxel
-    radius = min(reach, max(loc.section_radius, joint.r + 2 * d))
+    r_in = -joint.zone_z_lo()  # the joint's own extent below c (cavity + d)
+    reach = max(ZONE_LOOP_FACTOR * loc.loop_radius, r_in + d) + 2 * grid.voxel
+    radius = min(reach, max(loc.section_radius, r_in + d))
     half = reach + pad
     step = max(grid.voxel, 2 * half / samples)
     m = int(math.ceil(half / step))
     ax = np.arange(-m, m + 1) * step
     for _ in range(3):
-        z_top = (joint.h + d) / math.cos(beta) + (radius + 2 * step) * math.tan(beta) + grid.voxel
+        z_top = joint.zone_z_top(radius + 2 * step) + grid.voxel
         K = max(2, int(math.ceil((z_top - z_lo) / step)) + 1)
         dz = (z_top - z_lo) / (K - 1)
         zs = z_lo + dz * np.arange(K)

@@ -62,6 +62,8 @@ class BallSocket:
     reason: str = ""
     type: str = "ball"
     extra: dict = field(default_factory=dict)
+    #: rotation of the joint frame's a about n (rad), from the user's settings
+    frame_rotation: float = 0.0
 
     @property
     def min_area(self) -> float:
@@ -75,6 +77,74 @@ class BallSocket:
     @property
     def alpha(self) -> float:
         return math.acos(self.h / self.r)
+
+    # -- what carve.JointHull asks of every joint type ---------------------------------
+    def fill_params(self, p: np.ndarray) -> None:
+        """Write this joint's fields into a hull parameter row (layout in _carve_kernels)."""
+        from . import _carve_kernels as _k
+
+        p[_k.TYPE] = _k.TYPE_BALL
+        p[_k.R] = self.r
+        p[_k.RP] = self.r - self.d
+        p[_k.H] = self.h
+        p[_k.ALPHA] = self.alpha
+        p[_k.BETA] = self.beta
+        p[_k.D] = self.d
+
+    def zone_z_lo(self) -> float:
+        """Lowest z (joint frame, from c along n) the cut reaches: below the cavity."""
+        return -(self.r + self.d)
+
+    def zone_z_top(self, radius: float) -> float:
+        """Highest z the cut needs at distance ``radius`` from the axis: where T starts."""
+        return (self.h + self.d) / math.cos(self.beta) + radius * math.tan(self.beta)
+
+    def child_point(self, center: np.ndarray, n: np.ndarray) -> np.ndarray:
+        """A point of the child part: the ball's centre."""
+        return np.array(center, dtype=np.float64)
+
+    def parent_point(self, center: np.ndarray, n: np.ndarray, r_max: float) -> np.ndarray:
+        """A point of the parent part: inside the socket's wall below the cavity."""
+        depth = self.r + 0.5 * max(r_max - self.r, 0.0)
+        return center - depth * n
+
+
+def joint_frame(n: np.ndarray, rotation: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The joint frame [a, n, f] of §5.2: orthonormal, right-handed (a × n = f).
+
+    Defined by the joint location up to a rotation of a about n: ``rotation``
+    (radians) turns the default a (``plane_basis(n)[0]``) about n. A hinge turns
+    about a; θ = 0 of an elliptical opening φ(θ) lies along f.
+    """
+    from .locate import plane_basis
+
+    n = np.asarray(n, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    u, v = plane_basis(n)
+    c, s = math.cos(rotation), math.sin(rotation)
+    a = c * u + s * v
+    f = np.cross(a, n)
+    return a, n, f
+
+
+def design_joint(spec, r_max: float, d: float, *, a_min: float):
+    """The joint the user's :class:`~sdfjoint.settings.JointSpec` asks for, optimised at r_max.
+
+    Ball-and-socket (eq. 4) or hinge (eq. 5); the result has ``feasible`` and
+    ``reason`` like :func:`optimize_ball_socket`. ``spec.type == "none"`` is the
+    caller's business (no joint).
+    """
+    if spec.type == "hinge":
+        from .hinge import optimize_hinge
+
+        j = optimize_hinge(r_max, d, gamma_f=math.radians(spec.gamma_f_deg),
+                           gamma_b=math.radians(spec.gamma_b_deg), a_min=a_min)
+    elif spec.type == "ball":
+        j = optimize_ball_socket(r_max, d, beta=math.radians(spec.beta_deg), a_min=a_min)
+    else:
+        raise SettingsError(f"joint type must be ball or hinge here, got '{spec.type}'")
+    j.frame_rotation = math.radians(spec.frame_rotation_deg)
+    return j
 
 
 def _neck_radius(r, h, d, beta, n=257):
