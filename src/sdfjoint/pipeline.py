@@ -48,6 +48,19 @@ class CarveSettings:
     centres: str = "scale-axis"  # or "section": largest inscribed sphere in the cross-section
     floating: str = "keep"  # pieces floating free of the main body: "keep", "drop" or "attach"
     scale_factor: float = 1.1  # s of the scale axis transform (Miklos et al. 2010)
+    #: per-joint settings keyed by the child link's bone name (``--joints`` file), over ``default_joint``
+    joints: dict = field(default_factory=dict)
+    default_joint: "JointSpec | None" = None
+
+    def joint_spec(self, child_name: str) -> "JointSpec":
+        """The user's JointSpec for the joint whose child link is ``child_name`` (§5.2)."""
+        from .settings import JointSpec
+
+        if child_name in self.joints:
+            return self.joints[child_name]
+        if self.default_joint is not None:
+            return self.default_joint
+        return JointSpec(beta_deg=self.opening_range_deg)
 
     def validate(self) -> list[str]:
         """Raise SettingsError on an impossible setting; return warnings."""
