@@ -51,6 +51,7 @@ class CarveSettings:
     #: per-joint settings keyed by the child link's bone name (``--joints`` file), over ``default_joint``
     joints: dict = field(default_factory=dict)
     default_joint: "JointSpec | None" = None
+    joints_file: str | None = None  # where ``joints`` came from (named in errors and the report)
 
     def joint_spec(self, child_name: str) -> "JointSpec":
         """The user's JointSpec for the joint whose child link is ``child_name`` (§5.2)."""
@@ -94,6 +95,9 @@ class CarveSettings:
         if self.height / self.voxel > 20000:
             raise SettingsError(f"--voxel {self.voxel:g} mm is too fine for a {self.height:g} mm "
                                 "character (more than 20000 voxels along its height)")
+        from .settings import validate_joint_specs
+
+        warnings += validate_joint_specs(self)
         return warnings
 
 
@@ -151,7 +155,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     from .carve import JointHull, ZoneError, carve, joints_collide
     from .extract import extract_mesh
     from .fabrication import build_fabrication_grid
-    from .joints import optimize_ball_socket
+    from .joints import design_joint
     from .load import load_skinned
     from .locate import exposed_faces, locate_joints
     from .floating import handle_floating
@@ -168,8 +172,12 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
 
     with timer.stage("load"):
         mesh = load_skinned(path, height=settings.height)
+    from .settings import check_joint_settings
+
     with timer.stage("segment"):
-        seg = segment(mesh, degeneracy_factor=settings.degeneracy_factor, seed=settings.seed)
+        parents = check_joint_settings(settings, mesh, None, warnings)
+        seg = segment(mesh, degeneracy_factor=settings.degeneracy_factor, seed=settings.seed, parents=parents)
+        check_joint_settings(settings, mesh, seg, warnings)
     with timer.stage("fabrication grid"):
         fab = build_fabrication_grid(mesh.vertices, mesh.faces, voxel=settings.voxel,
                                      band_voxels=settings.band_voxels, max_bytes=settings.max_bytes,
@@ -198,7 +206,11 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
             if not loc.ok:
                 rejected.append((loc, None, loc.reason))
                 continue
-            j = optimize_ball_socket(loc.r_max, d, beta=beta, a_min=settings.printer.min_area)
+            spec = settings.joint_spec(mesh.link_names[seg.transitions[loc.transition].child])
+            if spec.type == "none":
+                rejected.append((loc, None, "fused by the joint settings"))
+                continue
+            j = design_joint(spec, loc.r_max, d, a_min=settings.printer.min_area)
             if not j.feasible:
                 rejected.append((loc, j, j.reason))
                 continue
@@ -271,7 +283,8 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
                      "degeneracy_factor": settings.degeneracy_factor, "seed": settings.seed,
                      "centres": settings.centres, "scale_factor": settings.scale_factor,
                      "scale_axis_points": (int(len(axis.points)) if axis is not None else None),
-                     "band_voxels": settings.band_voxels},
+                     "band_voxels": settings.band_voxels,
+                     "joint_settings": _joint_settings_report(settings)},
         "warnings": warnings,
         "links": [{"name": n, "parent": (mesh.link_names[p] if p >= 0 else None),
                    "vertices": int(seg.link_vertex_counts[i])}
@@ -322,10 +335,20 @@ def _find_crumbs(carved_parts, hulls, voxel: float) -> np.ndarray:
     return np.array([b for b in range(carved_parts.count) if small[b] and b not in keep], dtype=np.int64)
 
 
+def _joint_settings_report(settings: CarveSettings) -> dict:
+    """The joint settings a carve used (§5.2): file, defaults, and each bone's spec."""
+    from .settings import default_spec
+
+    dflt = default_spec(settings)
+    return {"file": settings.joints_file, "defaults": dflt.values(),
+            "joints": {b: s.values() for b, s in settings.joints.items()}}
+
+
 def _joint_entry(mesh, seg, loc, j, accepted: bool, reason: str) -> dict:
     t = seg.transitions[loc.transition]
     e = {"parent": mesh.link_names[t.parent], "child": mesh.link_names[t.child],
-         "type": "ball", "accepted": accepted, "reason": reason,
+         "type": j.type if j is not None else ("none" if reason == "fused by the joint settings" else None),
+         "accepted": accepted, "reason": reason,
          "center": _vec(loc.center), "normal": _vec(loc.normal),
          "r_max": round(float(loc.r_max), 4), "section_radius": round(float(loc.section_radius), 4),
          "on_scale_axis": bool(getattr(loc, "on_scale_axis", False))}

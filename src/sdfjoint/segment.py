@@ -100,6 +100,7 @@ def segment(
     seed: int = 0,
     min_points: int = MIN_TRANSITION_POINTS,
     contact: bool = True,
+    parents: dict[tuple[int, int], int] | None = None,
 ) -> Segmentation:
     """Segment ``mesh`` into rigid links and estimate oriented transitions (§5.1).
 
@@ -116,6 +117,10 @@ def segment(
         Transitions with fewer points are filtered ("too few points").
     contact : bool, keyword-only
         Also find transitions where pieces of different links overlap.
+    parents : dict, keyword-only
+        ``{(a, b): m}`` with a < b: the user's link order (§5.2) for the
+        ambiguous transition between links a and b, m its parent; overrides
+        the seed's draw (which is still made, so other draws do not change).
 
     Returns
     -------
@@ -154,6 +159,9 @@ def segment(
         ambiguous = bool(depth[a] == depth[b])
         if ambiguous:
             m, o = (int(a), int(b)) if rng.random() < 0.5 else (int(b), int(a))
+            if parents and (int(a), int(b)) in parents:
+                m = parents[(int(a), int(b))]
+                o = int(a) + int(b) - m
             # put the m end first on every edge
             flip = labels[e[:, 0]] != m
             e = e.copy()
@@ -169,7 +177,10 @@ def segment(
         by_pair = {(min(t.parent, t.child), max(t.parent, t.child)): i for i, t in enumerate(transitions)}
         for (a, b), (pts, va, vb) in contact.items():
             ambiguous = bool(depth[a] == depth[b])
-            if depth[a] < depth[b] or (ambiguous and rng.random() < 0.5):
+            first = depth[a] < depth[b] or (ambiguous and rng.random() < 0.5)
+            if ambiguous and parents and (min(a, b), max(a, b)) in parents:
+                first = parents[(min(a, b), max(a, b))] == a
+            if first:
                 m, o, vm, vo = a, b, va, vb
             else:
                 m, o, vm, vo = b, a, vb, va
