@@ -76,6 +76,10 @@ def _build_parser() -> argparse.ArgumentParser:
     c.add_argument("--scale-factor", type=float, default=1.1,
                    help="s of the scale axis transform (Miklos et al. 2010): larger values "
                         "prune more small branches of the medial axis")
+    c.add_argument("--joints", default=None, metavar="SETTINGS.toml",
+                   help="joint settings file (§5.2): per bone (the joint's child link) its type "
+                        "(ball, hinge, none = fuse), ranges, frame rotation and link order, over "
+                        "[defaults]; write one to edit with 'sdfjoint inspect INPUT --write-joints FILE'")
     c.add_argument("--max-memory", type=float, default=8.0,
                    help="refuse to allocate grids larger than this, in GB")
     c.add_argument("--save-grid", default=None, metavar="FILE.vdb",
@@ -105,6 +109,9 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="picture of the segmentation to write (default: INPUT's stem + "
                         ".segmentation.png in the current folder)")
     i.add_argument("--json", default=None, metavar="OUT.json", help="also write the summary as JSON")
+    i.add_argument("--write-joints", default=None, metavar="SETTINGS.toml",
+                   help="also write a joint settings file listing every kept transition's joint with "
+                        "its defaults, ready to edit and pass to 'sdfjoint carve --joints'")
     i.add_argument("--debug", action="store_true", help="log details and show tracebacks")
     return p
 
@@ -180,13 +187,22 @@ def _cmd_carve(args) -> int:
         seed=args.seed, max_bytes=int(args.max_memory * 2**30), centres=args.centres,
         floating=args.floating,
         scale_factor=args.scale_factor)
-    for w in settings.validate():
+    if args.joints:
+        from .settings import JointSpec, load_joint_settings
+
+        settings.joints_file = str(args.joints)
+        settings.default_joint, settings.joints = load_joint_settings(args.joints).resolve(
+            JointSpec(beta_deg=settings.opening_range_deg))
+    early = settings.validate()
+    for w in early:
         print(f"sdfjoint: warning: {w}", file=sys.stderr)
     show = {"always": True, "never": False}.get(args.progress, sys.stderr.isatty())
     progress = _Progress(show and not args.quiet)
     t0 = time.perf_counter()
     result = run_carve(args.input, settings, progress=progress, keep_grid=bool(args.save_grid))
     rep = result.report
+    for w in rep["warnings"][len(early):]:  # found while carving (joint settings no joint uses, ...)
+        print(f"sdfjoint: warning: {w}", file=sys.stderr)
     rep["seconds"]["total"] = round(time.perf_counter() - t0, 3)
     o = rep["output"]
     failed = [name for name, ok in (("parts", o["parts_match"]), ("watertight", o["all_watertight"]),
@@ -219,6 +235,10 @@ def _cmd_inspect(args) -> int:
     if png.suffix.lower() != ".png":
         raise SettingsError(f"--png must end in .png, got '{png.name}'")
     outputs = [png] + ([Path(args.json)] if args.json else [])
+    if args.write_joints:
+        if Path(args.write_joints).suffix.lower() != ".toml":
+            raise SettingsError(f"--write-joints must end in .toml, got '{Path(args.write_joints).name}'")
+        outputs.append(Path(args.write_joints))
     for path in outputs:
         if not path.parent.exists() and str(path.parent) not in ("", "."):
             raise SettingsError(f"output folder {path.parent} does not exist")
@@ -229,7 +249,11 @@ def _cmd_inspect(args) -> int:
     if args.json:
         write_json(info, args.json)
     print(format_summary(info))
-    print(f"wrote      {png}" + (f", {args.json}" if args.json else ""))
+    if args.write_joints:
+        from .inspection import write_joint_settings_for
+
+        write_joint_settings_for(mesh, seg, args.write_joints)
+    print(f"wrote      {png}" + "".join(f", {x}" for x in (args.json, args.write_joints) if x))
     return 0
 
 
@@ -243,6 +267,10 @@ def summary(rep: dict, out: Path | None, report_path: Path) -> str:
                  f"{len(rep['links'])} links")
     for lo in inp["left_out"]:
         lines.append(f"  left out {lo['name']}: {lo['reason']}")
+    js_file = s.get("joint_settings", {}).get("file")
+    if js_file:
+        lines.append(f"settings  joint settings from {js_file} ({len(s['joint_settings']['joints'])} bones listed, "
+                     f"default {s['joint_settings']['defaults']['type']})")
     tr = rep["transitions"]
     kept = [t for t in tr if t["kept"]]
     lines.append(f"transitions {len(tr)} found, {len(kept)} kept, {len(tr) - len(kept)} filtered")
@@ -260,7 +288,7 @@ def summary(rep: dict, out: Path | None, report_path: Path) -> str:
                      f"{j['h']:6.2f} {j['min_area_mm2']:8.1f}")
     for j in js:
         if not j["accepted"]:
-            lines.append(f"  rejected {j['child']}: {j['reason']}")
+            lines.append(f"  {'fused' if j.get('type') == 'none' else 'rejected'} {j['child']}: {j['reason']}")
     fl = rep.get("floating_pieces", [])
     if fl:
         acts = sorted({f["action"] for f in fl})

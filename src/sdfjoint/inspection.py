@@ -436,3 +436,28 @@ def write_json(summary: dict, path: str | os.PathLike) -> Path:
     return path
 
 
+
+
+# ----------------------------------------------------------------------------
+# joint settings file
+# ----------------------------------------------------------------------------
+
+
+def joint_settings_entries(mesh: SkinnedMesh, seg: Segmentation) -> list[dict]:
+    """One entry per kept transition for :func:`sdfjoint.settings.format_joint_settings`."""
+    names = list(mesh.link_names)
+    return [{"child": names[t.child], "parent": names[t.parent], "ambiguous": bool(t.ambiguous_order),
+             "center": _vec(t.center), "normal": _vec(t.normal)} for t in seg.transitions if t.kept]
+
+
+def write_joint_settings_for(mesh: SkinnedMesh, seg: Segmentation, path: str | os.PathLike, *,
+                             defaults=None) -> Path:
+    """Write a joint settings file (§5.2) listing every kept transition's joint with its defaults.
+
+    The file is TOML (``[defaults]`` and one ``[joints."BONE"]`` table per joint,
+    its keys commented out), ready to edit and pass to ``sdfjoint carve --joints``.
+    """
+    from .settings import write_joint_settings
+
+    return write_joint_settings(path, joint_settings_entries(mesh, seg), defaults=defaults,
+                                source=Path(mesh.source).name if mesh.source else "")

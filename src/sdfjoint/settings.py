@@ -159,7 +159,8 @@ def _check_value(key: str, value, where: str):
 
 
 def _toml_type(value) -> str:
-    return {str: "a string", bool: "a boolean", list: "an array", dict: "a table"}.get(type(value),
+    return {str: "a string", bool: "a boolean", list: "an array", dict: "a table", int: "an integer",
+            float: "a number"}.get(type(value),
                                                                                       type(value).__name__)
 
 
