@@ -208,6 +208,10 @@ def _cmd_carve(args) -> int:
     failed = [name for name, ok in (("parts", o["parts_match"]), ("watertight", o["all_watertight"]),
                                     ("gap", o["gap_ok"]), ("inside input", o["inside_input_ok"]))
               if not ok]
+    po = rep.get("print_checks", {}).get("overall", {})  # per-joint checks (audit.py)
+    failed += [name for name, key in (("joint parts", "joints_separate"), ("range", "range_ok"),
+                                      ("capture", "capture_ok"), ("manifold", "manifold"))
+               if not po.get(key, True)]
     rep["checks_failed"] = failed
     if not failed or args.allow_failed_checks:
         write_mesh(result.mesh, out)
@@ -315,12 +319,36 @@ def summary(rep: dict, out: Path | None, report_path: Path) -> str:
                  f"{o['fabrication_bodies']} bodies = {o['expected_parts']}), "
                  f"{o['shells']} surfaces {'all watertight' if o['all_watertight'] else 'NOT watertight'}, smallest gap {gap}, "
                  f"{o['triangles']} triangles")
+    lines += print_checks_lines(rep.get("print_checks"))
     if rep.get("checks_failed"):
         lines.append(f"CHECKS FAILED: {', '.join(rep['checks_failed'])}")
     secs = rep["seconds"]
     lines.append("time      " + " | ".join(f"{k} {v:.1f} s" for k, v in secs.items()))
     lines.append(f"wrote     {out if out else '(no mesh)'}, {report_path}")
     return "\n".join(lines)
+
+
+def print_checks_lines(pc: dict | None) -> list[str]:
+    """Summary lines of the print checks (audit.py): one per joint, one per failed check."""
+    if not pc:
+        return []
+    o = pc["overall"]
+    js = pc["joints"]
+    ok = sum(j["ok"] for j in js)
+    lines = [f"checks    {ok}/{len(js)} joints separate, gap >= d - voxel, range sweep and capture passed; "
+             f"{o['parts']} parts {'all' if o['watertight'] and o['manifold'] else 'NOT all'} "
+             "watertight and manifold"]
+    for j in js:
+        m = j.get("motion", {})
+        sg, tr = m.get("sweep_min_gap_mm"), m.get("free_travel_mm") or {}
+        free = [v for v in tr.values() if v is not None]
+        lines.append(f"  {j['child'][:22]:<22} {'ok    ' if j['ok'] else 'FAILED'} gap "
+                     + (f"{j['gap_mm']:.3f}" if j.get("gap_mm") is not None else "n/a")
+                     + " mm, sweep gap " + (f"{sg:.3f}" if isinstance(sg, (int, float)) else "n/a")
+                     + " mm, pulled out " + (f"<= {max(free):.2f} mm" if free and len(free) == len(tr)
+                                             else "freely"))
+    lines += [f"  error: {f}" for f in pc.get("failed", [])]
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -264,6 +264,10 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     with timer.stage("mesh"):
         out = extract_mesh(carved, progress=timer.within("mesh"))
     report_grid = {"bricks_carved": carved.n_bricks, "memory_mb": round(carved.nbytes / 2**20, 2)}
+    with timer.stage("motion"):  # range sweep and capture need the carved grid's values (audit.py)
+        from .audit import joint_description, joint_motions
+
+        motions = joint_motions(carved, carved_parts, accepted, voxel=settings.voxel)
     if not keep_grid:  # part lookups below need the carved grid's index, not its values
         carved.bricks = carved.bricks[:0]
     with timer.stage("verify"):
@@ -315,6 +319,14 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
                    "triangles": int(len(out.faces))},
         "seconds": {k: round(v, 3) for k, v in timer.seconds.items()},
     }
+    with timer.stage("print checks"):  # per joint and overall (issue 5, audit.py)
+        from .audit import audit_print
+
+        report["print_checks"] = audit_print(
+            out, face_part, carved_parts, [joint_description(h) for h in accepted], motions,
+            d=d, voxel=settings.voxel, parts_match=report["output"]["parts_match"], expected_parts=expected,
+            part_fab=part_fab, names=[(e["parent"], e["child"]) for e in report["joints"][:len(accepted)]])
+    report["seconds"] = {k: round(v, 3) for k, v in timer.seconds.items()}
     return CarveResult(out, face_part, report, carved if keep_grid else None)
 
 

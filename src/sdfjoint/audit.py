@@ -1,0 +1,226 @@
+"""The print, verified: per-joint and overall checks of the carved character (issue 5).
+
+``sdfjoint carve`` runs these on its own output, ``sdfjoint verify`` on the
+files alone (:mod:`sdfjoint.verify_files`). A print-in-place character works
+when
+
+* **parts separate**: the print's connected bodies are exactly the links as
+  the joints divide them, and every joint's child and parent are two of them;
+* **gap**: no two parts that move against each other come closer than the
+  clearance d minus one voxel (§4, §6), measured on the mesh;
+* **range sweep** and **capture** (§5.2): on the final carved grid, each
+  joint's child turns through its opening range without coming closer to its
+  parent than d minus two voxels, and cannot be pulled out of it
+  (:func:`sdfjoint.motion.check_joint_motion` when that module is present,
+  else :func:`sdfjoint._motion_min.check_joint_motion`);
+* **watertight and manifold**: every part is a closed surface whose edges are
+  shared by exactly two oppositely oriented faces and whose vertices each have
+  one fan of faces.
+
+Each failed check becomes one line of ``failed`` in the report section
+``print_checks``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+#: Parameters of a joint copied into the report (when the joint type has them).
+_PARAM_NAMES = ("r_max", "d", "r", "h", "beta", "gamma_f", "gamma_b", "frame_rotation", "r_pin",
+                "width", "alpha")
+
+
+def motion_checker():
+    """The range sweep and capture of one joint: ``check_joint_motion(grid, comps, hull, *, voxel)``."""
+    try:
+        from .motion import check_joint_motion  # the joints issue's own check
+    except ImportError:
+        from ._motion_min import check_joint_motion
+    return check_joint_motion
+
+
+def _as_dict(result) -> dict:
+    if isinstance(result, dict):
+        return dict(result)
+    if dataclasses.is_dataclass(result):
+        return dataclasses.asdict(result)
+    return dict(vars(result))
+
+
+def _vec(a) -> list[float]:
+    return [round(float(x), 5) for x in np.asarray(a, dtype=np.float64).ravel()]
+
+
+def joint_description(hull) -> dict:
+    """What ``sdfjoint verify`` needs of a joint to re-check it from files (mm, degrees)."""
+    from .joints import joint_frame
+
+    j, loc = hull.joint, hull.location
+    a, n, f = joint_frame(loc.normal, getattr(j, "frame_rotation", 0.0))
+    params = {}
+    for k in _PARAM_NAMES:
+        v = getattr(j, k, None)
+        if k == "r_max" and v is None:
+            v = loc.r_max
+        if isinstance(v, (int, float)) and math.isfinite(float(v)):
+            params[k] = round(math.degrees(v), 4) if k in ("beta", "gamma_f", "gamma_b",
+                                                          "frame_rotation", "alpha") else round(float(v), 5)
+    params.setdefault("r_max", round(float(loc.r_max), 5))
+    return {"type": getattr(j, "type", "ball"), "center": _vec(loc.center), "normal": _vec(n),
+            "frame": {"a": _vec(a), "n": _vec(n), "f": _vec(f)},
+            "child_point": _vec(hull.child_point()), "parent_point": _vec(hull.parent_point()),
+            "params": params, "angle_unit": "deg"}
+
+
+def joint_motions(carved, carved_parts, hulls, *, voxel: float) -> list[dict]:
+    """Range sweep and capture of every joint on the carved grid (needs its values)."""
+    check = motion_checker()
+    out = []
+    for h in hulls:
+        try:
+            out.append(_as_dict(check(carved, carved_parts, h, voxel=voxel)))
+        except Exception as exc:  # a check that cannot run fails, it does not pass
+            log.warning("motion check failed to run: %s", exc)
+            out.append({"range_ok": False, "capture_ok": False, "reason": f"check did not run: {exc}"})
+    return out
+
+
+def part_topology(mesh, face_part: np.ndarray, n_parts: int) -> list[dict]:
+    """Watertight and manifold, per part of the print mesh (faces labelled by ``face_part``)."""
+    from . import _audit_kernels as _ak
+    from . import _fab_kernels as _fk
+
+    faces = mesh.faces
+    if not len(faces):
+        return []
+    off, vf = _fk.vertex_faces(faces, len(mesh.vertices))
+    bad_face = np.zeros(len(faces), dtype=np.bool_)
+    _ak.face_edge_defects(faces, off, vf, bad_face)
+    bad_vert = np.zeros(len(mesh.vertices), dtype=np.bool_)
+    _ak.nonmanifold_vertices(faces, off, vf, bad_vert)
+    pinched = bad_vert[faces].any(axis=1)
+    nf = np.bincount(face_part, minlength=n_parts)
+    open_f = np.bincount(face_part, weights=bad_face, minlength=n_parts)
+    pinch_f = np.bincount(face_part, weights=pinched, minlength=n_parts)
+    return [{"part": p, "faces": int(nf[p]), "watertight": bool(nf[p] > 0 and open_f[p] == 0),
+             "manifold": bool(nf[p] > 0 and open_f[p] == 0 and pinch_f[p] == 0),
+             "open_faces": int(open_f[p]), "faces_at_pinched_vertices": int(pinch_f[p])}
+            for p in range(n_parts)]
+
+
+def part_bodies(mesh, face_part: np.ndarray, n_parts: int, comps) -> np.ndarray:
+    """The carved grid's body of each mesh part (-1 where none)."""
+    first = np.full(n_parts, -1, dtype=np.int64)
+    first[face_part[::-1]] = np.arange(len(face_part))[::-1]
+    body = np.full(n_parts, -1, dtype=np.int64)
+    ok = first >= 0
+    if ok.any():
+        body[ok] = comps.body_of_surface_points(mesh.vertices[mesh.faces[first[ok], 0]])
+    return body
+
+
+def audit_print(mesh, face_part: np.ndarray, carved_parts, joints: list[dict], motions: list[dict], *,
+                d: float, voxel: float, parts_match: bool, expected_parts: int,
+                part_fab: np.ndarray | None = None, names: list[tuple[str, str]] | None = None) -> dict:
+    """All checks of the print (module docstring) as the report's ``print_checks`` section.
+
+    ``joints`` are :func:`joint_description` of the accepted joints, ``motions``
+    their :func:`joint_motions`; ``names`` the (parent, child) links of each.
+    """
+    from .verify import min_gaps_labelled
+
+    n_parts = int(face_part.max()) + 1 if len(face_part) else 0
+    topo = part_topology(mesh, face_part, n_parts)
+    body = part_bodies(mesh, face_part, n_parts, carved_parts)
+    part_of_body = {int(b): p for p, b in enumerate(body) if b >= 0}
+    rep_pts = carved_parts.representative_points() if carved_parts.count else np.zeros((0, 3))
+    parts = []
+    for p, t in enumerate(topo):
+        e = dict(t)
+        e["body"] = int(body[p])
+        if part_fab is not None and p < len(part_fab):
+            e["fabrication_body"] = int(part_fab[p])
+        if body[p] >= 0:
+            e["point"] = _vec(rep_pts[body[p]])
+        parts.append(e)
+    failed: list[str] = []
+    within = d + 2 * voxel
+    cell = max(d + 2 * voxel, 8 * voxel)
+    jout = []
+    for i, (desc, mo) in enumerate(zip(joints, motions)):
+        par, chi = names[i] if names else ("?", f"joint {i}")
+        label = f"joint {par} -> {chi}"
+        e = {"parent": par, "child": chi, **desc}
+        pc = part_of_body.get(int(mo.get("child_part", -1)))
+        pp = part_of_body.get(int(mo.get("parent_part", -1)))
+        sep = bool(mo.get("separate", pc is not None and pp is not None and pc != pp))
+        sep = sep and pc is not None and pp is not None and pc != pp
+        e["parts"] = {"child": pc, "parent": pp}
+        e["separate"] = sep
+        gap = None
+        if sep:
+            g, _ = min_gaps_labelled(mesh, face_part, [pc, pp], within=within, cell=cell)
+            gap = round(g, 4) if math.isfinite(g) else None
+        e["gap_mm"] = gap
+        e["gap_ok"] = bool(sep and (gap is None or gap >= d - voxel))
+        e["motion"] = {k: v for k, v in mo.items() if k not in ("child_part", "parent_part", "separate")}
+        e["range_ok"] = bool(mo.get("range_ok", False))
+        e["capture_ok"] = bool(mo.get("capture_ok", False))
+        e["ok"] = all(e[k] for k in ("separate", "gap_ok", "range_ok", "capture_ok"))
+        if not sep:
+            failed.append(f"{label}: parts not separate (child and parent are "
+                          f"{'one part' if pc == pp and pc is not None else 'not both found'})")
+        else:
+            if not e["gap_ok"]:
+                failed.append(f"{label}: gap {gap:.3f} mm < d - voxel = {d - voxel:.3f} mm")
+            if not e["range_ok"]:
+                sg = mo.get("sweep_min_gap_mm")
+                failed.append(f"{label}: range sweep failed"
+                              + (f" (gap {sg:.3f} mm over the sweep, needs >= {d - 2 * voxel:.3f} mm)"
+                                 if isinstance(sg, (int, float)) else f" ({mo.get('reason', 'no result')})"))
+            if not e["capture_ok"]:
+                free = [k for k, v in (mo.get("free_travel_mm") or {}).items() if v is None]
+                failed.append(f"{label}: capture failed (the child slides out along "
+                              f"{', '.join(free) if free else '?'})")
+        jout.append(e)
+    # overall
+    from .verify import min_gaps_labelled as _mgl
+
+    best, pair = math.inf, None
+    groups = (np.unique(part_fab) if part_fab is not None else [None])
+    for fb in groups:
+        idx = (np.flatnonzero(part_fab == fb) if fb is not None else np.arange(n_parts))
+        if len(idx) >= 2:
+            g, pr = _mgl(mesh, face_part, idx.tolist(), within=within, cell=cell)
+            if g < best:
+                best, pair = g, pr
+    overall = {
+        "parts": n_parts, "expected_parts": int(expected_parts), "parts_separate": bool(parts_match),
+        "min_gap_mm": round(best, 4) if math.isfinite(best) else None,
+        "min_gap_pair": list(pair) if pair else None,
+        "gap_ok": bool(not math.isfinite(best) or best >= d - voxel),
+        "range_ok": all(j["range_ok"] for j in jout), "capture_ok": all(j["capture_ok"] for j in jout),
+        "joints_separate": all(j["separate"] for j in jout),
+        "watertight": bool(topo) and all(t["watertight"] for t in topo),
+        "manifold": bool(topo) and all(t["manifold"] for t in topo),
+    }
+    if not parts_match:
+        failed.insert(0, f"parts: {n_parts} parts, expected {expected_parts} (links as the joints divide them)")
+    if not overall["gap_ok"]:
+        failed.append(f"gap: parts {pair[0]} and {pair[1]} are {best:.3f} mm apart < d - voxel = "
+                      f"{d - voxel:.3f} mm")
+    for t in topo:
+        if not t["watertight"]:
+            failed.append(f"part {t['part']}: not watertight ({t['open_faces']} faces on open or "
+                          "mis-oriented edges)")
+        elif not t["manifold"]:
+            failed.append(f"part {t['part']}: not manifold ({t['faces_at_pinched_vertices']} faces "
+                          "at pinched vertices)")
+    return {"d_mm": d, "voxel_mm": voxel, "joints": jout, "parts": parts, "overall": overall,
+            "failed": failed, "ok": not failed}
