@@ -1,0 +1,466 @@
+"""Resolving joint-joint collisions by shrinking joints, excluding one only when needed (§5.4).
+
+Joint hulls that are optimised one by one for strength (§5.2) may overlap when
+joint locations are close (Fig. 2 right, Fig. 10). Moving joint centres would
+change the articulation's meaning, so the centres never move; instead the
+joints' radii r_max are reduced and the joints re-optimised, and a joint is
+excluded only when a collision group cannot be resolved otherwise.
+
+The procedure (§5.4, Fig. 10):
+
+1. The initial hulls come from the joints' optimised parameters at their
+   inscribed radius r_max (§5.1-5.3). Two joints *collide* when their hulls,
+   inflated by d/2, overlap (the caller's ``collide``; bounding spheres cull
+   first, so the exact test runs only on near pairs).
+2. Joints are the nodes of the *collision graph*, collisions its edges; its
+   connected components of order > 1 are the *collision groups*, pushed onto
+   the *collision stack* with history ``(k,)``.
+3. While the stack is not empty, pop a group and repeatedly shrink r_max of its
+   strongest member (largest minimal critical area; ties: lower index),
+   re-optimise it (``make``) and re-check its collisions, until
+
+   * a collision of that joint with a group member got resolved: the group,
+     without its resolved edges and nodes, is done, pushed back (one
+     component) or split into subgroups ``history + (j,)`` (several);
+   * the joint becomes infeasible (``make`` gives no hull: below A_min, no
+     feasible parameters, no local cut), or
+   * it collides with a hull outside the group (an *outside collision*).
+
+   In the last two cases the group cannot be resolved without excluding a
+   joint: the member with the highest ``priority`` (the user's
+   ``JointSpec.exclude_priority``), else the one that was weakest after
+   initialisation (smallest minimal critical area), is excluded; every group
+   descended from the same original group k is popped, and the original group
+   k, with its members' radii reset to their initial values and without the
+   excluded joint, is pushed back (its collisions are re-computed, so it may
+   come back as several subgroups).
+
+Shrink step: ``max(SHRINK_FRACTION * r_max, min_step)``; where that step
+makes the joint infeasible, the smallest feasible r_max at least ``min_step``
+below the current one is found by bisection first (see :func:`_shrink`), so
+the step's coarseness never excludes a joint that a finer step would keep.
+
+Termination: radii only decrease between resets, each shrink by at least
+``min_step`` > 0, and a radius ≤ 0 counts as infeasible, so between two
+exclusions there are at most Σ r_max / min_step shrinks; every reset follows
+an exclusion, which is permanent, so there are at most n resets. Pops that do
+not shrink either finish a group or replace it by strictly smaller ones. Outside
+collisions are never merged into a group (that could cycle, §5.4). The process
+is deterministic: a LIFO stack, groups ordered by their smallest member, and
+every choice broken by the joint's index.
+
+A final check tests all pairs of kept hulls again (a hull that grows when its
+r_max shrinks could, in principle, reach one that was no longer checked); a
+pair that still collides loses its weaker joint, and a warning is logged.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+#: Each shrink step reduces r_max by this fraction of its current value ...
+SHRINK_FRACTION = 0.05
+#: ... and by at least this many mm (the grid adapter uses half a voxel, the
+#: resolution below which the lattice collision test cannot tell radii apart).
+MIN_STEP_MM = 0.01
+
+Hull = Any
+#: ``make(index, r_max) -> (hull or None, reason)``: the joint re-optimised at r_max.
+Make = Callable[[int, float], "tuple[Hull | None, str]"]
+
+
+@dataclass
+class JointOutcome:
+    """What the resolution did to one joint (mm, mm²).
+
+    ``status`` is ``"free"`` (never in a collision), ``"resolved"`` (in a
+    collision group and kept, r_max possibly reduced) or ``"excluded"``.
+    ``group`` is the history of the collision group the joint was in (the
+    original group ``(k,)`` for kept joints, the group at the time of exclusion
+    for excluded ones; None for free joints).
+    """
+
+    index: int
+    r_max_initial: float
+    r_max: float
+    min_area_initial: float
+    min_area: float
+    status: str = "free"
+    group: tuple[int, ...] | None = None
+    reason: str = ""
+
+    @property
+    def shrunk(self) -> bool:
+        return self.r_max < self.r_max_initial
+
+
+@dataclass
+class Resolution:
+    """Result of :func:`resolve_collisions`: final hulls (None where excluded) and a trace."""
+
+    hulls: list
+    joints: list[JointOutcome]
+    groups: int = 0
+    shrinks: int = 0
+    resets: int = 0
+    collision_tests: int = 0
+    #: (event, group history, joint, detail) in order: "shrink", "resolved", "split",
+    #: "complete", "infeasible", "outside", "exclude", "reset"
+    events: list[tuple] = field(default_factory=list)
+
+    @property
+    def kept(self) -> list[int]:
+        return [o.index for o in self.joints if o.status != "excluded"]
+
+    @property
+    def excluded(self) -> list[int]:
+        return [o.index for o in self.joints if o.status == "excluded"]
+
+
+def _components(nodes: Sequence[int], edges: set[tuple[int, int]]) -> list[list[int]]:
+    """Connected components of order > 1, each sorted, ordered by their smallest node."""
+    adj: dict[int, list[int]] = {i: [] for i in nodes}
+    for a, b in edges:
+        adj[a].append(b)
+        adj[b].append(a)
+    seen: set[int] = set()
+    out = []
+    for i in sorted(nodes):
+        if i in seen or not adj[i]:
+            continue
+        comp, todo = [], [i]
+        seen.add(i)
+        while todo:
+            x = todo.pop()
+            comp.append(x)
+            for y in adj[x]:
+                if y not in seen:
+                    seen.add(y)
+                    todo.append(y)
+        out.append(sorted(comp))
+    return out
+
+
+class _Collider:
+    """Bounding-sphere culling in front of the exact test, with results cached by radii."""
+
+    def __init__(self, collide, bound):
+        self.collide = collide
+        self.bound = bound
+        self.cache: dict[tuple, bool] = {}
+        self.tests = 0
+
+    def sphere(self, h):
+        c, r = self.bound(h)
+        return np.asarray(c, dtype=np.float64), float(r)
+
+    def __call__(self, i, hi, ri, j, hj, rj) -> bool:
+        if i > j:
+            i, hi, ri, j, hj, rj = j, hj, rj, i, hi, ri
+        key = (i, ri, j, rj)
+        hit = self.cache.get(key)
+        if hit is None:
+            (ca, ra), (cb, rb) = self.sphere(hi), self.sphere(hj)
+            if np.linalg.norm(ca - cb) > ra + rb:
+                hit = False
+            else:
+                self.tests += 1
+                hit = bool(self.collide(hi, hj))
+            self.cache[key] = hit
+        return hit
+
+    def near_pairs(self, idx: Sequence[int], hulls) -> list[tuple[int, int]]:
+        """Pairs whose bounding spheres overlap (k-d tree: cost grows with near pairs)."""
+        from scipy.spatial import cKDTree
+
+        idx = list(idx)
+        if len(idx) < 2:
+            return []
+        sph = [self.sphere(hulls[i]) for i in idx]
+        cen = np.array([s[0] for s in sph])
+        rad = np.array([s[1] for s in sph])
+        pairs = cKDTree(cen).query_pairs(2 * float(rad.max()), output_type="ndarray")
+        out = []
+        for a, b in pairs:
+            if np.linalg.norm(cen[a] - cen[b]) <= rad[a] + rad[b]:
+                out.append((min(idx[a], idx[b]), max(idx[a], idx[b])))
+        return sorted(out)
+
+
+def resolve_collisions(hulls: Sequence[Hull], *, make: Make, collide: Callable[[Hull, Hull], bool],
+                       bound: Callable[[Hull], tuple], strength: Callable[[Hull], float],
+                       radius: Callable[[Hull], float], priority: Sequence[float] | None = None,
+                       names: Sequence[str] | None = None, shrink: float = SHRINK_FRACTION,
+                       min_step: float = MIN_STEP_MM) -> Resolution:
+    """Resolve joint-joint collisions of ``hulls`` as §5.4 describes (module docstring).
+
+    Parameters
+    ----------
+    hulls : sequence
+        The initial joint hulls (feasible joints at their inscribed r_max).
+    make : callable
+        ``make(i, r_max) -> (hull, reason)``: joint ``i`` re-optimised at the
+        smaller radius; ``(None, reason)`` when it becomes infeasible.
+    collide : callable
+        ``collide(a, b) -> bool``: the two hulls, inflated by d/2, overlap.
+    bound : callable
+        ``bound(h) -> (centre (3,), radius)``: a sphere containing the inflated hull.
+    strength : callable
+        Minimal critical area of a hull's joint (mm²).
+    radius : callable
+        A hull's r_max (mm).
+    priority : sequence of float, optional
+        Exclusion priority per joint (higher = excluded first); ties go to the
+        joint that was weakest after initialisation.
+    names : sequence of str, optional
+        Joint names for the reasons (default ``joint <i>``).
+    shrink, min_step : float
+        A shrink step takes ``max(shrink * r_max, min_step)`` off r_max.
+
+    Returns
+    -------
+    Resolution
+    """
+    if not (0 < shrink < 1):
+        raise ValueError(f"`shrink` must be in (0, 1), got {shrink}")
+    if not (min_step > 0 and math.isfinite(min_step)):
+        raise ValueError(f"`min_step` must be > 0 mm, got {min_step}")
+    n = len(hulls)
+    prio = [0.0] * n if priority is None else [float(p) for p in priority]
+    if len(prio) != n:
+        raise ValueError(f"`priority` has {len(prio)} entries for {n} hulls")
+    name = (lambda i: f"joint {i}") if names is None else (lambda i: str(names[i]))
+    init = list(hulls)
+    cur = list(hulls)
+    r0 = [float(radius(h)) for h in hulls]
+    r = list(r0)
+    a0 = [float(strength(h)) for h in hulls]
+    area = list(a0)
+    active = [True] * n
+    out = [JointOutcome(i, r0[i], r0[i], a0[i], a0[i]) for i in range(n)]
+    res = Resolution(cur, out)
+    col = _Collider(collide, bound)
+
+    def hit(i: int, j: int) -> bool:
+        return col(i, cur[i], r[i], j, cur[j], r[j])
+
+    def edges_among(members: Sequence[int]) -> set[tuple[int, int]]:
+        return {(a, b) for a, b in col.near_pairs(members, cur) if hit(a, b)}
+
+    stack: list[tuple[tuple[int, ...], list[int]]] = []
+
+    def push_components(hist: tuple[int, ...], comps: list[list[int]]) -> None:
+        if len(comps) == 1:
+            stack.append((hist, comps[0]))
+            return
+        res.events.append(("split", hist, None, [tuple(c) for c in comps]))
+        for j in reversed(range(len(comps))):
+            stack.append((hist + (j,), comps[j]))
+
+    roots = _components(range(n), edges_among(range(n)))
+    res.groups = len(roots)
+    for k in reversed(range(len(roots))):
+        stack.append(((k,), roots[k]))
+        for i in roots[k]:
+            out[i].status, out[i].group = "resolved", (k,)
+
+    while stack:
+        hist, members = stack.pop()
+        comps = _components(members, edges_among(members))
+        if not comps:
+            res.events.append(("complete", hist, None, None))
+            continue
+        if len(comps) > 1 or comps[0] != members:
+            push_components(hist, comps)
+            continue
+        mset = set(members)
+        while True:
+            s = max(members, key=lambda i: (area[i], -i))  # the strongest member now
+            before = {t for t in members if t != s and hit(s, t)}
+            r_new, h_new, why = _shrink(make, s, r[s], shrink, min_step)
+            res.shrinks += 1
+            if h_new is None:
+                outcome = ("infeasible", f"shrinking {name(s)} to r_max = {r_new:.3f} mm made it "
+                           f"infeasible ({why})")
+                break
+            cur[s], r[s], area[s] = h_new, r_new, float(strength(h_new))
+            res.events.append(("shrink", hist, s, r_new))
+            outside = [t for t in range(n) if active[t] and t not in mset and hit(s, t)]
+            if outside:
+                outcome = ("outside", f"shrinking {name(s)} made it collide with {name(outside[0])} "
+                           "outside the group")
+                break
+            after = {t for t in before if hit(s, t)}
+            if before - after:
+                outcome = ("resolved", sorted(before - after))
+                break
+        kind, detail = outcome
+        res.events.append((kind, hist, s, detail))
+        if kind == "resolved":
+            comps = _components(members, edges_among(members))
+            if comps:
+                push_components(hist, comps)
+            else:
+                res.events.append(("complete", hist, None, None))
+            continue
+        # unresolvable without an exclusion: drop one member, reset the original group
+        e = min(members, key=lambda i: (-prio[i], a0[i], i))
+        active[e] = False
+        cur[e] = None
+        why = ("its exclusion priority is the highest in the group" if prio[e] > min(prio[i] for i in members)
+               else "it was the weakest member after initialisation")
+        out[e].status, out[e].group = "excluded", hist
+        out[e].reason = f"collision group {_hist(hist)}: {detail}; excluded because {why}"
+        res.events.append(("exclude", hist, e, kind))
+        k = hist[0]
+        stack = [g for g in stack if g[0][0] != k]
+        orig = [i for i in roots[k] if active[i]]
+        for i in orig:
+            cur[i], r[i], area[i] = init[i], r0[i], a0[i]
+        res.resets += 1
+        res.events.append(("reset", (k,), None, tuple(orig)))
+        comps = _components(orig, edges_among(orig))
+        if comps:
+            push_components((k,), comps)
+
+    # safety net (module docstring): no two kept hulls may collide
+    left = [i for i in range(n) if active[i]]
+    for a, b in sorted(edges_among(left)):
+        if not (active[a] and active[b]):
+            continue
+        e = min((a, b), key=lambda i: (-prio[i], area[i], i))
+        o = b if e == a else a
+        log.warning("%s still collides with %s after the resolution; excluding it", name(e), name(o))
+        active[e] = False
+        cur[e] = None
+        out[e].status = "excluded"
+        out[e].reason = f"still collides with {name(o)} after the resolution (safety check)"
+        res.events.append(("exclude", out[e].group, e, "final check"))
+    for i in range(n):
+        if active[i]:
+            out[i].r_max, out[i].min_area = r[i], area[i]
+    res.collision_tests = col.tests
+    return res
+
+
+def _shrink(make: Make, i: int, r: float, shrink: float, min_step: float):
+    """One shrink step of joint i from r_max = r: ``(r_new, hull or None, reason)``.
+
+    The step is ``max(shrink * r, min_step)``; when the joint is infeasible
+    there, the smallest feasible radius between ``r - step`` and
+    ``r - min_step`` is searched by bisection (to ``min_step``), so that a
+    coarse step does not declare a joint infeasible that a smaller one would
+    have kept (feasibility is monotone in r_max for the joints of §5.2).
+    """
+    step = max(shrink * r, min_step)
+    lo = r - step
+    h, why = make(i, lo) if lo > 0 else (None, "r_max reached 0")
+    if h is not None:
+        return lo, h, why
+    hi = r - min_step
+    if hi <= 0:
+        return lo, None, why
+    h_hi, why_hi = make(i, hi)
+    if h_hi is None:
+        return hi, None, why_hi
+    lo = max(lo, 0.0)
+    while hi - lo > min_step:
+        mid = 0.5 * (lo + hi)
+        h_mid, _ = make(i, mid)
+        if h_mid is None:
+            lo = mid
+        else:
+            hi, h_hi = mid, h_mid
+    return hi, h_hi, ""
+
+
+def _hist(hist) -> str:
+    return "C" + ".".join(str(x) for x in hist) if hist else "-"
+
+
+def naive_resolution(hulls: Sequence[Hull], *, collide: Callable[[Hull, Hull], bool],
+                     bound: Callable[[Hull], tuple], strength: Callable[[Hull], float],
+                     priority: Sequence[float] | None = None) -> list[int]:
+    """The paper's "first naive approach" (§5.4): remove joints until no collision is left.
+
+    Joints are kept strongest first (lowest exclusion priority first) at their
+    initial size; one that collides with a kept joint is removed. Returns the
+    kept indices, sorted.
+    """
+    n = len(hulls)
+    prio = [0.0] * n if priority is None else [float(p) for p in priority]
+    col = _Collider(collide, bound)
+    order = sorted(range(n), key=lambda i: (prio[i], -float(strength(hulls[i])), i))
+    kept: list[int] = []
+    for i in order:
+        if not any(col(i, hulls[i], 0.0, j, hulls[j], 0.0) for j in kept):
+            kept.append(i)
+    return sorted(kept)
+
+
+# ----------------------------------------------------------------- fabrication grid adapter
+def grid_resolver(grid, specs: Sequence, *, d: float, a_min: float):
+    """The callables :func:`resolve_collisions` needs for :class:`~sdfjoint.carve.JointHull` s.
+
+    ``specs[i]`` is joint i's :class:`~sdfjoint.settings.JointSpec`. Joints are
+    re-optimised with :func:`~sdfjoint.joints.design_joint` at the shrunk r_max
+    (centre and orientation unchanged) and their zone rebuilt; a zone that
+    cannot be cut (:class:`~sdfjoint.carve.ZoneError`) counts as infeasible.
+    Collisions are :func:`~sdfjoint.carve.joints_collide` with inflation d/2.
+    Returns a dict of keyword arguments (``make`` needs ``hulls`` bound: pass
+    it as ``make=kw["make_for"](hulls)``).
+    """
+    from dataclasses import replace
+
+    from .carve import JointHull, ZoneError, joints_collide
+    from .joints import design_joint
+
+    def make_for(hulls):
+        def make(i: int, r_max: float):
+            loc = replace(hulls[i].location, r_max=float(r_max))
+            j = design_joint(specs[i], float(r_max), d, a_min=a_min)
+            if not j.feasible:
+                return None, j.reason
+            try:
+                return JointHull.build(grid, loc, j), ""
+            except ZoneError as exc:
+                return None, str(exc)
+        return make
+
+    def bound(h):
+        lo, hi = h.aabb(margin=d / 2)
+        return (lo + hi) / 2, float(np.linalg.norm(hi - lo) / 2)
+
+    return {"make_for": make_for, "bound": bound,
+            "collide": lambda a, b: joints_collide(grid, a, b, inflate=d / 2),
+            "strength": lambda h: h.joint.min_area, "radius": lambda h: h.location.r_max}
+
+
+def resolve_on_grid(grid, hulls: Sequence, specs: Sequence, *, d: float, a_min: float,
+                    names: Sequence[str] | None = None, shrink: float = SHRINK_FRACTION,
+                    min_step: float | None = None) -> Resolution:
+    """§5.4 on the fabrication grid: :func:`resolve_collisions` with :func:`grid_resolver`.
+
+    ``min_step`` defaults to half a voxel. Exclusion priorities come from
+    ``specs[i].exclude_priority``.
+    """
+    kw = grid_resolver(grid, specs, d=d, a_min=a_min)
+    return resolve_collisions(hulls, make=kw["make_for"](hulls), collide=kw["collide"],
+                              bound=kw["bound"], strength=kw["strength"], radius=kw["radius"],
+                              priority=[getattr(s, "exclude_priority", 0.0) for s in specs],
+                              names=names, shrink=shrink,
+                              min_step=grid.voxel / 2 if min_step is None else min_step)
+
+
+def naive_on_grid(grid, hulls: Sequence, specs: Sequence, *, d: float) -> list[int]:
+    """:func:`naive_resolution` on the fabrication grid (for comparisons)."""
+    kw = grid_resolver(grid, specs, d=d, a_min=0.0)
+    return naive_resolution(hulls, collide=kw["collide"], bound=kw["bound"], strength=kw["strength"],
+                            priority=[getattr(s, "exclude_priority", 0.0) for s in specs])
