@@ -152,7 +152,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     with ``keep_grid`` also the carved grid (otherwise its bricks are freed once
     meshed). Nothing is written to disk here.
     """
-    from .carve import JointHull, ZoneError, carve, joints_collide
+    from .carve import JointHull, ZoneError, carve
     from .extract import extract_mesh
     from .fabrication import build_fabrication_grid
     from .joints import design_joint
@@ -218,17 +218,22 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
                 candidates.append(JointHull.build(grid, loc, j))
             except ZoneError as exc:
                 rejected.append((loc, j, str(exc)))
-        # Naive collision handling until §5.4's resolution lands: keep the strongest
-        # joints first and drop any whose inflated volume overlaps a kept one.
-        candidates.sort(key=lambda h: -h.joint.min_area)
+    # §5.4: shrink colliding joints (centres fixed), exclude one only when a group
+    # cannot be resolved otherwise (sdfjoint.collisions)
+    with timer.stage("collisions"):
+        from .collisions import resolve_on_grid
+
+        child_of = [mesh.link_names[seg.transitions[h.location.transition].child] for h in candidates]
+        resolution = resolve_on_grid(grid, candidates, [settings.joint_spec(c) for c in child_of],
+                                     d=d, a_min=settings.printer.min_area, names=child_of)
+        collision_of = {h.location.transition: o for h, o in zip(candidates, resolution.joints)}
         accepted: list[JointHull] = []
-        for h in candidates:
-            hit = next((k for k in accepted if joints_collide(grid, h, k, inflate=d / 2)), None)
-            if hit is None:
-                accepted.append(h)
+        for h0, h, o in zip(candidates, resolution.hulls, resolution.joints):
+            if h is None:
+                rejected.append((h0.location, h0.joint, o.reason))
             else:
-                other = mesh.link_names[seg.transitions[hit.location.transition].child]
-                rejected.append((h.location, h.joint, f"collides with the stronger joint of {other}"))
+                accepted.append(h)
+        accepted.sort(key=lambda h: -h.joint.min_area)
     for _round in range(len(accepted) + 1):
         with timer.stage("carve"):
             carved = carve(grid, accepted)
@@ -308,8 +313,13 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
                          "thinnest": [{"kind": t.kind, "point": _vec(t.point),
                                        "radius_mm": round(t.radius, 3), "area_mm2": round(t.area, 3),
                                        "axis_points": t.points} for t in thin[:20]]},
-        "joints": [_joint_entry(mesh, seg, h.location, h.joint, True, "") for h in accepted]
-        + [_joint_entry(mesh, seg, loc, j, False, why) for loc, j, why in rejected],
+        "joints": [_joint_entry(mesh, seg, h.location, h.joint, True, "",
+                                collision_of.get(h.location.transition)) for h in accepted]
+        + [_joint_entry(mesh, seg, loc, j, False, why, collision_of.get(loc.transition))
+           for loc, j, why in rejected],
+        "collisions": {"groups": resolution.groups, "shrinks": resolution.shrinks,
+                       "resets": resolution.resets, "excluded": len(resolution.excluded),
+                       "collision_tests": resolution.collision_tests},
         "grid": {"voxel_mm": settings.voxel, **fab_grid_report, **report_grid},
         "output": {"parts": n_parts, "parts_in_grid": carved_parts.count,
                    "crumbs_removed": int(len(crumbs)),
@@ -356,7 +366,8 @@ def _joint_settings_report(settings: CarveSettings) -> dict:
             "joints": {b: s.values() for b, s in settings.joints.items()}}
 
 
-def _joint_entry(mesh, seg, loc, j, accepted: bool, reason: str) -> dict:
+def _joint_entry(mesh, seg, loc, j, accepted: bool, reason: str, collision=None) -> dict:
+    """One joint of the report; ``collision`` is its §5.4 outcome (collisions.JointOutcome)."""
     t = seg.transitions[loc.transition]
     e = {"parent": mesh.link_names[t.parent], "child": mesh.link_names[t.child],
          "type": j.type if j is not None else ("none" if reason == "fused by the joint settings" else None),
@@ -369,4 +380,10 @@ def _joint_entry(mesh, seg, loc, j, accepted: bool, reason: str) -> dict:
                   "h": round(j.h, 4) if math.isfinite(j.h) else None,
                   "areas_mm2": [round(a, 3) if math.isfinite(a) else None for a in j.areas],
                   "min_area_mm2": round(j.min_area, 3)})
+    # §5.4: initial and final r_max, and what the collision resolution did
+    c = collision
+    e.update({"r_max_initial": round(float(c.r_max_initial if c else loc.r_max), 4),
+              "r_max_final": (round(float(c.r_max if c else loc.r_max), 4) if accepted else None),
+              "status": (c.status if c is not None and (accepted or c.status == "excluded") else "rejected"),
+              "group": ("C" + ".".join(str(x) for x in c.group) if c is not None and c.group else None)})
     return e
