@@ -113,7 +113,58 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="also write a joint settings file listing every kept transition's joint with "
                         "its defaults, ready to edit and pass to 'sdfjoint carve --joints'")
     i.add_argument("--debug", action="store_true", help="log details and show tracebacks")
+    _add_verify_tune(sub)
     return p
+
+
+def _add_verify_tune(sub) -> None:
+    """The ``verify`` and ``tune`` subcommands (sdfjoint.verify_files, sdfjoint.tune)."""
+    v = sub.add_parser(
+        "verify", help="re-check a carved print from its files (parts, gaps, range, capture, watertight)",
+        description="Re-run the print checks of 'sdfjoint carve' on the written mesh and its report "
+                    "alone: the mesh is re-voxelised, its parts counted against the report, every part "
+                    "checked watertight and manifold, the gaps between parts measured, and every joint "
+                    "of the report swept through its range and pulled on (capture). Exit status 1 "
+                    "with one line per failed check.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    v.add_argument("mesh", help="the print mesh written by sdfjoint carve (.stl or .3mf)")
+    v.add_argument("--report", default=None,
+                   help="the carve's JSON report (default: MESH with suffix .report.json)")
+    v.add_argument("--voxel", type=float, default=None,
+                   help="voxel edge for re-voxelising the mesh, in mm (default: the carve's)")
+    v.add_argument("--json", default=None, metavar="OUT.json", help="also write the results as JSON")
+    v.add_argument("--quiet", "-q", action="store_true", help="print only failed checks")
+    v.add_argument("--debug", action="store_true", help="log details and show tracebacks")
+
+    from .printers import DEFAULT_PRINTER, PROFILES
+
+    t = sub.add_parser(
+        "tune", help="which voxel sizes are worth using for a character on a printer",
+        description="For a character at a printed height: the voxel sizes worth using, what each "
+                    "resolves (the clearance d needs voxel < d), the geometric error against the input "
+                    "measured at a few coarse voxel sizes (finer ones extrapolated), grid memory and "
+                    "an estimate of the time, and a plot of error and time against voxel size with "
+                    "the printer's resolution marked.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    t.add_argument("input", help="skinned character (glTF, FBX, COLLADA)")
+    t.add_argument("-o", "--output", required=True, metavar="PLOT.png",
+                   help="plot of error and time against voxel size to write (PNG)")
+    t.add_argument("--printer", default=DEFAULT_PRINTER, choices=list(PROFILES),
+                   help="printer profile: clearance d and (for the paper's Objet Connex) resolution")
+    t.add_argument("--dpi", default=None, metavar="XxYxZ",
+                   help="printer resolution in dots per inch, e.g. 600x600x1600 (the Objet Connex 500 "
+                        "of §6); needed for profiles without a known resolution")
+    t.add_argument("--height", type=float, default=150.0,
+                   help="height of the printed character along its up axis, in mm")
+    t.add_argument("--clearance", "-d", type=float, default=None, dest="clearance",
+                   help="minimal distance d between moving parts, in mm (default: the profile's)")
+    t.add_argument("--measure", type=float, nargs="+", default=None, metavar="VOXEL",
+                   help="voxel sizes to measure at, in mm (default: the three coarsest candidates "
+                        "while each takes less than --budget)")
+    t.add_argument("--budget", type=float, default=30.0,
+                   help="skip a measurement estimated to take longer than this, in seconds")
+    t.add_argument("--json", default=None, metavar="OUT.json", help="also write the table as JSON")
+    t.add_argument("--debug", action="store_true", help="log details and show tracebacks")
 
 
 def _version() -> str:
@@ -261,6 +312,63 @@ def _cmd_inspect(args) -> int:
     return 0
 
 
+def _check_out(path, suffix: str, flag: str) -> Path:
+    p = Path(path)
+    if p.suffix.lower() != suffix:
+        raise SettingsError(f"{flag} must end in {suffix}, got '{p.name}'")
+    if not p.parent.exists() and str(p.parent) not in ("", "."):
+        raise SettingsError(f"output folder {p.parent} does not exist")
+    return p
+
+
+def _cmd_verify(args) -> int:
+    from .verify_files import verify_files
+
+    mesh = Path(args.mesh)
+    report = Path(args.report) if args.report else mesh.with_name(mesh.stem + ".report.json")
+    js = _check_out(args.json, ".json", "--json") if args.json else None
+    res = verify_files(mesh, report, voxel=args.voxel)
+    if js:
+        write_bytes_atomic(js, json.dumps(res, indent=2, ensure_ascii=False).encode("utf-8"))
+    if not args.quiet:
+        f = res["files"]
+        print(f"sdfjoint verify {mesh} against {report}: voxel {f['voxel_mm']:g} mm, "
+              f"{f['shells']} surfaces, {res['overall']['parts']} parts "
+              f"(expected {res['overall']['expected_parts']})")
+        print("\n".join(l for l in print_checks_lines(res) if not l.startswith("  error: ")))
+    for line in res["failed"]:
+        print(f"sdfjoint: check failed: {line}", file=sys.stderr)
+    if res["failed"]:
+        print(f"sdfjoint: error: {len(res['failed'])} checks failed", file=sys.stderr)
+        return 1
+    if not args.quiet:
+        print("all checks passed")
+    return 0
+
+
+def _cmd_tune(args) -> int:
+    from .printers import get_printer
+    from .tune import format_table, parse_dpi, plot, printer_dpi, tune
+
+    png = _check_out(args.output, ".png", "--output")
+    js = _check_out(args.json, ".json", "--json") if args.json else None
+    if not Path(args.input).exists():
+        raise SettingsError(f"input file {args.input} does not exist")
+    prof = get_printer(args.printer)
+    dpi = parse_dpi(args.dpi) if args.dpi else printer_dpi(args.printer)
+    d = prof.clearance if args.clearance is None else args.clearance
+    if not (args.budget > 0):
+        raise SettingsError(f"--budget must be > 0 s, got {args.budget:g}")
+    res = tune(args.input, height=args.height, d=d, dpi=dpi, measure_voxels=args.measure,
+               budget_s=args.budget)
+    plot(res, png)
+    if js:
+        write_bytes_atomic(js, json.dumps(res.to_dict(), indent=2).encode("utf-8"))
+    print(format_table(res))
+    print(f"wrote     {png}" + (f", {js}" if js else ""))
+    return 0
+
+
 def summary(rep: dict, out: Path | None, report_path: Path) -> str:
     """One screen of what the carve found and did."""
     s = rep["settings"]
@@ -364,6 +472,10 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_carve(args)
         if args.command == "inspect":
             return _cmd_inspect(args)
+        if args.command == "verify":
+            return _cmd_verify(args)
+        if args.command == "tune":
+            return _cmd_tune(args)
     except SdfjointError as exc:
         print(f"sdfjoint: error: {exc}", file=sys.stderr)
         return 2

@@ -1,0 +1,156 @@
+"""``sdfjoint verify OUT.stl --report OUT.report.json``: the print checks on files alone.
+
+The checks of :mod:`sdfjoint.audit`, re-run from the written mesh and its
+report, with nothing of the carve kept in memory:
+
+1. the mesh is read (STL or 3MF; vertices welded by position) and
+   re-voxelised at the carve's voxel with
+   :func:`sdfjoint.fabrication.build_fabrication_grid` (the six-ray winding
+   number of §3.1 keeps a ball inside its socket's cavity a body of its own);
+2. its connected bodies (:func:`sdfjoint.topology.components`) label the
+   mesh's surfaces into parts (cavity walls join the body they bound), which
+   must be as many as the report expects;
+3. every part must be watertight and manifold; no two parts carved from one
+   input body (the report's part points say which) may come closer than
+   d minus one voxel;
+4. every joint of the report (its centre, frame, type, parameters and a point
+   of its child and of its parent) gets the range sweep and capture of
+   :mod:`sdfjoint._motion_min` on the re-voxelised print.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError, SettingsError
+
+MESH_SUFFIXES = (".stl", ".3mf")
+
+
+def read_print_mesh(path):
+    """The print mesh of an STL or 3MF file (mm), vertices welded by position."""
+    import trimesh
+
+    from .extract import PrintMesh
+
+    p = Path(path)
+    if p.suffix.lower() not in MESH_SUFFIXES:
+        raise SettingsError(f"mesh to verify must end in {' or '.join(MESH_SUFFIXES)}, got '{p.name}'")
+    if not p.is_file():
+        raise SettingsError(f"mesh file {p} does not exist")
+    try:
+        m = trimesh.load(str(p), force="mesh", process=True)
+    except Exception as exc:
+        raise InputError(f"cannot read {p.name} as a mesh: {exc}") from None
+    if not hasattr(m, "faces") or len(m.faces) == 0:
+        raise InputError(f"{p.name} holds no triangles")
+    return PrintMesh(np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64))
+
+
+def read_report(path) -> dict:
+    """The carve's JSON report (SettingsError when missing or not a carve report)."""
+    import json
+
+    p = Path(path)
+    if not p.is_file():
+        raise SettingsError(f"report {p} does not exist (sdfjoint carve writes OUT.report.json "
+                            "beside the mesh; pass --report)")
+    try:
+        rep = json.loads(p.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"report {p.name} is not JSON: {exc}") from None
+    if not isinstance(rep, dict) or "settings" not in rep or "joints" not in rep:
+        raise InputError(f"{p.name} is not an sdfjoint carve report (no settings or joints)")
+    return rep
+
+
+def _joints_of(rep: dict) -> list[dict]:
+    """Joint descriptions (audit.joint_description) of the report; older reports: ball joints."""
+    pc = rep.get("print_checks")
+    if pc and "joints" in pc:
+        return [{k: j[k] for k in ("parent", "child", "type", "center", "normal", "frame",
+                                   "child_point", "parent_point", "params")} for j in pc["joints"]]
+    from .joints import joint_frame
+
+    out = []
+    d = float(rep["settings"]["clearance_mm"])
+    for j in rep["joints"]:
+        if not j.get("accepted") or j.get("type", "ball") != "ball" or j.get("r") is None:
+            continue
+        c, n = np.array(j["center"], float), np.array(j["normal"], float)
+        n = n / np.linalg.norm(n)
+        a, n, f = joint_frame(n)
+        r, r_max = float(j["r"]), float(j.get("r_max_final") or j["r_max"])
+        out.append({"parent": j["parent"], "child": j["child"], "type": "ball", "center": list(c),
+                    "normal": list(n), "frame": {"a": list(a), "n": list(n), "f": list(f)},
+                    "child_point": list(c), "parent_point": list(c - (r + 0.5 * max(r_max - r, 0)) * n),
+                    "params": {"r_max": r_max, "d": d, "r": r, "h": j.get("h"),
+                               "beta": rep["settings"].get("opening_range_deg", 5.0)}})
+    return out
+
+
+def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress=None) -> dict:
+    """Re-run the print checks on ``mesh_path`` with the joints of ``report_path`` (module docstring).
+
+    Returns the ``print_checks`` dict of :func:`sdfjoint.audit.audit_print`
+    (``failed`` lists one line per failed check) plus ``files``.
+    """
+    from ._motion_min import joint_motion
+    from .audit import audit_print
+    from .fabrication import build_fabrication_grid
+    from .topology import components
+
+    rep = read_report(report_path)
+    mesh = read_print_mesh(mesh_path)
+    s = rep["settings"]
+    d = float(s["clearance_mm"])
+    voxel = float(voxel if voxel is not None else s["voxel_mm"])
+    if not (math.isfinite(voxel) and 0 < voxel < d):
+        raise SettingsError(f"--voxel must be > 0 and below d = {d:g} mm, got {voxel:g}")
+    fab = build_fabrication_grid(mesh.vertices, mesh.faces, voxel=voxel,
+                                 band_voxels=float(s.get("band_voxels", 3.0)), progress=progress)
+    grid = fab.grid
+    comps = components(grid)
+    # the mesh's surfaces, labelled by the body they bound
+    labels, n_shells = mesh.face_components()
+    first = np.full(n_shells, -1, dtype=np.int64)
+    first[labels[::-1]] = np.arange(len(labels))[::-1]
+    body = comps.body_of_surface_points(mesh.vertices[mesh.faces[first, 0]])
+    bodies, shell_part = np.unique(body, return_inverse=True)
+    face_part = shell_part.reshape(-1)[labels]
+    n_parts = len(bodies)
+    # which input body each part was carved from: the report's part points
+    part_fab = None
+    rparts = (rep.get("print_checks") or {}).get("parts") or []
+    if rparts and all("point" in p and "fabrication_body" in p for p in rparts):
+        pb = comps.body_of_points(np.array([p["point"] for p in rparts], dtype=np.float64))
+        fab_of = {int(b): int(p["fabrication_body"]) for b, p in zip(pb, rparts) if b >= 0}
+        part_fab = np.array([fab_of.get(int(b), -1 - i) for i, b in enumerate(bodies)], dtype=np.int64)
+    expected = int((rep.get("print_checks") or {}).get("overall", {}).get("expected_parts")
+                   or rep.get("output", {}).get("expected_parts", n_parts))
+    joints = _joints_of(rep)
+    motions = []
+    for j in joints:
+        prm = j["params"]
+        fr = j["frame"]
+        motions.append(joint_motion(
+            grid, comps, center=j["center"], frame=(fr["a"], fr["n"], fr["f"]),
+            child_point=j["child_point"], parent_point=j["parent_point"], r_max=float(prm["r_max"]),
+            d=float(prm.get("d", d)), kind=j.get("type", "ball"),
+            beta=math.radians(float(prm.get("beta", 0.0) or 0.0)),
+            gamma_f=math.radians(float(prm.get("gamma_f", 0.0) or 0.0)),
+            gamma_b=math.radians(float(prm.get("gamma_b", 0.0) or 0.0))))
+    parts_match = bool(n_parts == expected == comps.count and not (bodies < 0).any())
+    out = audit_print(mesh, face_part, comps, [{k: v for k, v in j.items() if k not in ("parent", "child")}
+                                               for j in joints], motions,
+                      d=d, voxel=voxel, parts_match=parts_match, expected_parts=expected,
+                      part_fab=part_fab, names=[(j["parent"], j["child"]) for j in joints])
+    if (bodies < 0).any():
+        out["failed"].insert(0, "parts: a surface of the mesh bounds no solid of the re-voxelised print")
+        out["ok"] = False
+    out["files"] = {"mesh": str(mesh_path), "report": str(report_path), "voxel_mm": voxel,
+                    "shells": int(n_shells), "bodies_in_grid": int(comps.count)}
+    return out
