@@ -392,6 +392,10 @@ def summary(rep: dict, out: Path | None, report_path: Path) -> str:
     js = rep["joints"]
     acc = [j for j in js if j["accepted"]]
     lines.append(f"joints    {len(acc)} built, {len(js) - len(acc)} rejected")
+    col = rep.get("collisions")
+    if col and col["groups"]:
+        lines.append(f"  collisions (§5.4): {col['groups']} groups, {col['shrinks']} shrink steps, "
+                     f"{col['resets']} resets, {col['excluded']} joints excluded")
     if acc:
         lines.append(f"  {'child link':<22} type  {'centre (mm)':<24} r_max    r      h   A_min(mm²)")
     for j in acc:
