@@ -26,6 +26,12 @@ AX, AY, AZ, FX, FY, FZ = range(28, 34)
 HINGE0 = 34
 #: ball-and-socket extensions (elliptical opening etc.): BALLX0 .. BALLX0 + 11
 BALLX0 = 54
+#: BALLX0 block: 1.0 = elliptical range, its semi-axes φa (along a) and φb (along f),
+#: min(φa, φb), and the distance (mm) within which the opening's SDF is computed exactly
+BX_ELLIPTIC, BX_PHIA, BX_PHIB, BX_PHIMIN, BX_EXACT = range(BALLX0, BALLX0 + 5)
+#: beyond this distance from the elliptical opening's surface its SDF is a bound (mm);
+#: must exceed the grid's band and the brick test's reach (band + half a brick diagonal)
+EXACT_WITHIN = 3.0
 #: friction bumps: count, radius r_b, then up to MAX_BUMPS centres (world x, y, z)
 NBUMP = 66
 RBUMP = 67
@@ -82,10 +88,150 @@ def cone_sdf(rho, z, theta):
     return rho * ct - z * st
 
 
+# the hinge's kernel imports zone_lookup and the row layout above; a module reference (not a
+# name) keeps either import order working (_hinge_kernels first or this module first)
+from . import _hinge_kernels as _hk  # noqa: E402
+
+
 @nb.njit(cache=True)
 def hull_sdf_point(prm, zone, x, y, z):
-    """Signed distance to the joint hull (the removed volume), negative inside; by type."""
-    return ball_hull_sdf_point(prm, zone, x, y, z)
+    """Signed distance to the joint hull (the removed volume), negative inside; by type.
+
+    The type's own hull H, then the friction bumps (generic, :func:`bumps_sdf`).
+    """
+    if prm[TYPE] == TYPE_HINGE:
+        hs = _hk.hinge_hull_sdf_point(prm, zone, x, y, z)
+    else:
+        hs = ball_hull_sdf_point(prm, zone, x, y, z)
+    if prm[NBUMP] > 0.5:
+        hs = bumps_sdf(prm, hs, x, y, z)
+    return hs
+
+
+@nb.njit(cache=True, inline="always")
+def bumps_sdf(prm, hs, x, y, z):
+    """Friction bumps (§5.3) applied to a hull's signed distance hs: H' = (H ∪ dimples) \\ bumps.
+
+    Bump i is the sphere B(b_i, r_b) (kept: it stays on the positive part); its
+    dimple B(b_i, r_b + d) is cut from the negative part only: the part of it
+    outside the sphere S(c, |b_i − c|) through the bump's centre, so that the
+    positive part around the bump (inside that sphere: the ball, or a hinge's
+    pin/toroid at its outermost points) keeps its material and the bump stays
+    attached. Gap bump–socket: d.
+    """
+    rb = prm[RBUMP]
+    rd = rb + prm[D]
+    qx = x - prm[CX]
+    qy = y - prm[CY]
+    qz = z - prm[CZ]
+    rx = math.sqrt(qx * qx + qy * qy + qz * qz)
+    dim = 1e30
+    bump = 1e30
+    for i in range(int(prm[NBUMP] + 0.5)):
+        bx = prm[BUMP0 + 3 * i] - prm[CX]
+        by = prm[BUMP0 + 3 * i + 1] - prm[CY]
+        bz = prm[BUMP0 + 3 * i + 2] - prm[CZ]
+        ex = qx - bx
+        ey = qy - by
+        ez = qz - bz
+        dist = math.sqrt(ex * ex + ey * ey + ez * ez)
+        rc = math.sqrt(bx * bx + by * by + bz * bz)
+        dim = min(dim, max(dist - rd, rc - rx))
+        bump = min(bump, dist - rb)
+    return max(min(hs, dim), -bump)
+
+
+@nb.njit(cache=True, inline="always")
+def _ellipse_phi(pa, pb, th):
+    c = math.cos(th)
+    s = math.sin(th)
+    den = math.sqrt((pa * c) ** 2 + (pb * s) ** 2)
+    if den <= 0.0:
+        return 0.0
+    return pa * pb / den
+
+
+@nb.njit(cache=True, inline="always")
+def _boundary_dot(ux, uy, uz, pa, pb, th):
+    """u · b(θ), b(θ) the range's boundary direction at azimuth θ (local x=f, y=a, z=n)."""
+    ph = _ellipse_phi(pa, pb, th)
+    sp = math.sin(ph)
+    return sp * (math.cos(th) * ux + math.sin(th) * uy) + math.cos(ph) * uz
+
+
+@nb.njit(cache=True)
+def elliptic_opening_sdf(prm, lx, ly, lz, rr):
+    """Signed distance to the elliptical opening Ω ⊕ α (a union of cones at c), negative inside.
+
+    (lx, ly, lz) is the point in the local frame (x=f, y=a, z=n), rr its distance
+    from c. With σ the signed angle from its direction to Ω (max of u·b(θ) over
+    the boundary: 32 samples then golden-section search; unimodal outside a
+    convex Ω), the union of the neck cones K_m(α), m ∈ Ω, is at distance
+    R sin(σ − α) (R beyond 90°). σ is bracketed by the tilt minus φmax / φmin;
+    when that bound is already EXACT_WITHIN (mm) from the surface it is returned.
+    """
+    pa = prm[BX_PHIA]
+    pb = prm[BX_PHIB]
+    alpha = prm[ALPHA]
+    phimax = prm[BETA]
+    phimin = prm[BX_PHIMIN]
+    far = prm[BX_EXACT]
+    if rr < 1e-12:
+        return 0.0
+    ux = lx / rr
+    uy = ly / rr
+    uz = lz / rr
+    tilt = math.acos(min(1.0, max(-1.0, uz)))
+    lo = _angle_sdf(rr, tilt - phimax - alpha)
+    if lo >= far:
+        return lo
+    hi = _angle_sdf(rr, tilt - phimin - alpha)
+    if hi <= -far:
+        return hi
+    n = 32
+    best = -2.0
+    bt = 0.0
+    for k in range(n):
+        th = 2.0 * math.pi * k / n
+        dd = _boundary_dot(ux, uy, uz, pa, pb, th)
+        if dd > best:
+            best = dd
+            bt = th
+    a = bt - 2.0 * math.pi / n
+    b = bt + 2.0 * math.pi / n
+    g = 0.3819660112501051
+    x1 = a + g * (b - a)
+    x2 = b - g * (b - a)
+    f1 = _boundary_dot(ux, uy, uz, pa, pb, x1)
+    f2 = _boundary_dot(ux, uy, uz, pa, pb, x2)
+    for _ in range(24):
+        if f1 > f2:
+            b = x2
+            x2 = x1
+            f2 = f1
+            x1 = a + g * (b - a)
+            f1 = _boundary_dot(ux, uy, uz, pa, pb, x1)
+        else:
+            a = x1
+            x1 = x2
+            f1 = f2
+            x2 = b - g * (b - a)
+            f2 = _boundary_dot(ux, uy, uz, pa, pb, x2)
+    best = max(best, f1, f2)
+    ang = math.acos(min(1.0, max(-1.0, best)))
+    if tilt <= _ellipse_phi(pa, pb, math.atan2(uy, ux)):
+        ang = -ang
+    return _angle_sdf(rr, ang - alpha)
+
+
+@nb.njit(cache=True, inline="always")
+def _angle_sdf(rr, x):
+    """Signed distance from a point at distance rr from a cone's apex, at angle x outside it."""
+    if x >= 0.5 * math.pi:
+        return rr
+    if x <= -0.5 * math.pi:
+        return -rr
+    return rr * math.sin(x)
 
 
 @nb.njit(cache=True)
@@ -109,8 +255,15 @@ def ball_hull_sdf_point(prm, zone, x, y, z):
     alpha = prm[ALPHA]
     beta = prm[BETA]
     d = prm[D]
-    # parent keeps {z <= h} minus cavity S(c, r) minus opening cone K(alpha + beta)
-    cav = min(rr - r, cone_sdf(rho, zz, alpha + beta))
+    # parent keeps {z <= h} minus cavity S(c, r) minus the opening: the cone
+    # K(alpha + beta) for a constant range, Omega (+) alpha for an elliptical one
+    if prm[BX_ELLIPTIC] > 0.5:
+        lx = qx * prm[FX] + qy * prm[FY] + qz * prm[FZ]
+        ly = qx * prm[AX] + qy * prm[AY] + qz * prm[AZ]
+        opening = elliptic_opening_sdf(prm, lx, ly, zz, rr)
+    else:
+        opening = cone_sdf(rho, zz, alpha + beta)
+    cav = min(rr - r, opening)
     pk = max(zz - h, -cav)
     # child keeps ball S(c, r') u (K(alpha) eroded by d) u T
     zt0 = (h + d) / math.cos(beta)

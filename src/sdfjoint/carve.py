@@ -16,7 +16,10 @@ solid F (regions as in :mod:`sdfjoint.joints`, joint frame z along n):
 With signed distances (negative inside) ``sdf_H = max(sdf_Z, −sdf_PK, −sdf_CK)``
 and carving is ``F ← max(F, −sdf_H)``, evaluated in numba kernels on the bricks
 that the hull's surface crosses; tiles wholly inside a hull become outside
-tiles. Friction bumps (r_b) are not generated yet.
+tiles. Friction bumps (§5.3): ``H' = (H ∪ dimples) \\ bumps`` with bumps of radius
+r_b on the positive part and dimples of radius r_b + d at the same centres cut
+from the negative part (``_carve_kernels.bumps_sdf``; placement by the joint
+type, e.g. :meth:`sdfjoint.joints.BallSocket.bump_local`).
 
 Joint-joint collisions (§5.4) are overlaps, inside the body, of the joints'
 volumes (hull ∪ inscribed sphere S(c, r_max)) inflated by d/2, tested on the
@@ -75,11 +78,68 @@ class JointHull:
     location: JointLocation
     joint: BallSocket
     zone: Zone
+    #: friction bump centres (k, 3) world; None: the joint's own, unchecked
+    bumps: np.ndarray | None = None
+    #: why bumps were left out (empty when none were)
+    bumps_dropped: str = ""
 
     @classmethod
     def build(cls, grid: SparseGrid, location: JointLocation, joint: BallSocket) -> "JointHull":
-        """Find the joint's zone on the fabrication grid; raises ZoneError when it cannot."""
-        return cls(location, joint, build_zone(grid, location, joint))
+        """Find the joint's zone on the fabrication grid; raises ZoneError when it cannot.
+
+        Friction bumps (§5.3) whose dimple, the sphere of radius r_b + d, would
+        come closer than one voxel to the body's surface are dropped, so no
+        dimple breaks through the print's outer wall; ``bumps_dropped`` says so.
+        """
+        hull = cls(location, joint, build_zone(grid, location, joint))
+        hull.bumps, hull.bumps_dropped = hull._checked_bumps(grid)
+        return hull
+
+    def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The joint frame [a, n, f] (§5.2) of this joint."""
+        from .joints import joint_frame
+
+        return joint_frame(self.location.normal, getattr(self.joint, "frame_rotation", 0.0))
+
+    @property
+    def bump_radius(self) -> float:
+        return float(getattr(self.joint, "bump_radius", 0.0) or 0.0)
+
+    def bump_centres(self) -> np.ndarray:
+        """The friction bumps' centres (k, 3), world mm: checked ones after build()."""
+        if self.bumps is not None:
+            return self.bumps
+        if self.bump_radius <= 0 or not hasattr(self.joint, "bump_centres"):
+            return np.zeros((0, 3))
+        a, n, f = self.frame()
+        return np.asarray(self.joint.bump_centres(self.location.center, a, n, f), dtype=np.float64)
+
+    def _checked_bumps(self, grid: SparseGrid) -> tuple[np.ndarray, str]:
+        b = self.bump_centres()
+        notes = [str(self.joint.extra["bumps_dropped"])] if getattr(self.joint, "extra", {}).get(
+            "bumps_dropped") else []
+        if len(b) > _k.MAX_BUMPS:
+            notes.append(f"{len(b) - _k.MAX_BUMPS} beyond the {_k.MAX_BUMPS} a joint can hold")
+            b = b[:_k.MAX_BUMPS]
+        if len(b):
+            # the dimple grown by one voxel must lie inside the solid: every point of
+            # that sphere (sampled closer than a voxel) inside the fabrication grid
+            reach = self.bump_radius + self.joint.d + grid.voxel
+            m = max(64, int(4 * math.pi * reach * reach / (0.5 * grid.voxel) ** 2))
+            k = np.arange(m) + 0.5
+            zc = 1 - 2 * k / m
+            ph = math.pi * (1 + math.sqrt(5)) * k
+            sph = np.stack([np.sqrt(1 - zc * zc) * np.cos(ph), np.sqrt(1 - zc * zc) * np.sin(ph), zc], 1)
+            vals = grid.sample((b[:, None, :] + reach * sph[None]).reshape(-1, 3)).reshape(len(b), m)
+            ok = (vals < 0).all(axis=1)
+            if not ok.all():
+                notes.append(f"{int((~ok).sum())} of {len(b)}: their dimples would break through the "
+                             "body's surface")
+                b = b[ok]
+        msg = "; ".join(notes)
+        if msg:
+            log.info("joint at %s: friction bumps dropped (%s)", np.round(self.location.center, 2), msg)
+        return b, msg
 
     def params(self) -> np.ndarray:
         """Parameter row for the numba kernels (layout in _carve_kernels).
@@ -106,6 +166,12 @@ class JointHull:
         p[_k.A0], p[_k.B0], p[_k.Z0] = zn.a0, zn.b0, zn.z0
         p[_k.STEP], p[_k.DZ] = zn.step, zn.dz
         j.fill_params(p)
+        b = self.bump_centres()
+        if len(b) and self.bump_radius > 0:
+            b = b[:_k.MAX_BUMPS]
+            p[_k.NBUMP] = len(b)
+            p[_k.RBUMP] = self.bump_radius
+            p[_k.BUMP0:_k.BUMP0 + 3 * len(b)] = b.reshape(-1)
         return p
 
     def aabb(self, margin: float = 0.0) -> tuple[np.ndarray, np.ndarray]:

@@ -1,43 +1,79 @@
 """Ball-and-socket joints whose smallest critical cross-section is maximised (§5.2, eq. 4).
 
-Geometry we generate (joint frame: apex at the centre c, z along the joint's
-orientation n from parent to child, ρ the distance from the axis):
+Geometry we generate
+--------------------
+Joint frame [a, n, f] (:func:`joint_frame`); local coordinates ``x = q·f``,
+``y = q·a``, ``z = q·n`` with q = p − c, ρ the distance from the axis, a
+direction's *tilt* its angle from n and its *azimuth* θ = atan2(y, x) (θ = 0
+along f, 90° along a).
 
-* socket (cavity) sphere S(c, r), ball S(c, r') with r' = r − d (gap d);
-* the parent keeps ``{z <= h}`` minus the cavity and minus the *opening cone*
-  K(α + β) (apex c, half-angle α + β), where cos α = h / r puts the rim of the
-  socket's lip exactly on the plane z = h (Fig. 8) and β is the opening range;
-* the child keeps the ball, the cone K(α) eroded by d (its neck) and the region
-  ``T = {z >= (h + d)/cos β + ρ tan β}`` above the lip.
+* The **range** Ω is the set of child axis directions the user allows: tilt
+  t <= φ(θ) at azimuth θ. The default joint has a constant φ(θ) = β; the
+  elliptical range has semi-axes φb along f and φa along a,
+  ``φ(θ) = φa φb / sqrt((φa cos θ)² + (φb sin θ)²)`` — the polar form of the
+  ellipse through φ(0) = φb and φ(90°) = φa. (The settings' shorthand
+  ``φa sin θ + φb cos θ`` has the same axis values but is negative for half
+  of the directions, so it cannot be an opening angle; we read it as this
+  ellipse.) Twist about the child's own axis is free (§5.2).
+* The **child** keeps the ball S(c, r') (r' = r − d), its neck
+  K(α) ⊖ d (the cone of half-angle α about n, eroded by d) and
+  ``T = {z >= (h + d)/cos φmax + ρ tan φmax}`` above the lip.
+* The **parent** keeps ``{z <= h}`` minus the cavity S(c, r) and minus the
+  *opening* O = Ω ⊕ α, all directions within angle α of Ω (the union of the
+  neck cones of every allowed pose). cos α = h / r puts the cavity's rim on the
+  plane z = h at rest. For constant φ = β, O = K(α + β) (the shipped default).
+  γ(θ) is O's boundary tilt at azimuth θ: α + β for constant ranges, and for
+  the ellipse the geodesic offset of ∂Ω by α, ``cos α b + sin α ν`` (b on ∂Ω,
+  ν its outward normal on the sphere), read off at azimuth θ (Ω is convex, so
+  O is {tilt <= γ(θ)}).
 
-Tilting the child by up to β about c keeps it inside K(α + β) eroded by d and
-above ``z = h + d``, so the gap d holds over the whole range.
+Every allowed pose R keeps the gap d: R(S(c, r')) = S(c, r') is d inside the
+cavity; R(K(α) ⊖ d) = R(K(α)) ⊖ d ⊂ O ⊖ d; R(T) ⊂ {z >= h + d} because T's
+supporting planes are tilted by φmax >= the pose's tilt.
 
-Critical areas of that geometry (derived from it, §5.2 / Fig. 7):
-
-* **A1** — the parent's section through the equator z = 0: the inscribed
-  sphere's disc with the cavity removed, ``π (r_max² − r²)``. Valid while
-  α + β < 90° (a wider opening cuts below the equator; such joints are rejected).
+Critical areas of that geometry (derived from it; §5.2 / Fig. 7, 8)
+--------------------------------------------------------------------
+* **A1** — the parent's section through the equator z = 0: the annulus
+  r <= ρ <= r_max (the inscribed sphere's disc minus the cavity) minus the
+  directions that the opening reaches at tilt 90°:
+  ``A1 = ½ (r_max² − r²) (2π − W)``, W = |{θ : γ(θ) >= 90°}|. This is the
+  paper's "similar reduction of A1" when max φ + α exceeds 90°: the opening is
+  a cone with apex c, so its section by the equator's plane is a union of
+  sectors. For a constant range W is 0 or 2π (the parent is cut through).
 * **A2** — the lip that keeps the ball in: pulling the ball out along n shears
-  the parent along the cylinder of radius r' from the cavity sphere (height
-  s = sqrt(r² − r'²)) up to where the parent ends at that radius, the plane h or
-  the opening cone at height r'/tan(α + β), whichever is lower:
-  ``2π r' max(0, min(h, r'/tan(α + β)) − s)``. This is eq. 6's reduction of the
-  open cylinder ``2π r' (h − s)`` for a constant opening φ(θ) = β, integrated in
-  closed form (the integrand is r' min(h − s, max(0, f)) with
-  f = h − r'/tan(α + β); the paper prints θ r' where r' is meant).
-* **A3** — the child's neck: the narrowest section perpendicular to n of the
-  union ball ∪ eroded cone ∪ T, ``π min_z ρ(z)²`` with
-  ρ(z) = max(sqrt(r'² − z²), z tan α − d / cos α, (z − z_T)/tan β).
+  the parent on the cylinder ρ = r' between the cavity (height
+  s = sqrt(r² − r'²)) and where the parent ends at that radius, the plane h
+  or the opening (height r' cot γ(θ)):
+  ``A2 = ∫ r' max(0, min(h, r' cot γ(θ)) − s) dθ``. This is eq. 6: the open
+  cylinder 2π r' (h − s) minus ∫ min(h − s, max(0, f(θ))) r' dθ with
+  f = h − r' cot γ(θ); the paper prints "θ r' dθ" where r' dθ is meant, calls
+  h − s the cylinder's height s, and writes α + φ(θ) for γ(θ), which is exact
+  only for constant ranges. Constant φ = β integrates in closed form,
+  ``2π r' max(0, min(h, r' cot(α + β)) − s)``.
+* **A3** — the child's neck: the narrowest section perpendicular to n of
+  ball ∪ eroded cone ∪ T, ``π min_z ρ(z)²`` with
+  ρ(z) = max(sqrt(r'² − z²), z tan α − d / cos α, (z − z_T) / tan φmax).
 
-Constraints (eq. 4): r_max > r > d and r − d > h > sqrt(r² − (r − d)²),
-plus α + β < 90°.
+Constraints (eq. 4): r_max > r > d and r − d > h > sqrt(r² − (r − d)²).
+
+Friction bumps (§5.3)
+---------------------
+``bump_count`` spheres of radius r_b centred on the ball's surface, in a ring
+below the equator: at height z = −1.5 (r_b + d), so the dimples (radius
+r_b + d, same centres, cut from the socket wall) keep 0.5 (r_b + d) away from
+the A1 section and from A2's cylinder, sit in the thick base of the socket that
+no range reaches, and stay in contact with the cavity wall in every pose. The
+default count is 6 (``DEFAULT_BUMPS``). A bump whose dimple would meet the
+opening is dropped (the reason lands in ``extra["bumps_dropped"]``); the carve
+also drops bumps whose dimple would break through the body's surface
+(:meth:`sdfjoint.carve.JointHull.build`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from scipy.optimize import minimize
@@ -46,11 +82,131 @@ from .errors import SettingsError
 
 #: Default opening range β of the paper's "default joints" (a few degrees).
 DEFAULT_BETA_DEG = 5.0
+#: Friction bumps in the ring when the joint settings do not say (§5.3).
+DEFAULT_BUMPS = 6
+#: The bumps' ring sits this many dimple radii (r_b + d) below the equator.
+BUMP_DEPTH = 1.5
+#: Samples over θ of the opening's boundary for the elliptical areas.
+N_THETA = 360
+_N_ALPHA = 721
+
+
+class Opening:
+    """A ball-and-socket's range: opening angle φ(θ) about n (radians; module docstring).
+
+    ``Opening(beta, beta)`` is the constant default range; ``Opening(phi_a, phi_b)``
+    the ellipse with semi-axes φb along f (θ = 0) and φa along a (θ = 90°).
+    """
+
+    def __init__(self, phi_a: float, phi_b: float):
+        for name, v in (("phi_a", phi_a), ("phi_b", phi_b)):
+            if not (math.isfinite(v) and 0 <= v < math.pi / 2):
+                raise SettingsError(f"opening angle {name} must be in [0, 90) degrees, "
+                                    f"got {math.degrees(v):g}")
+        if phi_a != phi_b and min(phi_a, phi_b) == 0:
+            raise SettingsError("an elliptical range needs both phi_a and phi_b > 0 degrees "
+                                "(a range in one plane is a hinge's)")
+        self.phi_a = float(phi_a)
+        self.phi_b = float(phi_b)
+
+    @classmethod
+    def constant(cls, beta: float) -> "Opening":
+        return cls(beta, beta)
+
+    @property
+    def is_constant(self) -> bool:
+        return self.phi_a == self.phi_b
+
+    @property
+    def phi_max(self) -> float:
+        return max(self.phi_a, self.phi_b)
+
+    @property
+    def phi_min(self) -> float:
+        return min(self.phi_a, self.phi_b)
+
+    def __repr__(self) -> str:
+        return f"Opening(phi_a={math.degrees(self.phi_a):.2f}°, phi_b={math.degrees(self.phi_b):.2f}°)"
+
+    def phi(self, theta):
+        """φ(θ) (radians) at azimuths θ."""
+        theta = np.asarray(theta, dtype=np.float64)
+        if self.is_constant:
+            return np.full(theta.shape, self.phi_a)
+        a, b = self.phi_a, self.phi_b
+        return a * b / np.sqrt((a * np.cos(theta)) ** 2 + (b * np.sin(theta)) ** 2)
+
+    def boundary(self, theta) -> tuple[np.ndarray, np.ndarray]:
+        """Points b(θ) of ∂Ω and their outward normals ν (local x=f, y=a, z=n), (..., 3) each."""
+        theta = np.asarray(theta, dtype=np.float64)
+        ph = self.phi(theta)
+        b = np.stack([np.sin(ph) * np.cos(theta), np.sin(ph) * np.sin(theta), np.cos(ph)], axis=-1)
+        eps = 1e-6
+        ph1, ph0 = self.phi(theta + eps), self.phi(theta - eps)
+        b1 = np.stack([np.sin(ph1) * np.cos(theta + eps), np.sin(ph1) * np.sin(theta + eps), np.cos(ph1)], -1)
+        b0 = np.stack([np.sin(ph0) * np.cos(theta - eps), np.sin(ph0) * np.sin(theta - eps), np.cos(ph0)], -1)
+        t = b1 - b0
+        nu = np.cross(t, b)
+        norm = np.linalg.norm(nu, axis=-1, keepdims=True)
+        # at the pole (φ = 0) the normal is the meridian's direction
+        mer = np.stack([np.cos(ph) * np.cos(theta), np.cos(ph) * np.sin(theta), -np.sin(ph)], axis=-1)
+        nu = np.where(norm > 1e-12, nu / np.maximum(norm, 1e-300), mer)
+        return b, nu
+
+    def dilated(self, alpha: float, n: int = 2048) -> np.ndarray:
+        """Points of ∂(Ω ⊕ α), the opening's boundary directions, (n, 3) local."""
+        th = (np.arange(n) + 0.5) * 2 * math.pi / n
+        b, nu = self.boundary(th)
+        return math.cos(alpha) * b + math.sin(alpha) * nu
+
+    def gamma(self, alpha: float, theta) -> np.ndarray:
+        """γ(θ): the opening Ω ⊕ α's boundary tilt at azimuths θ (radians)."""
+        theta = np.asarray(theta, dtype=np.float64)
+        if self.is_constant:
+            return np.full(theta.shape, alpha + self.phi_a)
+        e = self.dilated(alpha)
+        t = np.arccos(np.clip(e[:, 2], -1, 1))
+        psi = np.arctan2(e[:, 1], e[:, 0])
+        order = np.argsort(psi)
+        return np.interp(np.mod(theta + math.pi, 2 * math.pi) - math.pi, psi[order], t[order],
+                         period=2 * math.pi)
+
+    @cached_property
+    def _table(self) -> tuple[np.ndarray, np.ndarray]:
+        alphas = np.linspace(0.0, math.pi / 2, _N_ALPHA)
+        th = (np.arange(N_THETA) + 0.5) * 2 * math.pi / N_THETA
+        return alphas, np.stack([self.gamma(a, th) for a in alphas])
+
+    def gamma_samples(self, alpha) -> np.ndarray:
+        """γ at the N_THETA azimuths (i + ½) 2π / N_THETA for α of any shape: (..., N_THETA)."""
+        alpha = np.asarray(alpha, dtype=np.float64)
+        if self.is_constant:
+            return np.broadcast_to((alpha + self.phi_a)[..., None], alpha.shape + (N_THETA,))
+        alphas, tab = self._table
+        f = np.clip(alpha / (alphas[1] - alphas[0]), 0, len(alphas) - 1.000001)
+        j = f.astype(np.int64)
+        w = (f - j)[..., None]
+        return tab[j] * (1 - w) + tab[j + 1] * w
+
+    def angle_to(self, u: np.ndarray) -> np.ndarray:
+        """Signed angle (radians, negative inside) from local unit directions u (..., 3) to Ω."""
+        u = np.asarray(u, dtype=np.float64)
+        th = (np.arange(4096) + 0.5) * 2 * math.pi / 4096
+        b, _ = self.boundary(th)
+        dots = u.reshape(-1, 3) @ b.T
+        ang = np.arccos(np.clip(dots.max(axis=1), -1, 1)).reshape(u.shape[:-1])
+        tilt = np.arccos(np.clip(u[..., 2], -1, 1))
+        inside = tilt <= self.phi(np.arctan2(u[..., 1], u[..., 0]))
+        return np.where(inside, -ang, ang)
 
 
 @dataclass
 class BallSocket:
-    """Optimised ball-and-socket parameters (mm, radians) and their areas (mm²)."""
+    """Optimised ball-and-socket parameters (mm, radians) and their areas (mm²).
+
+    ``beta`` is the largest opening angle φmax (the constant β of default joints);
+    ``opening`` the full range (module docstring).
+    """
 
     r_max: float
     d: float
@@ -64,6 +220,14 @@ class BallSocket:
     extra: dict = field(default_factory=dict)
     #: rotation of the joint frame's a about n (rad), from the user's settings
     frame_rotation: float = 0.0
+    opening: Opening | None = None
+    #: friction bumps (§5.3): radius r_b (mm, 0 = none) and how many in the ring
+    bump_radius: float = 0.0
+    bump_count: int = 0
+
+    def __post_init__(self):
+        if self.opening is None:
+            self.opening = Opening.constant(self.beta)
 
     @property
     def min_area(self) -> float:
@@ -90,6 +254,13 @@ class BallSocket:
         p[_k.ALPHA] = self.alpha
         p[_k.BETA] = self.beta
         p[_k.D] = self.d
+        op = self.opening
+        if not op.is_constant:
+            p[_k.BX_ELLIPTIC] = 1.0
+            p[_k.BX_PHIA] = op.phi_a
+            p[_k.BX_PHIB] = op.phi_b
+            p[_k.BX_PHIMIN] = op.phi_min
+            p[_k.BX_EXACT] = _k.EXACT_WITHIN
 
     def zone_z_lo(self) -> float:
         """Lowest z (joint frame, from c along n) the cut reaches: below the cavity."""
@@ -107,6 +278,126 @@ class BallSocket:
         """A point of the parent part: inside the socket's wall below the cavity."""
         depth = self.r + 0.5 * max(r_max - self.r, 0.0)
         return center - depth * n
+
+    # -- friction bumps and motion (§5.3; used by carve and sdfjoint.motion) ----------
+    def bump_local(self) -> np.ndarray:
+        """Bump centres in the local frame (x=f, y=a, z=n), (k, 3); the ring below the equator.
+
+        Bumps whose dimple would reach into the opening are left out (and named in
+        ``extra["bumps_dropped"]``).
+        """
+        k = int(self.bump_count) if self.bump_radius > 0 else 0
+        if k <= 0 or not math.isfinite(self.r):
+            return np.zeros((0, 3))
+        rp = self.r_ball
+        rd = self.bump_radius + self.d
+        zb = -BUMP_DEPTH * rd
+        if -zb >= rp * math.cos(math.radians(30)):
+            self.extra["bumps_dropped"] = (f"all {k}: the ball (r' = {rp:.2f} mm) is too small for "
+                                           f"bumps of radius {self.bump_radius:g} mm")
+            return np.zeros((0, 3))
+        rho = math.sqrt(rp * rp - zb * zb)
+        th = (np.arange(k) + 0.5) * 2 * math.pi / k
+        pts = np.stack([rho * np.cos(th), rho * np.sin(th), np.full(k, zb)], axis=1)
+        # the dimple must stay clear of the opening Ω ⊕ α (angular radius of the dimple)
+        ang = math.asin(min(1.0, rd / rp))
+        u = pts / rp
+        if self.opening.is_constant:
+            off = np.arccos(np.clip(u[:, 2], -1, 1)) - (self.alpha + self.beta)
+        else:
+            off = self.opening.angle_to(u) - self.alpha
+        ok = off > ang
+        if not ok.all():
+            self.extra["bumps_dropped"] = f"{int((~ok).sum())} of {k}: their dimples would meet the opening"
+        return pts[ok]
+
+    def bump_centres(self, center: np.ndarray, a: np.ndarray, n: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """World centres of the friction bumps (k, 3) for the joint frame [a, n, f] at ``center``."""
+        loc = self.bump_local()
+        M = np.stack([f, a, n], axis=1)
+        return np.asarray(center, dtype=np.float64) + loc @ M.T
+
+    @property
+    def contact_radius(self) -> float:
+        """Distance from c at which the range's limits are met (the cavity's rim), mm."""
+        return self.r
+
+    def range_rotations(self, a: np.ndarray, n: np.ndarray, f: np.ndarray, step: float):
+        """Rotations about c (world frame, ``x' = c + R (x − c)``) inside and just beyond the range.
+
+        ``inside`` (M, 3, 3): child axis directions sampled over θ and over the
+        opening angle 0 .. φ(θ) every ``step`` (rad), each with a twist about the
+        child's axis (free for a ball). ``beyond`` (K, 3, 3): the axis moved
+        outward across ∂Ω, along its normal, by d / r (the clearance d, used up
+        at the cavity's rim) plus one ``step``.
+        """
+        op = self.opening
+        m = int(min(24, max(8, math.ceil(2 * math.pi * math.sin(max(op.phi_max, 1e-3)) / step))))
+        th = np.arange(m) * 2 * math.pi / m
+        b, nu = op.boundary(th)
+        ph = op.phi(th)
+        inside = [np.eye(3), _rot_axis(np.array([0, 0, 1.0]), 0.5 * math.pi)]
+        golden = math.pi * (3 - math.sqrt(5))
+        idx = 0
+        for t, p_t in zip(th, ph):
+            kk = max(1, int(math.ceil(p_t / step)))
+            for k in range(1, kk + 1):
+                tilt = p_t * k / kk
+                axis = np.array([math.sin(tilt) * math.cos(t), math.sin(tilt) * math.sin(t), math.cos(tilt)])
+                idx += 1
+                inside.append(_rot_to(axis) @ _rot_axis(np.array([0, 0, 1.0]), golden * idx))
+        eps = self.d / self.contact_radius + step
+        beyond = []
+        for bb, nn in zip(b, nu):
+            axis = math.cos(eps) * bb + math.sin(eps) * nn
+            beyond.append(_rot_to(axis / np.linalg.norm(axis)))
+        M = np.stack([f, a, n], axis=1)
+        to_world = lambda R: np.einsum("ij,njk,lk->nil", M, np.asarray(R), M)  # noqa: E731
+        return to_world(inside), to_world(beyond)
+
+    def capture_play(self, w: np.ndarray, a: np.ndarray, n: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """How far (mm) the ball can translate along world unit directions w (k, 3) before it meets the socket.
+
+        d where w points at the cavity wall; through the opening, the first contact
+        with the rim (the cavity sphere's intersection with ∂(Ω ⊕ α)) of a ball
+        S(t w, r'): ``t = p·w − sqrt(r'² − r² + (p·w)²)`` minimised over rim points p.
+        """
+        w = np.asarray(w, dtype=np.float64).reshape(-1, 3)
+        M = np.stack([f, a, n], axis=1)
+        wl = w @ M
+        r, rp = self.r, self.r_ball
+        if self.opening.is_constant:
+            ang = np.arccos(np.clip(wl[:, 2], -1, 1)) - self.beta
+            ring_t = np.arange(1024) * 2 * math.pi / 1024
+            g = self.alpha + self.beta
+            rim = np.stack([np.sin(g) * np.cos(ring_t), np.sin(g) * np.sin(ring_t),
+                            np.full_like(ring_t, math.cos(g))], axis=1)
+        else:
+            ang = self.opening.angle_to(wl)
+            rim = self.opening.dilated(self.alpha, 1024)
+        rim = r * rim
+        pw = wl @ rim.T
+        disc = rp * rp - r * r + pw * pw
+        t = np.where((disc >= 0) & (pw > 0), pw - np.sqrt(np.maximum(disc, 0)), np.inf)
+        through = ang < self.alpha
+        return np.where(through, np.minimum(t.min(axis=1), np.inf), self.d)
+
+
+def _rot_axis(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rotation matrix about a unit axis (Rodrigues)."""
+    x, y, z = axis / np.linalg.norm(axis)
+    K = np.array([[0, -z, y], [z, 0, -x], [-y, x, 0]])
+    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+
+
+def _rot_to(m: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking the local axis (0, 0, 1) to the unit vector m."""
+    z = np.array([0.0, 0.0, 1.0])
+    ax = np.cross(z, m)
+    s = np.linalg.norm(ax)
+    if s < 1e-12:
+        return np.eye(3)
+    return _rot_axis(ax / s, math.atan2(s, float(m[2])))
 
 
 def joint_frame(n: np.ndarray, rotation: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -127,20 +418,36 @@ def joint_frame(n: np.ndarray, rotation: float = 0.0) -> tuple[np.ndarray, np.nd
     return a, n, f
 
 
-def design_joint(spec, r_max: float, d: float, *, a_min: float):
+def design_joint(spec, r_max: float, d: float, *, a_min: float, bump_radius: float | None = None):
     """The joint the user's :class:`~sdfjoint.settings.JointSpec` asks for, optimised at r_max.
 
-    Ball-and-socket (eq. 4) or hinge (eq. 5); the result has ``feasible`` and
-    ``reason`` like :func:`optimize_ball_socket`. ``spec.type == "none"`` is the
-    caller's business (no joint).
+    Ball-and-socket (eq. 4; elliptical range when ``spec.phi_a_deg`` and
+    ``spec.phi_b_deg`` are both set, else the constant ``spec.beta_deg``) or hinge
+    (eq. 5); the result has ``feasible`` and ``reason`` like
+    :func:`optimize_ball_socket`. ``bump_radius`` is the printer's r_b (None: no
+    friction bumps); ``spec.bumps`` their count (None: ``DEFAULT_BUMPS``, 0: none).
+    ``spec.type == "none"`` is the caller's business (no joint).
     """
+    nb = DEFAULT_BUMPS if getattr(spec, "bumps", None) is None else int(spec.bumps)
+    if nb < 0:
+        raise SettingsError(f"bumps must be >= 0, got {nb}")
+    rb = float(bump_radius) if bump_radius else 0.0
     if spec.type == "hinge":
         from .hinge import optimize_hinge
 
         j = optimize_hinge(r_max, d, gamma_f=math.radians(spec.gamma_f_deg),
                            gamma_b=math.radians(spec.gamma_b_deg), a_min=a_min)
+        if rb > 0 and hasattr(j, "bump_radius"):
+            j.bump_radius, j.bump_count = rb, nb
     elif spec.type == "ball":
-        j = optimize_ball_socket(r_max, d, beta=math.radians(spec.beta_deg), a_min=a_min)
+        pa, pb = getattr(spec, "phi_a_deg", None), getattr(spec, "phi_b_deg", None)
+        if (pa is None) != (pb is None):
+            raise SettingsError("an elliptical range needs both phi_a_deg and phi_b_deg")
+        kw = {}
+        if pa is not None:
+            kw = dict(phi_a=math.radians(pa), phi_b=math.radians(pb))
+        j = optimize_ball_socket(r_max, d, beta=math.radians(spec.beta_deg), a_min=a_min,
+                                 bump_radius=rb, bumps=nb, **kw)
     else:
         raise SettingsError(f"joint type must be ball or hinge here, got '{spec.type}'")
     j.frame_rotation = math.radians(spec.frame_rotation_deg)
@@ -172,91 +479,148 @@ def _neck_radius(r, h, d, beta, n=257):
     return np.where(disconnected, 0.0, rho_cross)
 
 
-def ball_socket_areas(r, h, r_max: float, d: float, beta: float):
+def _positive_measure(g: np.ndarray, dth: float) -> np.ndarray:
+    """|{θ : g(θ) >= 0}| for periodic samples g (..., N), g linear between samples."""
+    g1 = np.roll(g, -1, axis=-1)
+    both = (g >= 0) & (g1 >= 0)
+    mixed = (g >= 0) != (g1 >= 0)
+    pos = np.where(g >= 0, g, g1)
+    frac = np.where(mixed, np.abs(pos) / np.maximum(np.abs(g) + np.abs(g1), 1e-300), 0.0)
+    return dth * (both.sum(axis=-1) + frac.sum(axis=-1))
+
+
+def ball_socket_areas(r, h, r_max: float, d: float, beta: float, *, opening: Opening | None = None):
     """Critical areas (A1, A2, A3) in mm² of the generated ball-and-socket (module docstring).
 
     ``r`` and ``h`` may be arrays (broadcast). Infeasible parameter pairs give NaN.
+    ``opening`` (default: the constant ``beta``) is the range; ``beta`` is then
+    ignored in favour of ``opening.phi_max``.
     """
+    op = opening if opening is not None else Opening.constant(beta)
     r = np.asarray(r, dtype=np.float64)
     h = np.asarray(h, dtype=np.float64)
+    r, h = np.broadcast_arrays(r, h)
     rp = r - d
     s = np.sqrt(np.maximum(r * r - rp * rp, 0.0))
     ok = (r < r_max) & (r > d) & (h < rp) & (h > s)
     with np.errstate(invalid="ignore", divide="ignore"):
         alpha = np.arccos(np.clip(h / r, -1.0, 1.0))
-        ok &= alpha + beta < math.pi / 2
-        a1 = math.pi * (r_max * r_max - r * r)
-        top = np.minimum(h, rp / np.tan(alpha + beta))
-        a2 = 2.0 * math.pi * rp * np.maximum(0.0, top - s)
-        a3 = math.pi * _neck_radius(r, h, d, beta) ** 2
+        ring = 0.5 * (r_max * r_max - r * r)
+        if op.is_constant:
+            g = alpha + op.phi_a
+            a1 = np.where(g >= 0.5 * math.pi, 0.0, 2 * math.pi * ring)
+            top = np.where(g >= 0.5 * math.pi, -1.0, np.minimum(h, rp / np.tan(g)))
+            a2 = 2.0 * math.pi * rp * np.maximum(0.0, top - s)
+        else:
+            a1 = np.empty(r.shape)
+            a2 = np.empty(r.shape)
+            dth = 2 * math.pi / N_THETA
+            fa, fr, fh, frp, fs = (x.reshape(-1) for x in (alpha, r, h, rp, s))
+            o1, o2 = a1.reshape(-1), a2.reshape(-1)
+            for i in range(0, fa.size, 4096):
+                sl = slice(i, i + 4096)
+                gam = op.gamma_samples(fa[sl])
+                W = _positive_measure(gam - 0.5 * math.pi, dth)
+                o1[sl] = 0.5 * (r_max * r_max - fr[sl] ** 2) * (2 * math.pi - W)
+                cot = np.cos(gam) / np.maximum(np.sin(gam), 1e-300)
+                top = np.minimum(fh[sl, None], frp[sl, None] * cot)
+                o2[sl] = frp[sl] * dth * np.maximum(0.0, top - fs[sl, None]).sum(axis=-1)
+        a3 = math.pi * _neck_radius(r, h, d, op.phi_max) ** 2
     nan = np.nan
     return (np.where(ok, a1, nan), np.where(ok, a2, nan), np.where(ok, a3, nan))
 
 
-def _min_area_uv(u, v, r_max, d, beta):
-    """min(A1, A2, A3) at normalised coordinates u, v in (0, 1) (0 where infeasible)."""
+def _uv_to_rh(u, v, r_max, d):
     r = d + u * (r_max - d)
     rp = r - d
     s = np.sqrt(np.maximum(r * r - rp * rp, 0.0))
-    h = s + v * (rp - s)
-    a = ball_socket_areas(r, h, r_max, d, beta)
+    return r, s + v * (rp - s)
+
+
+def _areas_uv(u, v, r_max, d, op):
+    r, h = _uv_to_rh(u, v, r_max, d)
+    return ball_socket_areas(r, h, r_max, d, op.phi_max, opening=op), r, h
+
+
+def _min_area_uv(u, v, r_max, d, op):
+    """min(A1, A2, A3) at normalised coordinates u, v in (0, 1) (0 where infeasible)."""
+    a, r, h = _areas_uv(u, v, r_max, d, op)
     m = np.fmin(np.fmin(a[0], a[1]), a[2])
     return np.where(np.isnan(m), 0.0, m), r, h
 
 
 def optimize_ball_socket(r_max: float, d: float, *, beta: float = math.radians(DEFAULT_BETA_DEG),
-                         a_min: float = 10.0) -> BallSocket:
-    """Maximise min(A1, A2, A3) over (r, h) (eq. 4).
+                         a_min: float = 10.0, phi_a: float | None = None, phi_b: float | None = None,
+                         bump_radius: float = 0.0, bumps: int = DEFAULT_BUMPS) -> BallSocket:
+    """Maximise min(A1, A2, A3) over (r, h) (eq. 4), areas and reductions recomputed each step.
 
-    Max-min of three areas over two parameters: a coarse grid over the feasible
-    box (normalised so that every constraint is a box bound), zoomed in around
-    the best cell a few times, then polished with Nelder–Mead on −min A_i.
-    The joint is rejected (``feasible=False``) when no feasible (r, h) has a
-    positive minimal area, or when that area is below ``a_min`` (§4).
+    The feasible set is normalised to the unit square (u, v) so that every
+    constraint of eq. 4 is a box bound. A coarse 32×32 grid finds the basin;
+    then the max-min problem in epigraph form, max t s.t. A_i(u, v) >= t, is
+    solved with SLSQP, and Nelder–Mead on −min A_i polishes (the areas have
+    kinks where the active section changes). The joint is rejected
+    (``feasible=False``) when no feasible (r, h) has a positive minimal area, or
+    when that area is below ``a_min`` (§4). ``phi_a``/``phi_b`` (radians, both
+    or neither) make the range elliptical; otherwise it is the constant ``beta``.
     """
     if not (d > 0 and math.isfinite(d)):
         raise SettingsError(f"clearance d must be > 0 mm, got {d}")
-    if not (0 <= beta < math.pi / 2):
-        raise SettingsError(f"opening range must be in [0, 90) degrees, got {math.degrees(beta)}")
-    j = BallSocket(r_max=float(r_max), d=float(d), beta=float(beta))
+    if phi_a is None and phi_b is None:
+        if not (0 <= beta < math.pi / 2):
+            raise SettingsError(f"opening range must be in [0, 90) degrees, got {math.degrees(beta)}")
+        op = Opening.constant(beta)
+    elif phi_a is None or phi_b is None:
+        raise SettingsError("an elliptical range needs both phi_a and phi_b")
+    else:
+        op = Opening(phi_a, phi_b)
+    if bump_radius < 0 or not math.isfinite(bump_radius):
+        raise SettingsError(f"bump radius r_b must be >= 0 mm, got {bump_radius}")
+    j = BallSocket(r_max=float(r_max), d=float(d), beta=op.phi_max, opening=op,
+                   bump_radius=float(bump_radius), bump_count=int(bumps) if bump_radius > 0 else 0)
     if not (r_max > d):
         j.reason = f"infeasible: r_max = {r_max:.3f} mm is not larger than d = {d:.3f} mm"
         return j
-    lo = np.array([0.0, 0.0])
-    hi = np.array([1.0, 1.0])
-    best = (0.0, 0.5, 0.5)
-    n = 48
-    for _ in range(6):
-        us = np.linspace(lo[0], hi[0], n)
-        vs = np.linspace(lo[1], hi[1], n)
-        U, Vv = np.meshgrid(us, vs, indexing="ij")
-        M, _, _ = _min_area_uv(U, Vv, r_max, d, beta)
-        i, k = np.unravel_index(int(np.argmax(M)), M.shape)
-        if M[i, k] > best[0]:
-            best = (float(M[i, k]), float(us[i]), float(vs[k]))
-        du = (hi[0] - lo[0]) / (n - 1) * 3
-        dv = (hi[1] - lo[1]) / (n - 1) * 3
-        lo = np.maximum([best[1] - du, best[2] - dv], 0.0)
-        hi = np.minimum([best[1] + du, best[2] + dv], 1.0)
+    n = 32
+    us = (np.arange(n) + 0.5) / n
+    U, V = np.meshgrid(us, us, indexing="ij")
+    M, _, _ = _min_area_uv(U, V, r_max, d, op)
+    i, k = np.unravel_index(int(np.argmax(M)), M.shape)
+    best = (float(M[i, k]), float(us[i]), float(us[k]))
     if best[0] <= 0:
         j.reason = (f"infeasible: no socket radius r and lip height h satisfy the constraints "
-                    f"for r_max = {r_max:.3f} mm, d = {d:.3f} mm, range {math.degrees(beta):.1f}°")
+                    f"for r_max = {r_max:.3f} mm, d = {d:.3f} mm, range {op!r}")
         return j
+    scale = best[0]
 
-    def neg(x):
-        m, _, _ = _min_area_uv(np.clip(x[0], 0, 1), np.clip(x[1], 0, 1), r_max, d, beta)
-        return -float(m)
+    def min_at(x):
+        m, _, _ = _min_area_uv(np.clip(x[0], 0, 1), np.clip(x[1], 0, 1), r_max, d, op)
+        return float(m)
 
-    res = minimize(neg, x0=[best[1], best[2]], method="Nelder-Mead",
-                   options={"xatol": 1e-10, "fatol": 1e-12, "maxiter": 400})
-    u, v = (float(np.clip(res.x[0], 0, 1)), float(np.clip(res.x[1], 0, 1)))
-    if -res.fun < best[0]:
-        u, v = best[1], best[2]
-    m, r, h = _min_area_uv(np.array(u), np.array(v), r_max, d, beta)
+    def cons(x):
+        a, _, _ = _areas_uv(np.clip(x[0], 0, 1), np.clip(x[1], 0, 1), r_max, d, op)
+        return np.nan_to_num(np.array([float(ai) for ai in a]), nan=0.0) / scale - x[2]
+
+    cands = [best]
+    res = minimize(lambda x: -x[2], x0=[best[1], best[2], 1.0], method="SLSQP",
+                   bounds=[(1e-6, 1 - 1e-6), (1e-6, 1 - 1e-6), (0, None)],
+                   constraints=[{"type": "ineq", "fun": cons}],
+                   options={"ftol": 1e-12, "maxiter": 200})
+    if res.x is not None:
+        cands.append((min_at(res.x), float(res.x[0]), float(res.x[1])))
+    x0 = max(cands)[1:]
+    res = minimize(lambda x: -min_at(x), x0=list(x0), method="Nelder-Mead",
+                   options={"xatol": 1e-10, "fatol": 1e-12 * scale, "maxiter": 600,
+                            "initial_simplex": [x0, (x0[0] + 0.02, x0[1]), (x0[0], x0[1] + 0.02)]})
+    cands.append((min_at(res.x), float(np.clip(res.x[0], 0, 1)), float(np.clip(res.x[1], 0, 1))))
+    _, u, v = max(cands)
+    r, h = _uv_to_rh(np.array(u), np.array(v), r_max, d)
     j.r, j.h = float(r), float(h)
-    j.areas = tuple(float(a) for a in ball_socket_areas(j.r, j.h, r_max, d, beta))  # type: ignore[assignment]
+    j.areas = tuple(float(a) for a in ball_socket_areas(j.r, j.h, r_max, d, op.phi_max,  # type: ignore[assignment]
+                                                        opening=op))
     j.feasible = True
     if j.min_area < a_min:
         j.reason = f"too weak: minimal critical area {j.min_area:.2f} mm² < A_min = {a_min:g} mm²"
         j.feasible = False
+    if j.bump_count:
+        j.extra["bumps"] = int(len(j.bump_local()))
     return j
