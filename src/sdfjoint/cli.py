@@ -114,6 +114,7 @@ def _build_parser() -> argparse.ArgumentParser:
                         "its defaults, ready to edit and pass to 'sdfjoint carve --joints'")
     i.add_argument("--debug", action="store_true", help="log details and show tracebacks")
     _add_verify_tune(sub)
+    _add_calibrate(sub)
     return p
 
 
@@ -165,6 +166,72 @@ def _add_verify_tune(sub) -> None:
                    help="skip a measurement estimated to take longer than this, in seconds")
     t.add_argument("--json", default=None, metavar="OUT.json", help="also write the table as JSON")
     t.add_argument("--debug", action="store_true", help="log details and show tracebacks")
+
+
+def _add_calibrate(sub) -> None:
+    """The ``calibrate`` subcommand (sdfjoint.calibrate, §6)."""
+    from .printers import DEFAULT_PRINTER, PROFILES
+
+    k = sub.add_parser(
+        "calibrate", help="a calibration plate to find your printer's clearance d and A_min (§6)",
+        description="Carve single-transition cylinders with ball-and-sockets (and hinges, where built) over a "
+                    "range of clearances d and radii, lay them out on one plate with a label tile in front "
+                    "of each, and write the plate plus a legend (JSON and CSV: each specimen's label, "
+                    "position, d, radius, joint type and minimal critical area). Print it and move every "
+                    "joint: the smallest d whose joints all move is your printer's d, the smallest minimal "
+                    "critical area that does not break is its A_min (carve --clearance D --min-area A).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    k.add_argument("-o", "--output", required=True, metavar="PLATE.stl",
+                   help="plate to write: .stl or .3mf (one object per part), in mm")
+    k.add_argument("--printer", default=DEFAULT_PRINTER, choices=list(PROFILES),
+                   help="profile whose d and A_min the default clearances and radii bracket")
+    k.add_argument("--clearances", default=None, metavar="D,D,...",
+                   help="clearances d to print, in mm (default: the profile's d × 2/3, 1, 4/3)")
+    k.add_argument("--radii", default=None, metavar="R,R,...",
+                   help="cylinder radii, in mm (default: those whose ball-and-socket at the profile's d "
+                        "has a minimal critical area of A_min × 1/2, 1, 2)")
+    k.add_argument("--types", default=None, metavar="ball,hinge",
+                   help="joint types to print (default: ball and hinge, ball alone where hinges are not built)")
+    k.add_argument("--range", type=float, default=5.0, dest="opening_range",
+                   help="opening range β of the ball-and-sockets, in degrees")
+    k.add_argument("--voxel", type=float, default=None,
+                   help="voxel edge in mm (default: the smallest clearance / 2)")
+    k.add_argument("--legend", default=None, metavar="LEGEND.json",
+                   help="legend to write (default: PLATE's stem + .legend.json; a .csv is written beside it)")
+    k.add_argument("--no-labels", action="store_true", help="leave out the raised label tiles")
+    k.add_argument("--quiet", "-q", action="store_true", help="print only errors")
+    k.add_argument("--progress", choices=("auto", "always", "never"), default="auto",
+                   help="show each specimen on stderr as it is carved (auto: when stderr is a terminal)")
+    k.add_argument("--debug", action="store_true", help="log details and show tracebacks")
+
+
+def _cmd_calibrate(args) -> int:
+    from .calibrate import build_plate, legend_text, write_plate
+    from .printers import get_printer
+    from .settings import hinge_available
+
+    out = Path(args.output)
+    if out.suffix.lower() not in OUTPUT_SUFFIXES:
+        raise SettingsError(f"--output must end in {' or '.join(OUTPUT_SUFFIXES)}, got '{out.name}'")
+    legend = Path(args.legend) if args.legend else None
+    if legend is not None and legend.suffix.lower() != ".json":
+        raise SettingsError(f"--legend must end in .json, got '{legend.name}'")
+    for path in [out] + ([legend] if legend else []):
+        if not path.parent.exists() and str(path.parent) not in ("", "."):
+            raise SettingsError(f"output folder {path.parent} does not exist")
+    types = args.types if args.types else (("ball", "hinge") if hinge_available() else ("ball",))
+    show = {"always": True, "never": False}.get(args.progress, sys.stderr.isatty())
+    progress = _Progress(show and not args.quiet)
+    plate = build_plate(get_printer(args.printer), clearances=args.clearances, radii=args.radii, types=types,
+                        voxel=args.voxel, beta_deg=args.opening_range, labels=not args.no_labels,
+                        progress=progress)
+    mesh_path, lj, lc = write_plate(plate, out, legend=legend)
+    if not args.quiet:
+        print(legend_text(plate))
+        if not args.types and not hinge_available():
+            print("note      hinges are not built yet: ball-and-sockets only")
+        print(f"wrote     {mesh_path}, {lj}, {lc}")
+    return 0
 
 
 def _version() -> str:
@@ -480,6 +547,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_verify(args)
         if args.command == "tune":
             return _cmd_tune(args)
+        if args.command == "calibrate":
+            return _cmd_calibrate(args)
     except SdfjointError as exc:
         print(f"sdfjoint: error: {exc}", file=sys.stderr)
         return 2
