@@ -244,6 +244,31 @@ def test_analytic_tail_is_deterministic_and_beats_naive():
     assert all(o.min_area >= A_MIN for o in one.joints if o.status != "excluded")
 
 
+def analytic_chain(rs, gap):
+    xs = np.cumsum([0.0] + [gap] * (len(rs) - 1))
+    return [BallHull((x, 0, 0), r, rim=0.0) for x, r in zip(xs, rs)]
+
+
+def test_exclusions_in_a_chain_readmit_a_joint_that_fits_again():
+    """7 mm apart no two neighbours fit (2 × 3.45 + d > 7 at A_min): the paper's heuristic
+    drops the tip, then the middle; the tip, 14 mm from the base, is put back afterwards."""
+    hulls = analytic_chain([4.0, 3.8, 3.6], 7.0)
+    res = resolve_balls(hulls)
+    assert [e[2] for e in res.events if e[0] == "exclude"] == [2, 1] and res.resets == 2
+    assert res.excluded == [1] and res.joints[2].status == "readmitted"
+    assert res.joints[2].r_max == res.joints[2].r_max_initial
+    naive = naive_resolution(hulls, collide=ball_collide, bound=ball_bound,
+                             strength=lambda h: h.joint.min_area)
+    assert res.kept == naive == [0, 2]
+
+
+def test_equally_weak_chain_excludes_the_middle_joint():
+    hulls = analytic_chain([3.8, 3.8, 3.8], 7.0)
+    res = resolve_balls(hulls)
+    assert res.excluded == [1] and res.kept == [0, 2]
+    assert [e[2] for e in res.events if e[0] == "exclude"] == [1]
+
+
 @pytest.mark.parametrize("kw", [{"shrink": 0.0}, {"shrink": 1.0}, {"min_step": 0.0},
                                 {"priority": [0.0]}])
 def test_bad_arguments_raise(kw):

@@ -49,9 +49,16 @@ collisions are never merged into a group (that could cycle, §5.4). The process
 is deterministic: a LIFO stack, groups ordered by their smallest member, and
 every choice broken by the joint's index.
 
-A final check tests all pairs of kept hulls again (a hull that grows when its
-r_max shrinks could, in principle, reach one that was no longer checked); a
-pair that still collides loses its weaker joint, and a warning is logged.
+Two steps after the stack is empty go beyond the paper. A final check tests
+all pairs of kept hulls again (a hull that grows when its r_max shrinks could,
+in principle, reach one that was no longer checked); a pair that still collides
+loses its weaker joint, and a warning is logged. Then every excluded joint is
+tried again, strongest first, at its initial r_max and shrinking down to
+infeasibility, against the final hulls (which stay as they are): one that
+collides with none is *re-admitted*. Exclusions follow the paper's heuristic
+(the weakest member), which in a chain can drop an end joint and later its
+neighbour too, after which the first would have fitted; re-admission keeps it.
+Both steps are finite (one try per joint, each shrink at least ``min_step``).
 """
 
 from __future__ import annotations
@@ -81,7 +88,8 @@ class JointOutcome:
     """What the resolution did to one joint (mm, mm²).
 
     ``status`` is ``"free"`` (never in a collision), ``"resolved"`` (in a
-    collision group and kept, r_max possibly reduced) or ``"excluded"``.
+    collision group and kept, r_max possibly reduced), ``"excluded"``, or
+    ``"readmitted"`` (excluded, then put back once the resolution was done).
     ``group`` is the history of the collision group the joint was in (the
     original group ``(k,)`` for kept joints, the group at the time of exclusion
     for excluded ones; None for free joints).
@@ -112,7 +120,7 @@ class Resolution:
     resets: int = 0
     collision_tests: int = 0
     #: (event, group history, joint, detail) in order: "shrink", "resolved", "split",
-    #: "complete", "infeasible", "outside", "exclude", "reset"
+    #: "complete", "infeasible", "outside", "exclude", "reset", "readmit"
     events: list[tuple] = field(default_factory=list)
 
     @property
@@ -311,7 +319,7 @@ def resolve_collisions(hulls: Sequence[Hull], *, make: Make, collide: Callable[[
                 res.events.append(("complete", hist, None, None))
             continue
         # unresolvable without an exclusion: drop one member, reset the original group
-        e = min(members, key=lambda i: (-prio[i], a0[i], i))
+        e = _to_exclude(members, prio, a0, lambda i: sum(hit(i, t) for t in members if t != i))
         active[e] = False
         cur[e] = None
         why = ("its exclusion priority is the highest in the group" if prio[e] > min(prio[i] for i in members)
@@ -343,11 +351,48 @@ def resolve_collisions(hulls: Sequence[Hull], *, make: Make, collide: Callable[[
         out[e].status = "excluded"
         out[e].reason = f"still collides with {name(o)} after the resolution (safety check)"
         res.events.append(("exclude", out[e].group, e, "final check"))
+    # re-admission (module docstring): an excluded joint that now fits is put back
+    for e in sorted((i for i in range(n) if not active[i]), key=lambda i: (prio[i], -a0[i], i)):
+        h, re, why = init[e], r0[e], ""
+        others = [t for t in range(n) if active[t]]
+        while h is not None:
+            cur[e], r[e] = h, re
+            if not any(hit(e, t) for t in others):
+                break
+            re, h, why = _shrink(make, e, re, shrink, min_step)
+        if h is None:
+            cur[e] = None
+            continue
+        active[e] = True
+        area[e] = float(strength(h))
+        out[e].status = "readmitted"
+        out[e].reason = f"{out[e].reason}; re-admitted at r_max = {re:.3f} mm: it no longer collides"
+        res.events.append(("readmit", out[e].group, e, re))
+    res.hulls = cur
     for i in range(n):
         if active[i]:
             out[i].r_max, out[i].min_area = r[i], area[i]
     res.collision_tests = col.tests
     return res
+
+
+#: Initial minimal areas within this fraction of the weakest count as equally weak.
+WEAK_TIE = 0.01
+
+
+def _to_exclude(members, prio, a0, degree) -> int:
+    """The group member to exclude (§5.4): highest priority, then weakest after initialisation.
+
+    The paper does not say how ties are broken; joints within ``WEAK_TIE`` of
+    the weakest count as tied, and of those the one with the most collisions
+    in the group goes (in a chain of equal joints the middle one, whose
+    exclusion resolves two collisions), then the lower index.
+    """
+    top = max(prio[i] for i in members)
+    cand = [i for i in members if prio[i] == top]
+    weakest = min(a0[i] for i in cand)
+    tied = [i for i in cand if a0[i] <= weakest + WEAK_TIE * abs(weakest)]
+    return max(tied, key=lambda i: (degree(i), -i))
 
 
 def _shrink(make: Make, i: int, r: float, shrink: float, min_step: float):
