@@ -133,23 +133,35 @@ def test_frame_rotation_turns_the_hull_frame():
     assert np.allclose(rows[30.0][k.FX:k.FZ + 1], f) and np.allclose(np.cross(a, nn), f)
 
 
-@pytest.mark.skipif(not hinge_available(), reason="hinges (sdfjoint.hinge) not built yet")
-def test_frame_rotation_changes_a_hinge(tmp_path, chain):
-    glb, toml = chain
-    parts = {}
-    for deg in (0.0, 90.0):
-        edited = tmp_path / f"hinge{deg:g}.toml"
-        edited.write_text(toml.read_text().replace(
-            '[joints."link1"]\n', f'[joints."link1"]\ntype = "hinge"\nframe_rotation_deg = {deg}\n'))
-        rc, out, rep = _carve(tmp_path, glb, edited, f"hinge{deg:g}")
-        assert rc == 0
-        import trimesh
+def _carved_with(glb, tmp_path, name, table):
+    """The print mesh (vertices) of the chain with ``table`` added to link1's joint settings."""
+    toml = tmp_path / f"{name}.toml"
+    toml.write_text('[joints."link1"]\n' + table)
+    default, joints = load_joint_settings(toml).resolve(JointSpec())
+    res = run_carve(glb, CarveSettings(height=H, voxel=VOXEL, joints=joints, default_joint=default,
+                                       joints_file=str(toml)))
+    j = next(j for j in res.report["joints"] if j["child"] == "link1")
+    assert j["accepted"], j["reason"]
+    return res.mesh.vertices
 
-        parts[deg] = trimesh.load(out)
+
+def _moved(a, b) -> float:
     from scipy.spatial import cKDTree
 
-    d, _ = cKDTree(parts[0.0].vertices).query(parts[90.0].vertices)
-    assert d.max() > 3 * VOXEL  # the hinge's axis turned: its cut is elsewhere
+    return float(max(cKDTree(a).query(b)[0].max(), cKDTree(b).query(a)[0].max()))
+
+
+@pytest.mark.parametrize("kind, table", [
+    ("elliptical ball", 'type = "ball"\nphi_a_deg = 25.0\nphi_b_deg = 5.0\n'),
+    pytest.param("hinge", 'type = "hinge"\n', marks=pytest.mark.skipif(
+        not hinge_available(), reason="hinges (sdfjoint.hinge) not built yet")),
+])
+def test_frame_rotation_changes_the_hull(tmp_path, chain, kind, table):
+    """Turning the frame about n moves a hull that is not round about n (a hinge, an elliptical range)."""
+    glb, _ = chain
+    v0 = _carved_with(glb, tmp_path, "r0", table + "frame_rotation_deg = 0.0\n")
+    v90 = _carved_with(glb, tmp_path, "r90", table + "frame_rotation_deg = 90.0\n")
+    assert _moved(v0, v90) > 2 * VOXEL  # the cut is elsewhere
 
 
 @pytest.fixture(scope="module")

@@ -45,7 +45,9 @@ class JointSpec:
     """What the user asks of one joint (degrees; None = the default of its type).
 
     ``beta_deg`` is the ball-and-socket's constant opening range β; ``phi_a_deg``
-    and ``phi_b_deg``, when both set, make it elliptical, φ(θ) = φa sin θ + φb cos θ.
+    and ``phi_b_deg``, when both set, make it elliptical (§5.2, the paper's
+    φ(θ) = φa sin θ + φb cos θ: φ(90°) = φa, φ(0) = φb along f; see
+    :mod:`sdfjoint.joints` for the ellipse actually built).
     ``gamma_f_deg`` / ``gamma_b_deg`` are a hinge's forward and backward swings.
     ``frame_rotation_deg`` turns the joint frame's a (and f) about n (§5.2: the
     frame is fixed by the joint location up to this angle; a hinge turns about a).
@@ -79,7 +81,10 @@ class JointSpec:
             _check_value(key, value, where)
         if (self.phi_a_deg is None) != (self.phi_b_deg is None):
             raise SettingsError(f"{where}: phi_a_deg and phi_b_deg go together "
-                                "(an elliptical opening φ(θ) = φa sin θ + φb cos θ needs both)")
+                                "(an elliptical opening range needs both semi-axes)")
+        if self.elliptical and self.phi_a_deg != self.phi_b_deg and min(self.phi_a_deg, self.phi_b_deg) <= 0:
+            raise SettingsError(f"{where}: phi_a_deg and phi_b_deg must both be > 0 degrees for an "
+                                "elliptical opening range")
         return self
 
     def values(self) -> dict:
@@ -98,9 +103,10 @@ KEYS: dict[str, tuple[str, tuple, str]] = {
     "beta_deg": ("angle", (0.0, 90.0, False),
                  "ball: opening range β in degrees, the same in every direction (0 <= β < 90)"),
     "phi_a_deg": ("angle?", (0.0, 90.0, False),
-                  "ball: elliptical opening φ(θ) = φa sin θ + φb cos θ, φa in degrees (set with phi_b_deg)"),
+                  "ball: elliptical opening range instead of β: semi-axis φa in degrees, about the frame's "
+                  "a (set with phi_b_deg)"),
     "phi_b_deg": ("angle?", (0.0, 90.0, False),
-                  "ball: φb in degrees, along the frame's forward axis f (θ = 0)"),
+                  "ball: elliptical opening range: semi-axis φb in degrees, along the forward axis f (θ = 0)"),
     "gamma_f_deg": ("angle", (0.0, 180.0, True),
                     "hinge: forward swing γf in degrees, about the frame's axis a (0 to 180)"),
     "gamma_b_deg": ("angle", (0.0, 180.0, True),
@@ -409,6 +415,7 @@ def format_joint_settings(joints: list[dict], *, defaults: JointSpec | None = No
         "# [defaults] applies to every joint; a [joints.\"BONE\"] table (BONE = the joint's child link)",
         "# overrides it key by key. Angles are in degrees. The joint frame [a, n, f]: n points from the",
         "# parent link to the child, a hinge turns about a, frame_rotation_deg turns a and f about n.",
+        "# Keys of the other joint type are ignored (gamma_* for a ball, beta_deg and phi_* for a hinge).",
         "",
         "[defaults]",
     ]
@@ -488,16 +495,7 @@ def validate_joint_specs(settings) -> list[str]:
     if hinges and not hinge_available():
         raise SettingsError(f"{src}: {hinges[0]} type = \"hinge\": hinge joints are not available in this "
                             "build yet (no sdfjoint.hinge); use \"ball\" or \"none\"")
-    if any(s.elliptical and s.type == "ball" for _, s in specs) and not _elliptical_available():
-        warnings.append(f"{src}: elliptical opening ranges (phi_a_deg, phi_b_deg) are not built yet; "
-                        "those ball-and-sockets get their constant beta_deg")
     return warnings
-
-
-def _elliptical_available() -> bool:
-    from . import joints
-
-    return bool(getattr(joints, "ELLIPTICAL_RANGES", False))
 
 
 def check_joint_settings(settings, mesh, seg, warnings: list[str]):
