@@ -34,6 +34,12 @@ def chain(tmp_path_factory):
     return glb, toml
 
 
+@pytest.fixture(scope="module")
+def pair(tmp_path_factory):
+    """A 2-link skinned cylinder (radius 4 mm, 24 mm): one joint, for the slower checks."""
+    return skinned_cylinder(tmp_path_factory.mktemp("pair") / "pair.glb", n_links=2, radius=4.0, length=24.0)
+
+
 def _carve(tmp_path, glb, toml=None, name="out"):
     out = tmp_path / f"{name}.stl"
     args = ["carve", str(glb), "-o", str(out), "--height", str(H), "--voxel", str(VOXEL), "-q"]
@@ -134,11 +140,11 @@ def test_frame_rotation_turns_the_hull_frame():
 
 
 def _carved_with(glb, tmp_path, name, table):
-    """The print mesh (vertices) of the chain with ``table`` added to link1's joint settings."""
+    """The print mesh (vertices) of the pair with ``table`` added to link1's joint settings."""
     toml = tmp_path / f"{name}.toml"
     toml.write_text('[joints."link1"]\n' + table)
     default, joints = load_joint_settings(toml).resolve(JointSpec())
-    res = run_carve(glb, CarveSettings(height=H, voxel=VOXEL, joints=joints, default_joint=default,
+    res = run_carve(glb, CarveSettings(height=24.0, voxel=VOXEL, joints=joints, default_joint=default,
                                        joints_file=str(toml)))
     j = next(j for j in res.report["joints"] if j["child"] == "link1")
     assert j["accepted"], j["reason"]
@@ -156,9 +162,9 @@ def _moved(a, b) -> float:
     pytest.param("hinge", 'type = "hinge"\n', marks=pytest.mark.skipif(
         not hinge_available(), reason="hinges (sdfjoint.hinge) not built yet")),
 ])
-def test_frame_rotation_changes_the_hull(tmp_path, chain, kind, table):
+def test_frame_rotation_changes_the_hull(tmp_path, pair, kind, table):
     """Turning the frame about n moves a hull that is not round about n (a hinge, an elliptical range)."""
-    glb, _ = chain
+    glb = pair
     v0 = _carved_with(glb, tmp_path, "r0", table + "frame_rotation_deg = 0.0\n")
     v90 = _carved_with(glb, tmp_path, "r90", table + "frame_rotation_deg = 90.0\n")
     assert _moved(v0, v90) > 2 * VOXEL  # the cut is elsewhere
@@ -167,13 +173,13 @@ def test_frame_rotation_changes_the_hull(tmp_path, chain, kind, table):
 @pytest.fixture(scope="module")
 def two_roots(tmp_path_factory):
     """Two links, both roots of the bone tree: their transition's order is ambiguous (§5.1)."""
-    c = cylinder_character(n_links=2, radius=4.0, length=30.0)
+    c = cylinder_character(n_links=2, radius=4.0, length=24.0)
     c.joint_parent[:] = -1
     return write_character(tmp_path_factory.mktemp("amb") / "amb.glb", c)
 
 
 def test_parent_key_sets_the_order_of_an_ambiguous_transition(tmp_path, two_roots):
-    mesh = load_skinned(two_roots, height=30.0)
+    mesh = load_skinned(two_roots, height=24.0)
     drawn = {seed: segment(mesh, seed=seed).transitions[0] for seed in range(6)}
     assert all(t.ambiguous_order for t in drawn.values())
     assert len({t.parent for t in drawn.values()}) == 2  # the seed decides without the user
@@ -189,7 +195,7 @@ def test_parent_key_sets_the_order_of_an_ambiguous_transition(tmp_path, two_root
     toml.write_text(f'[joints."{child}"]\nparent = "link1"\n')
     default, joints = load_joint_settings(toml).resolve(JointSpec())
     for seed in (0, 2):  # seeds that draw both orders
-        rep = run_carve(two_roots, CarveSettings(height=30.0, voxel=VOXEL, seed=seed, joints=joints,
+        rep = run_carve(two_roots, CarveSettings(height=24.0, voxel=VOXEL, seed=seed, joints=joints,
                                                  joints_file=str(toml))).report
         assert [(j["parent"], j["child"]) for j in rep["joints"]] == [("link1", "link0")]
         assert rep["joints"][0]["normal"][2] < 0
@@ -201,14 +207,13 @@ def test_format_escapes_bone_names():
     assert list(tomllib.loads(text)["joints"]) == names
 
 
-def test_unused_settings_are_warned(tmp_path, chain):
-    glb, _ = chain
+def test_unused_settings_are_warned(tmp_path, pair):
     toml = tmp_path / "unused.toml"
     toml.write_text('[joints."link0"]\ntype = "none"\n')  # the root: child of no transition
     default, joints = load_joint_settings(toml).resolve(JointSpec())
-    rep = run_carve(glb, CarveSettings(height=H, voxel=VOXEL, joints=joints, joints_file=str(toml))).report
+    rep = run_carve(pair, CarveSettings(height=24.0, voxel=VOXEL, joints=joints, joints_file=str(toml))).report
     assert any("link0" in w and "unused" in w for w in rep["warnings"])
-    assert rep["output"]["parts"] == 3
+    assert rep["output"]["parts"] == 2
 
 
 BAD = [
