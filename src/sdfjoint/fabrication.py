@@ -251,6 +251,7 @@ def build_fabrication_grid(
     pad_voxels: int = 8,
     max_bytes: int = 8 * 2**30,
     progress: Progress = None,
+    closed: bool = False,
 ) -> FabricationGrid:
     """Signed distance grid of the fabrication mesh (§3.1) from a triangle soup.
 
@@ -277,6 +278,10 @@ def build_fabrication_grid(
         Refuse (:class:`SettingsError`) if the estimated peak memory exceeds it.
     progress : callable, optional
         ``progress(stage, fraction)``, called at the start and end of stages.
+    closed : bool, optional
+        The caller knows the mesh is watertight and free of buried faces (a
+        print mesh read back by ``sdfjoint verify``): every triangle bounds the
+        solid, and step 2 (classify) is skipped.
 
     Returns
     -------
@@ -376,7 +381,10 @@ def build_fabrication_grid(
     t0 = time.perf_counter()
     bins = _Bins(tv, nvox, _bin_size(tv, nvox))
     cls = np.empty(len(f), dtype=np.int8)
-    _fk.classify(tv, tv, _CLASSIFY_EPS, *bins.args(), cls)
+    if closed:
+        cls[:] = 2
+    else:
+        _fk.classify(tv, tv, _CLASSIFY_EPS, *bins.args(), cls)
     # Triangles that cross another piece: split adaptively (4 pieces at a time,
     # only where still mixed) down to ~2 voxels, keeping the pieces that are
     # not buried; on the last mixed pieces the check is per voxel (pass 2).
