@@ -8,18 +8,21 @@ types: the joint class supplies its range and play, this module moves voxels.
   :func:`sdfjoint.topology.components`) and each label mapped to the print's
   body with :meth:`~sdfjoint.topology.Components.body_of_points`. The child
   and parent are the bodies of ``hull.child_point()`` / ``hull.parent_point()``.
-* The child's surface shell (voxel centres inside the child within 2.5 voxels
+* The child's surface shell (voxel centres x inside the child within 2.5 voxels
   of its surface, away from the friction bumps: their interference with the
-  socket wall is the design) is moved rigidly. The *overlap* of a pose is the
-  deepest any moved point lands inside the parent, read from the parent's own
-  signed distance (trilinear, clamped at the grid's band), in voxels.
+  socket wall is the design) is moved rigidly. Each x carries the ball
+  B(x, δ) ⊂ child, δ = −F(x) its stored depth; the *overlap* of a pose is
+  ``max(δ − F_parent(x'))`` over the moved points x' (F_parent the parent's
+  own signed distance, trilinear, clamped at the grid's band), in voxels: how
+  far the moved child reaches into the parent. At rest it is <= −d.
 * **range**: every rotation of ``joint.range_rotations(a, n, f, step)``'s
   ``inside`` set (about c) overlaps by at most ``tolerance`` voxels;
   **beyond**: every rotation of its ``beyond`` set overlaps by more;
 * **capture**: moved along each of 26 directions w by the play the joint
   allows (``joint.capture_play(w, a, n, f)``; d where the class has none) plus
-  1.5 voxels, the child overlaps the parent by at least half a voxel: it
-  cannot slide out;
+  1.5 voxels, the child overlaps the parent by at least ``CAPTURE_VOXELS``:
+  it cannot slide out (a contact on the lip's rim, an edge, grows slower
+  than one on the cavity wall: about 0.5 voxel per voxel moved);
 * **gap**: at rest the two parts are at least d − 1 voxel apart (voxel-centre
   distance, Euclidean distance transform).
 
@@ -39,6 +42,8 @@ from scipy import ndimage
 
 #: moved child points deeper than this (voxels) inside the parent count as overlap
 TOLERANCE_VOXELS = 1.0
+#: a capture translation must reach at least this deep (voxels) into the parent
+CAPTURE_VOXELS = 0.25
 
 
 @dataclass
@@ -98,6 +103,25 @@ class _Block:
             body[ids[sel]] = comps.body_of_points(grid.voxel_to_world(ijk + lo))
         self.body = body[lab]
         self.vox = vox
+        self._grown = None
+
+    def parts_at(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Trilinear signed distance and part (body, -1 outside) at world points (N, 3).
+
+        The part is the nearest voxel's, with labels grown by one voxel into the
+        outside so that points just inside a surface between voxel centres get
+        their part (parts are more than one voxel apart where the gap d holds).
+        """
+        if self._grown is None:
+            idx = ndimage.distance_transform_edt(self.body < 0, return_distances=False,
+                                                 return_indices=True)
+            grown = self.body[tuple(idx)]
+            near = ndimage.binary_dilation(self.body >= 0, iterations=1)
+            self._grown = np.where(near, grown, -1)
+        co = self.coords(pts)
+        v = ndimage.map_coordinates(self.vals, co, order=1, mode="nearest")
+        ijk = np.clip(np.round(co).astype(np.int64).T, 0, np.array(self.body.shape) - 1)
+        return v, self._grown[tuple(ijk.T)]
 
     def world(self, ijk):
         return self.grid.voxel_to_world(ijk + self.lo)
@@ -106,8 +130,79 @@ class _Block:
         return (self.grid.world_to_voxel(pts) - self.lo).T
 
 
+class JointParts:
+    """The child and parent of one joint around its centre, ready to be moved (module docstring).
+
+    ``parts_at`` reads the grid's distance and part at points; ``overlap``
+    moves the child's surface shell rigidly about c and says how deep (voxels)
+    it lands inside the parent; ``gap`` is the at-rest distance between them.
+    """
+
+    def __init__(self, carved, comps, hull):
+        self.hull = hull
+        self.vox = float(carved.voxel)
+        loc = hull.location
+        self.c = np.asarray(loc.center, dtype=np.float64)
+        self.half = 1.25 * loc.r_max + 2 * self.vox
+        self.child = int(comps.body_of_points(hull.child_point())[0])
+        self.parent = int(comps.body_of_points(hull.parent_point())[0])
+        self.separated = self.child >= 0 and self.parent >= 0 and self.child != self.parent
+        if not self.separated:
+            return
+        vox = self.vox
+        self.blk = blk = _Block(carved, comps, self.c, self.half)
+        self.band = float(carved.band)
+        self.P = blk.body == self.parent
+        self.C = blk.body == self.child
+        self.pf = np.where(self.P, blk.vals, self.band).astype(np.float32)
+        self.shell = self.C & (blk.vals > -2.5 * vox)
+        ijk = np.argwhere(self.shell)
+        pts = blk.world(ijk)
+        keep = np.linalg.norm(pts - self.c, axis=1) <= self.half - 2 * vox
+        self.pts_all = pts[keep]
+        self.depth_all = -blk.vals[tuple(ijk[keep].T)].astype(np.float64)
+        bumps = hull.bump_centres() if hasattr(hull, "bump_centres") else np.zeros((0, 3))
+        self.on_bump = np.zeros(len(self.pts_all), dtype=bool)
+        if len(bumps):
+            db = np.linalg.norm(self.pts_all[:, None, :] - bumps[None], axis=2).min(axis=1)
+            self.on_bump = db <= hull.bump_radius + 1.5 * vox
+
+    def parts_at(self, pts):
+        """Trilinear signed distance (mm) and part (body index, -1 outside) at world points."""
+        return self.blk.parts_at(np.asarray(pts, dtype=np.float64).reshape(-1, 3))
+
+    def _pts(self, include_bumps):
+        if include_bumps:
+            return self.pts_all, self.depth_all
+        return self.pts_all[~self.on_bump], self.depth_all[~self.on_bump]
+
+    def _depth(self, moved, dc):
+        """max(dc − F_parent(moved)): how far the balls B(x, dc) ⊂ child, moved, reach into the parent."""
+        v = ndimage.map_coordinates(self.pf, self.blk.coords(moved), order=1, mode="constant",
+                                    cval=self.band)
+        return max(0.0, float((dc - v).max())) / self.vox if len(v) else 0.0
+
+    def overlap(self, rotations, *, include_bumps: bool = False) -> np.ndarray:
+        """Overlap (voxels) of the child turned about c by each rotation (M, 3, 3)."""
+        p, dc = self._pts(include_bumps)
+        q = p - self.c
+        return np.array([self._depth(self.c + q @ R.T, dc)
+                         for R in np.asarray(rotations).reshape(-1, 3, 3)])
+
+    def overlap_moved(self, shifts, *, include_bumps: bool = False) -> np.ndarray:
+        """Overlap (voxels) of the child translated by each vector (K, 3) mm."""
+        p, dc = self._pts(include_bumps)
+        return np.array([self._depth(p + t, dc) for t in np.asarray(shifts, dtype=np.float64).reshape(-1, 3)])
+
+    def gap(self) -> float:
+        """Smallest voxel-centre distance (mm) from the child to the parent at rest."""
+        dist = ndimage.distance_transform_edt(~self.P, sampling=self.vox)
+        return float(dist[self.shell].min()) if self.shell.any() else float("nan")
+
+
 def check_joint_motion(carved, comps, hull, *, voxel: float | None = None,
-                       tolerance: float = TOLERANCE_VOXELS, step: float | None = None) -> JointMotion:
+                       tolerance: float = TOLERANCE_VOXELS, step: float | None = None,
+                       capture_margin: float = 1.5) -> JointMotion:
     """Range sweep, beyond-range, capture and gap checks of one joint (module docstring).
 
     Parameters
@@ -125,67 +220,41 @@ def check_joint_motion(carved, comps, hull, *, voxel: float | None = None,
         Overlap (voxels) allowed inside the range and required beyond it.
     step : float, optional
         Angular step (rad) of the range samples and of "one step beyond".
+    capture_margin : float
+        Voxels past the joint's play that the capture translations go.
     """
-    vox = float(voxel if voxel is not None else carved.voxel)
     j = hull.joint
     loc = hull.location
-    c = np.asarray(loc.center, dtype=np.float64)
+    parts = JointParts(carved, comps, hull)
+    vox = float(voxel if voxel is not None else parts.vox)
     a, n, f = hull.frame()
     r_contact = float(getattr(j, "contact_radius", loc.r_max))
     if step is None:
         step = 2.5 * vox / r_contact
-    half = 1.25 * loc.r_max + 2 * vox
-    child_b = int(comps.body_of_points(hull.child_point())[0])
-    parent_b = int(comps.body_of_points(hull.parent_point())[0])
     nan = float("nan")
-    if child_b < 0 or parent_b < 0 or child_b == parent_b:
+    if not parts.separated:
         return JointMotion(False, False, False, False, False, nan, nan, nan, nan, 0, 0, 0,
                            math.degrees(step), "the joint does not separate its parts")
-    blk = _Block(carved, comps, c, half)
-    band = float(carved.band)
-    P = blk.body == parent_b
-    C = blk.body == child_b
-    pf = np.where(P, blk.vals, band).astype(np.float32)
-    # the child's surface shell within the checked ball, bumps left out
-    shell = C & (blk.vals > -2.5 * vox)
-    ijk = np.argwhere(shell)
-    pts = blk.world(ijk)
-    keep = np.linalg.norm(pts - c, axis=1) <= half - 2 * vox
-    bumps = hull.bump_centres() if hasattr(hull, "bump_centres") else np.zeros((0, 3))
-    if len(bumps):
-        rb = hull.bump_radius
-        db = np.linalg.norm(pts[:, None, :] - bumps[None], axis=2).min(axis=1)
-        keep &= db > rb + 1.5 * vox
-    pts = pts[keep]
-    q = pts - c
-
-    def overlap(moved):
-        v = ndimage.map_coordinates(pf, blk.coords(moved), order=1, mode="constant", cval=band)
-        return max(0.0, float(-v.min())) / vox if len(v) else 0.0
-
     inside, beyond = j.range_rotations(a, n, f, step)
-    ov_in = [overlap(c + q @ R.T) for R in inside]
-    ov_out = [overlap(c + q @ R.T) for R in beyond]
+    ov_in = parts.overlap(inside)
+    ov_out = parts.overlap(beyond)
     dirs = _fibonacci(26)
     if hasattr(j, "capture_play"):
         play = np.asarray(j.capture_play(dirs, a, n, f), dtype=np.float64)
     else:
         play = np.full(len(dirs), j.d)
-    ov_cap = [overlap(pts + (p + 1.5 * vox) * w) if math.isfinite(p) else 0.0
-              for w, p in zip(dirs, play)]
-    # gap at rest: voxel-centre distance from the child to the parent
-    dist = ndimage.distance_transform_edt(~P, sampling=vox)
-    cm = C.copy()
-    cm[tuple(np.argwhere(C & ~shell).T)] = False
-    gap = float(dist[cm].min()) if cm.any() else nan
-    worst_in = max(ov_in) if ov_in else 0.0
-    least_out = min(ov_out) if ov_out else nan
-    least_cap = min(ov_cap) if ov_cap else nan
+    fin = np.isfinite(play)
+    ov_cap = np.zeros(len(dirs))
+    ov_cap[fin] = parts.overlap_moved((play[fin] + capture_margin * vox)[:, None] * dirs[fin])
+    gap = parts.gap()
+    worst_in = float(ov_in.max()) if len(ov_in) else 0.0
+    least_out = float(ov_out.min()) if len(ov_out) else nan
+    least_cap = float(ov_cap.min())
     res = JointMotion(
         separated=True,
         range_ok=worst_in <= tolerance,
-        beyond_ok=bool(ov_out) and least_out > tolerance,
-        capture_ok=least_cap >= 0.5,
+        beyond_ok=bool(len(ov_out)) and least_out > tolerance,
+        capture_ok=least_cap >= CAPTURE_VOXELS,
         gap_ok=gap >= j.d - vox,
         worst_inside_overlap=worst_in, least_beyond_overlap=least_out,
         least_capture_overlap=least_cap, min_gap_mm=gap,
