@@ -271,3 +271,11 @@ def test_missing_file_and_library_errors(tmp_path):
         from sdfjoint.cli import _build_parser, _cmd_inspect
 
         _cmd_inspect(_build_parser().parse_args(["inspect", "x.glb", "--write-joints", "x.txt"]))
+
+
+def test_a_link_child_of_two_transitions_gets_one_table():
+    text = format_joint_settings([{"child": "foot", "parent": "leg"}, {"child": "foot", "parent": "toe",
+                                                                      "ambiguous": True}])
+    doc = tomllib.loads(text)  # no duplicate table
+    assert list(doc["joints"]) == ["foot"] and doc["joints"]["foot"] == {}
+    assert "leg -> foot" in text and "toe -> foot" in text and "apply to each" in text

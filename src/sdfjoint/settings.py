@@ -424,22 +424,29 @@ def format_joint_settings(joints: list[dict], *, defaults: JointSpec | None = No
             continue
         value = getattr(d, key)
         _comment_block(lines, key, value, active=value is not None)
-    for j in joints:
+    by_child: dict[str, list[dict]] = {}
+    for j in joints:  # a link can be the child of more than one transition: one table for all
+        by_child.setdefault(j["child"], []).append(j)
+    for child, group in by_child.items():
         lines.append("")
-        head = f"{_table(j['child'])}"
-        lines.append(head)
-        desc = f"# transition {j['parent']} -> {j['child']}"
-        if j.get("center") is not None:
-            desc += ", centre (" + ", ".join(f"{x:.2f}" for x in j["center"]) + ") mm"
-        if j.get("normal") is not None:
-            desc += ", n (" + ", ".join(f"{x:.3f}" for x in j["normal"]) + ")"
-        lines.append(desc)
+        lines.append(_table(child))
+        for j in group:
+            desc = f"# transition {j['parent']} -> {j['child']}"
+            if j.get("center") is not None:
+                desc += ", centre (" + ", ".join(f"{x:.2f}" for x in j["center"]) + ") mm"
+            if j.get("normal") is not None:
+                desc += ", n (" + ", ".join(f"{x:.3f}" for x in j["normal"]) + ")"
+            lines.append(desc)
+        if len(group) > 1:
+            lines.append(f"# {child} is the child link of {len(group)} transitions: these settings apply to each")
+        j = next((g for g in group if g.get("ambiguous")), group[0])
         for key in KEYS:
             if key == "parent":
-                if j.get("ambiguous"):
+                if j.get("ambiguous") and len(group) == 1:
                     lines.append(f"# {j['parent']} and {j['child']} are at the same depth of the bone tree: "
-                                 "the order was drawn by --seed. To turn it round, rename this table")
-                    lines.append(f"# to [joints.{_toml_str(j['parent'])}] and set parent = {_toml_str(j['child'])}.")
+                                 "the order was drawn by --seed. To turn it round, delete this")
+                    lines.append(f"# table and write parent = {_toml_str(j['child'])} in "
+                                 f"[joints.{_toml_str(j['parent'])}].")
                     _comment_block(lines, key, j["parent"], active=True)
                 continue
             _comment_block(lines, key, getattr(d, key), active=False)
