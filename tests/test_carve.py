@@ -118,3 +118,61 @@ def test_ball_is_captured_and_moves_through_its_range(cylinder):
     assert _moved_overlap(out, child, parent, c, shift=(0.0, 0.0, play + 2 * VOX)) > 100
     # and pushed sideways it hits the socket wall
     assert _moved_overlap(out, child, parent, c, shift=(D + 1.5 * VOX, 0.0, 0.0)) > 1000
+
+
+# -- kernels against plain numpy references ---------------------------------------------
+import math  # noqa: E402
+
+from sdfjoint import _carve_kernels as K  # noqa: E402
+from sdfjoint.joints import Opening  # noqa: E402
+
+
+def _rand_points(n, radius, seed=0):
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-radius, radius, size=(n, 3))
+
+
+def test_elliptic_opening_kernel_matches_the_union_of_cones():
+    """Ω ⊕ α's signed distance in the kernel = R sin(angle to Ω − α) (joints docstring)."""
+    j = optimize_ball_socket(5.0, D, phi_a=math.radians(12), phi_b=math.radians(40), a_min=0)
+    p = np.zeros(K.NPARAM)
+    j.fill_params(p)
+    assert p[K.BX_ELLIPTIC] == 1.0
+    q = _rand_points(3000, 6.0)
+    rr = np.linalg.norm(q, axis=1)
+    got = np.array([K.elliptic_opening_sdf(p, x, y, z, r) for (x, y, z), r in zip(q, rr)])
+    x = j.opening.angle_to(q / rr[:, None]) - j.alpha
+    ref = np.where(x >= math.pi / 2, rr, np.where(x <= -math.pi / 2, -rr, rr * np.sin(x)))
+    near = np.abs(ref) < K.EXACT_WITHIN
+    assert near.sum() > 1000
+    assert np.abs(got[near] - ref[near]).max() < 2e-3
+    # beyond EXACT_WITHIN the kernel may return a bound, never on the wrong side of it
+    far = ~near
+    assert (np.sign(got[far]) == np.sign(ref[far])).all()
+    assert (np.abs(got[far]) >= K.EXACT_WITHIN - 2e-3).all()
+
+
+def test_bump_kernel_matches_its_csg(cylinder):
+    """hull' = max(min(H, dimples \\ S(c, |b − c|)), −bumps) against numpy on the same hull."""
+    grid, _ = cylinder
+    from dataclasses import replace
+
+    j = optimize_ball_socket(RADIUS, D, a_min=0, bump_radius=0.7)
+    loc = JointLocation(0, np.array([0, 0, LENGTH / 2]), np.array([0, 0, 1.0]), r_max=RADIUS,
+                        section_radius=RADIUS + 2 * VOX, loop_radius=RADIUS)
+    h = JointHull.build(grid, loc, j)
+    b = h.bump_centres()
+    assert len(b) == 6
+    bare = replace(h, bumps=np.zeros((0, 3)))
+    c = loc.center
+    pts = np.concatenate([c + _rand_points(4000, RADIUS, 1),
+                          (b[:, None, :] + _rand_points(600, 1.2, 2)[None]).reshape(-1, 3)])
+    hs = bare.sdf(pts)
+    dist = np.linalg.norm(pts[:, None, :] - b[None], axis=2)
+    rc = np.linalg.norm(b - c, axis=1)[None]
+    rx = np.linalg.norm(pts - c, axis=1)[:, None]
+    dim = np.maximum(dist - (0.7 + D), rc - rx).min(axis=1)
+    bump = (dist - 0.7).min(axis=1)
+    ref = np.maximum(np.minimum(hs, dim), -bump)
+    assert np.allclose(h.sdf(pts), ref, atol=1e-9)
+    assert (ref != hs).sum() > 500  # the bumps do change the hull
