@@ -182,7 +182,8 @@ def check_joint_motion(carved_grid, components, hull, *, voxel: float) -> dict:
     from .joints import joint_frame
 
     j, loc = hull.joint, hull.location
-    frame = joint_frame(loc.normal, getattr(j, "frame_rotation", 0.0))
+    frame = (hull.frame() if hasattr(hull, "frame")
+             else joint_frame(loc.normal, getattr(j, "frame_rotation", 0.0)))
     return joint_motion(carved_grid, components, center=loc.center, frame=frame,
                         child_point=hull.child_point(), parent_point=hull.parent_point(),
                         r_max=float(loc.r_max), d=float(j.d), kind=getattr(j, "type", "ball"),

@@ -31,9 +31,8 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-#: Parameters of a joint copied into the report (when the joint type has them).
-_PARAM_NAMES = ("r_max", "d", "r", "h", "beta", "gamma_f", "gamma_b", "frame_rotation", "r_pin",
-                "width", "alpha")
+#: Angles (radians in the joint objects) written in degrees in the report's ``params``.
+_ANGLES = ("beta", "gamma_f", "gamma_b", "frame_rotation", "alpha", "phi_a", "phi_b")
 
 
 def motion_checker():
@@ -48,6 +47,8 @@ def motion_checker():
 def _as_dict(result) -> dict:
     if isinstance(result, dict):
         return dict(result)
+    if hasattr(result, "as_dict"):
+        return result.as_dict()
     if dataclasses.is_dataclass(result):
         return dataclasses.asdict(result)
     return dict(vars(result))
@@ -57,38 +58,98 @@ def _vec(a) -> list[float]:
     return [round(float(x), 5) for x in np.asarray(a, dtype=np.float64).ravel()]
 
 
+def joint_fields(joint) -> dict:
+    """The joint's own parameters (numbers, strings, its opening), enough to rebuild it (mm, deg)."""
+    out = {}
+    if dataclasses.is_dataclass(joint):
+        for fl in dataclasses.fields(joint):
+            v = getattr(joint, fl.name)
+            if isinstance(v, bool) or isinstance(v, str):
+                out[fl.name] = v
+            elif isinstance(v, (int, float)) and math.isfinite(float(v)):
+                out[fl.name] = (round(math.degrees(v), 6) if fl.name in _ANGLES else
+                                (int(v) if isinstance(v, int) else round(float(v), 6)))
+    op = getattr(joint, "opening", None)
+    if op is not None and hasattr(op, "phi_a"):
+        out["opening"] = {"phi_a": round(math.degrees(op.phi_a), 6), "phi_b": round(math.degrees(op.phi_b), 6)}
+    return out
+
+
+def rebuild_joint(cls_path: str, fields: dict):
+    """The joint object of :func:`joint_fields` (None when its class cannot be rebuilt)."""
+    import importlib
+
+    try:
+        mod, name = cls_path.rsplit(".", 1)
+        cls = getattr(importlib.import_module(mod), name)
+        names = {f.name for f in dataclasses.fields(cls) if f.init}
+        kw = {k: (math.radians(v) if k in _ANGLES else v) for k, v in fields.items()
+              if k in names and k != "opening"}
+        if "opening" in fields and "opening" in names:
+            from .joints import Opening
+
+            kw["opening"] = Opening(math.radians(fields["opening"]["phi_a"]),
+                                    math.radians(fields["opening"]["phi_b"]))
+        return cls(**kw)
+    except Exception as exc:  # an older or newer report: the minimal check takes over
+        log.info("cannot rebuild joint %s: %s", cls_path, exc)
+        return None
+
+
 def joint_description(hull) -> dict:
     """What ``sdfjoint verify`` needs of a joint to re-check it from files (mm, degrees)."""
     from .joints import joint_frame
 
     j, loc = hull.joint, hull.location
-    a, n, f = joint_frame(loc.normal, getattr(j, "frame_rotation", 0.0))
-    params = {}
-    for k in _PARAM_NAMES:
-        v = getattr(j, k, None)
-        if k == "r_max" and v is None:
-            v = loc.r_max
-        if isinstance(v, (int, float)) and math.isfinite(float(v)):
-            params[k] = round(math.degrees(v), 4) if k in ("beta", "gamma_f", "gamma_b",
-                                                          "frame_rotation", "alpha") else round(float(v), 5)
-    params.setdefault("r_max", round(float(loc.r_max), 5))
-    return {"type": getattr(j, "type", "ball"), "center": _vec(loc.center), "normal": _vec(n),
+    a, n, f = (hull.frame() if hasattr(hull, "frame")
+               else joint_frame(loc.normal, getattr(j, "frame_rotation", 0.0)))
+    params = joint_fields(j)
+    params.setdefault("r_max", round(float(loc.r_max), 6))
+    bumps = hull.bump_centres() if hasattr(hull, "bump_centres") else np.zeros((0, 3))
+    return {"type": getattr(j, "type", "ball"), "class": f"{type(j).__module__}.{type(j).__qualname__}",
+            "center": _vec(loc.center), "normal": _vec(n), "r_max": round(float(loc.r_max), 6),
             "frame": {"a": _vec(a), "n": _vec(n), "f": _vec(f)},
             "child_point": _vec(hull.child_point()), "parent_point": _vec(hull.parent_point()),
+            "bumps": [_vec(b) for b in np.asarray(bumps).reshape(-1, 3)],
+            "bump_radius": float(getattr(hull, "bump_radius", 0.0) or 0.0),
             "params": params, "angle_unit": "deg"}
+
+
+def run_motion(check, grid, comps, hull, *, voxel: float) -> dict:
+    """One joint's motion check as a dict with ``separate``, ``range_ok``, ``capture_ok``, parts.
+
+    ``range_ok`` includes the joints issue's *beyond* check (the child stops at
+    the range's end) where the checker makes it. A joint type without the
+    motion interface (``range_rotations``) gets :mod:`sdfjoint._motion_min`.
+    """
+    from . import _motion_min
+
+    checker = getattr(check, "__module__", "?")
+    try:
+        res = _as_dict(check(grid, comps, hull, voxel=voxel))
+    except AttributeError as exc:
+        log.info("motion check falls back to the minimal one: %s", exc)
+        res = _as_dict(_motion_min.check_joint_motion(grid, comps, hull, voxel=voxel))
+        checker = _motion_min.__name__
+    except Exception as exc:  # a check that cannot run fails, it does not pass
+        log.warning("motion check failed to run: %s", exc)
+        res = {"range_ok": False, "capture_ok": False, "reason": f"check did not run: {exc}"}
+    res["checker"] = checker
+    pts = np.array([hull.child_point(), hull.parent_point()], dtype=np.float64)
+    res.setdefault("child_part", int(comps.body_of_points(pts[:1])[0]))
+    res.setdefault("parent_part", int(comps.body_of_points(pts[1:])[0]))
+    res.setdefault("separate", bool(res.get("separated", res["child_part"] >= 0 and res["parent_part"] >= 0
+                                            and res["child_part"] != res["parent_part"])))
+    res["sweep_ok"] = bool(res.get("range_ok", False))
+    res["range_ok"] = bool(res["sweep_ok"] and res.get("beyond_ok", True))
+    res["capture_ok"] = bool(res.get("capture_ok", False))
+    return res
 
 
 def joint_motions(carved, carved_parts, hulls, *, voxel: float) -> list[dict]:
     """Range sweep and capture of every joint on the carved grid (needs its values)."""
     check = motion_checker()
-    out = []
-    for h in hulls:
-        try:
-            out.append(_as_dict(check(carved, carved_parts, h, voxel=voxel)))
-        except Exception as exc:  # a check that cannot run fails, it does not pass
-            log.warning("motion check failed to run: %s", exc)
-            out.append({"range_ok": False, "capture_ok": False, "reason": f"check did not run: {exc}"})
-    return out
+    return [run_motion(check, carved, carved_parts, h, voxel=voxel) for h in hulls]
 
 
 def part_topology(mesh, face_part: np.ndarray, n_parts: int) -> list[dict]:
@@ -123,6 +184,24 @@ def part_bodies(mesh, face_part: np.ndarray, n_parts: int, comps) -> np.ndarray:
     if ok.any():
         body[ok] = comps.body_of_surface_points(mesh.vertices[mesh.faces[first[ok], 0]])
     return body
+
+
+def _why_range(mo: dict, d: float, voxel: float) -> str:
+    if isinstance(mo.get("worst_inside_overlap"), (int, float)):
+        return f"the child overlaps its parent by {mo['worst_inside_overlap']:.2f} voxels within the range"
+    if isinstance(mo.get("sweep_min_gap_mm"), (int, float)):
+        return f"gap {mo['sweep_min_gap_mm']:.3f} mm over the sweep, needs >= {d - 2 * voxel:.3f} mm"
+    return mo.get("reason") or "no result"
+
+
+def _why_capture(mo: dict) -> str:
+    if isinstance(mo.get("least_capture_overlap"), (int, float)):
+        return (f"pulled out past its play the child overlaps its parent by only "
+                f"{mo['least_capture_overlap']:.2f} voxels")
+    free = [k for k, v in (mo.get("free_travel_mm") or {}).items() if v is None]
+    if free:
+        return f"the child slides out along {', '.join(free)}"
+    return mo.get("reason") or "no result"
 
 
 def audit_print(mesh, face_part: np.ndarray, carved_parts, joints: list[dict], motions: list[dict], *,
@@ -179,15 +258,13 @@ def audit_print(mesh, face_part: np.ndarray, carved_parts, joints: list[dict], m
         else:
             if not e["gap_ok"]:
                 failed.append(f"{label}: gap {gap:.3f} mm < d - voxel = {d - voxel:.3f} mm")
-            if not e["range_ok"]:
-                sg = mo.get("sweep_min_gap_mm")
-                failed.append(f"{label}: range sweep failed"
-                              + (f" (gap {sg:.3f} mm over the sweep, needs >= {d - 2 * voxel:.3f} mm)"
-                                 if isinstance(sg, (int, float)) else f" ({mo.get('reason', 'no result')})"))
+            if not mo.get("sweep_ok", e["range_ok"]):
+                failed.append(f"{label}: range sweep failed ({_why_range(mo, d, voxel)})")
+            elif not e["range_ok"]:
+                failed.append(f"{label}: moves beyond its range (least overlap one step beyond: "
+                              f"{mo.get('least_beyond_overlap', float('nan')):.2f} voxels)")
             if not e["capture_ok"]:
-                free = [k for k, v in (mo.get("free_travel_mm") or {}).items() if v is None]
-                failed.append(f"{label}: capture failed (the child slides out along "
-                              f"{', '.join(free) if free else '?'})")
+                failed.append(f"{label}: capture failed ({_why_capture(mo)})")
         jout.append(e)
     # overall
     from .verify import min_gaps_labelled as _mgl

@@ -519,13 +519,23 @@ def print_checks_lines(pc: dict | None) -> list[str]:
              "watertight and manifold"]
     for j in js:
         m = j.get("motion", {})
-        sg, tr = m.get("sweep_min_gap_mm"), m.get("free_travel_mm") or {}
-        free = [v for v in tr.values() if v is not None]
-        lines.append(f"  {j['child'][:22]:<22} {'ok    ' if j['ok'] else 'FAILED'} gap "
-                     + (f"{j['gap_mm']:.3f}" if j.get("gap_mm") is not None else "n/a")
-                     + " mm, sweep gap " + (f"{sg:.3f}" if isinstance(sg, (int, float)) else "n/a")
-                     + " mm, pulled out " + (f"<= {max(free):.2f} mm" if free and len(free) == len(tr)
-                                             else "freely"))
+        gap = f"{j['gap_mm']:.3f} mm" if j.get("gap_mm") is not None else "n/a"
+        rng = "ok" if j["range_ok"] else "FAILED"
+        if isinstance(m.get("worst_inside_overlap"), (int, float)):
+            rng += f" (overlap {m['worst_inside_overlap']:.2f} vox in range"
+            rng += (f", {m['least_beyond_overlap']:.2f} beyond)"
+                    if isinstance(m.get("least_beyond_overlap"), (int, float)) else ")")
+        elif isinstance(m.get("sweep_min_gap_mm"), (int, float)):
+            rng += f" (gap {m['sweep_min_gap_mm']:.3f} mm over the sweep)"
+        cap = "ok" if j["capture_ok"] else "FAILED"
+        if isinstance(m.get("least_capture_overlap"), (int, float)):
+            cap += f" (overlap {m['least_capture_overlap']:.2f} vox when pulled)"
+        elif m.get("free_travel_mm"):
+            free = [v for v in m["free_travel_mm"].values() if v is not None]
+            cap += (f" (free travel <= {max(free):.2f} mm)" if len(free) == len(m["free_travel_mm"])
+                    else " (slides out)")
+        lines.append(f"  {j['child'][:22]:<22} {'ok    ' if j['ok'] else 'FAILED'} gap {gap}, "
+                     f"range {rng}, capture {cap}")
     lines += [f"  error: {f}" for f in pc.get("failed", [])]
     return lines
 

@@ -13,9 +13,10 @@ report, with nothing of the carve kept in memory:
 3. every part must be watertight and manifold; no two parts carved from one
    input body (the report's part points say which) may come closer than
    d minus one voxel;
-4. every joint of the report (its centre, frame, type, parameters and a point
-   of its child and of its parent) gets the range sweep and capture of
-   :mod:`sdfjoint._motion_min` on the re-voxelised print.
+4. every joint of the report (its centre, frame, type, parameters, friction
+   bumps and a point of its child and of its parent) is rebuilt and gets the
+   same range sweep and capture as in the carve
+   (:func:`sdfjoint.audit.motion_checker`) on the re-voxelised print.
 """
 
 from __future__ import annotations
@@ -30,17 +31,22 @@ from .errors import InputError, SettingsError
 MESH_SUFFIXES = (".stl", ".3mf")
 
 
+def _check_mesh_path(path) -> Path:
+    p = Path(path)
+    if p.suffix.lower() not in MESH_SUFFIXES:
+        raise SettingsError(f"mesh to verify must end in {' or '.join(MESH_SUFFIXES)}, got '{p.name}'")
+    if not p.is_file():
+        raise SettingsError(f"mesh file {p} does not exist")
+    return p
+
+
 def read_print_mesh(path):
     """The print mesh of an STL or 3MF file (mm), vertices welded by position."""
     import trimesh
 
     from .extract import PrintMesh
 
-    p = Path(path)
-    if p.suffix.lower() not in MESH_SUFFIXES:
-        raise SettingsError(f"mesh to verify must end in {' or '.join(MESH_SUFFIXES)}, got '{p.name}'")
-    if not p.is_file():
-        raise SettingsError(f"mesh file {p} does not exist")
+    p = _check_mesh_path(path)
     try:
         m = trimesh.load(str(p), force="mesh", process=True)
     except Exception as exc:
@@ -71,8 +77,9 @@ def _joints_of(rep: dict) -> list[dict]:
     """Joint descriptions (audit.joint_description) of the report; older reports: ball joints."""
     pc = rep.get("print_checks")
     if pc and "joints" in pc:
-        return [{k: j[k] for k in ("parent", "child", "type", "center", "normal", "frame",
-                                   "child_point", "parent_point", "params")} for j in pc["joints"]]
+        keys = ("parent", "child", "type", "class", "center", "normal", "r_max", "frame", "child_point",
+                "parent_point", "bumps", "bump_radius", "params")
+        return [{k: j[k] for k in keys if k in j} for j in pc["joints"]]
     from .joints import joint_frame
 
     out = []
@@ -92,17 +99,54 @@ def _joints_of(rep: dict) -> list[dict]:
     return out
 
 
+class _FileHull:
+    """A joint read back from the report, with what the motion checks ask of a JointHull."""
+
+    def __init__(self, desc: dict, d: float):
+        from types import SimpleNamespace
+
+        from .audit import rebuild_joint
+
+        prm = desc.get("params", {})
+        self.desc = desc
+        r_max = float(desc.get("r_max", prm.get("r_max")))
+        self.location = SimpleNamespace(center=np.array(desc["center"], dtype=np.float64),
+                                        normal=np.array(desc["normal"], dtype=np.float64), r_max=r_max)
+        joint = rebuild_joint(desc["class"], prm) if "class" in desc else None
+        if joint is None:  # the minimal check needs only these
+            joint = SimpleNamespace(type=desc.get("type", "ball"), d=float(prm.get("d", d)),
+                                    beta=math.radians(float(prm.get("beta", 0.0) or 0.0)),
+                                    gamma_f=math.radians(float(prm.get("gamma_f", 0.0) or 0.0)),
+                                    gamma_b=math.radians(float(prm.get("gamma_b", 0.0) or 0.0)))
+        self.joint = joint
+        self.bump_radius = float(desc.get("bump_radius", 0.0) or 0.0)
+        self._bumps = np.array(desc.get("bumps") or np.zeros((0, 3)), dtype=np.float64).reshape(-1, 3)
+
+    def frame(self):
+        fr = self.desc["frame"]
+        return tuple(np.array(fr[k], dtype=np.float64) for k in ("a", "n", "f"))
+
+    def child_point(self):
+        return np.array(self.desc["child_point"], dtype=np.float64)
+
+    def parent_point(self):
+        return np.array(self.desc["parent_point"], dtype=np.float64)
+
+    def bump_centres(self):
+        return self._bumps
+
+
 def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress=None) -> dict:
     """Re-run the print checks on ``mesh_path`` with the joints of ``report_path`` (module docstring).
 
     Returns the ``print_checks`` dict of :func:`sdfjoint.audit.audit_print`
     (``failed`` lists one line per failed check) plus ``files``.
     """
-    from ._motion_min import joint_motion
-    from .audit import audit_print
+    from .audit import audit_print, motion_checker, run_motion
     from .fabrication import build_fabrication_grid
     from .topology import components
 
+    _check_mesh_path(mesh_path)
     rep = read_report(report_path)
     mesh = read_print_mesh(mesh_path)
     s = rep["settings"]
@@ -110,8 +154,11 @@ def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress
     voxel = float(voxel if voxel is not None else s["voxel_mm"])
     if not (math.isfinite(voxel) and 0 < voxel < d):
         raise SettingsError(f"--voxel must be > 0 and below d = {d:g} mm, got {voxel:g}")
+    # a print mesh has no buried faces (its shells never overlap): no classification of its
+    # triangles; a hole in one (reported below) still leaves the six-ray sign of the rest
     fab = build_fabrication_grid(mesh.vertices, mesh.faces, voxel=voxel,
-                                 band_voxels=float(s.get("band_voxels", 3.0)), progress=progress)
+                                 band_voxels=float(s.get("band_voxels", 3.0)), progress=progress,
+                                 closed=True)
     grid = fab.grid
     comps = components(grid)
     # the mesh's surfaces, labelled by the body they bound
@@ -132,17 +179,8 @@ def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress
     expected = int((rep.get("print_checks") or {}).get("overall", {}).get("expected_parts")
                    or rep.get("output", {}).get("expected_parts", n_parts))
     joints = _joints_of(rep)
-    motions = []
-    for j in joints:
-        prm = j["params"]
-        fr = j["frame"]
-        motions.append(joint_motion(
-            grid, comps, center=j["center"], frame=(fr["a"], fr["n"], fr["f"]),
-            child_point=j["child_point"], parent_point=j["parent_point"], r_max=float(prm["r_max"]),
-            d=float(prm.get("d", d)), kind=j.get("type", "ball"),
-            beta=math.radians(float(prm.get("beta", 0.0) or 0.0)),
-            gamma_f=math.radians(float(prm.get("gamma_f", 0.0) or 0.0)),
-            gamma_b=math.radians(float(prm.get("gamma_b", 0.0) or 0.0))))
+    check = motion_checker()
+    motions = [run_motion(check, grid, comps, _FileHull(j, d), voxel=voxel) for j in joints]
     parts_match = bool(n_parts == expected == comps.count and not (bodies < 0).any())
     out = audit_print(mesh, face_part, comps, [{k: v for k, v in j.items() if k not in ("parent", "child")}
                                                for j in joints], motions,

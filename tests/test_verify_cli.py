@@ -1,0 +1,220 @@
+"""The print, verified (issue 5): the carve checks its own output, `sdfjoint verify` the files."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from sdfjoint import _audit_kernels as _ak
+from sdfjoint import _fab_kernels as _fk
+from sdfjoint._motion_min import joint_motion
+from sdfjoint.cli import main
+from sdfjoint.extract import PrintMesh, write_mesh
+from sdfjoint.grid import SparseGrid
+from sdfjoint.synthetic import skinned_cylinder
+from sdfjoint.topology import components
+from sdfjoint.verify_files import read_print_mesh
+
+VOXEL = 0.15
+D = 0.3
+
+
+@pytest.fixture(scope="module")
+def carved(tmp_path_factory):
+    """A 3-link chain (radius 4 mm, 30 mm) carved through the CLI: mesh, report, the report's dict."""
+    folder = tmp_path_factory.mktemp("verify")
+    glb = skinned_cylinder(folder / "chain3.glb", n_links=3, radius=4.0, length=30.0)
+    out = folder / "chain.stl"
+    assert main(["carve", str(glb), "-o", str(out), "--height", "30", "--voxel", str(VOXEL), "-q"]) == 0
+    rep = json.loads((folder / "chain.report.json").read_text())
+    return glb, out, folder / "chain.report.json", rep
+
+
+def test_carve_reports_every_check_per_joint_and_overall(carved):
+    _, _, _, rep = carved
+    pc = rep["print_checks"]
+    assert pc["ok"] and pc["failed"] == [] and rep["checks_failed"] == []
+    o = pc["overall"]
+    assert o["parts"] == o["expected_parts"] == 3 and o["parts_separate"]
+    assert o["watertight"] and o["manifold"] and o["range_ok"] and o["capture_ok"]
+    assert o["min_gap_mm"] >= D - VOXEL
+    assert len(pc["joints"]) == 2
+    for j in pc["joints"]:
+        assert j["separate"] and j["parts"]["child"] != j["parts"]["parent"]
+        assert j["gap_mm"] >= D - VOXEL
+        # the ball tilts through its 5° range without touching its socket, and cannot leave it
+        assert j["range_ok"] and j["capture_ok"] and j["motion"]["sweep_ok"]
+        assert j["type"] == "ball" and j["params"]["beta"] == pytest.approx(5.0)
+        assert j["params"]["r"] < j["r_max"]
+        assert np.dot(j["frame"]["a"], j["frame"]["n"]) == pytest.approx(0.0, abs=1e-6)
+    assert all(p["watertight"] and p["manifold"] for p in pc["parts"])
+
+
+def test_verify_passes_on_the_files_alone(carved, capsys):
+    _, out, report, rep = carved
+    js = out.with_name("verify.json")
+    assert main(["verify", str(out), "--json", str(js)]) == 0
+    text = capsys.readouterr().out
+    assert "2/2 joints" in text and "all checks passed" in text
+    res = json.loads(js.read_text())
+    assert res["overall"]["parts"] == 3 and res["ok"]
+    # the re-voxelised print gives the gaps the carve measured, within a voxel
+    for a, b in zip(res["joints"], rep["print_checks"]["joints"]):
+        assert a["child"] == b["child"]
+        assert a["gap_mm"] == pytest.approx(b["gap_mm"], abs=VOXEL)
+        assert a["motion"]["capture_ok"] and a["motion"]["range_ok"]
+        # the joint rebuilt from the report gets the same check as in the carve
+        assert a["motion"]["checker"] == b["motion"]["checker"]
+
+
+def _parts(path):
+    m = read_print_mesh(path)
+    lab, n = m.face_components()
+    return m, lab, n
+
+
+def _write(mesh, faces_mask, path, shift=None, shift_mask=None):
+    v = mesh.vertices.copy()
+    if shift is not None:
+        used = np.unique(mesh.faces[shift_mask])
+        v[used] += shift
+    write_mesh(PrintMesh(v, mesh.faces[faces_mask]), path)
+
+
+def test_verify_fails_on_a_missing_part(carved, tmp_path, capsys):
+    _, out, report, _ = carved
+    m, lab, n = _parts(out)
+    top = int(np.argmax([m.vertices[m.faces[lab == k]].mean(axis=(0, 1))[2] for k in range(n)]))
+    bad = tmp_path / "bad.stl"
+    _write(m, lab != top, bad)
+    assert main(["verify", str(bad), "--report", str(report), "-q"]) == 1
+    err = capsys.readouterr().err
+    assert "check failed: parts: 2 parts, expected 3" in err
+    assert "link1 -> link2: parts not separate" in err
+
+
+def test_verify_fails_when_a_part_moves_into_the_gap(carved, tmp_path, capsys):
+    _, out, report, _ = carved
+    m, lab, n = _parts(out)
+    top = int(np.argmax([m.vertices[m.faces[lab == k]].mean(axis=(0, 1))[2] for k in range(n)]))
+    bad = tmp_path / "shifted.stl"
+    # the top link pushed 0.15 mm down into its socket: the gap closes to about 0.15 mm,
+    # below d - voxel at the 0.1 mm voxel the files are re-checked at
+    _write(m, np.ones(len(lab), bool), bad, shift=np.array([0.0, 0.0, -0.15]), shift_mask=lab == top)
+    assert main(["verify", str(bad), "--report", str(report), "-q", "--voxel", "0.1"]) == 1
+    err = capsys.readouterr().err
+    assert "link1 -> link2: gap" in err and "< d - voxel" in err
+
+
+def test_verify_fails_on_an_open_part(carved, tmp_path, capsys):
+    _, out, report, _ = carved
+    m, lab, n = _parts(out)
+    keep = np.ones(len(lab), bool)
+    keep[np.flatnonzero(lab == 0)[:3]] = False  # a hole of three triangles
+    bad = tmp_path / "open.stl"
+    _write(m, keep, bad)
+    main(["verify", str(bad), "--report", str(report), "-q"])
+    assert "not watertight" in capsys.readouterr().err
+
+
+def test_carve_fails_when_a_joint_cannot_move_through_its_range(carved, tmp_path, capsys, monkeypatch):
+    """Sweeping each joint through 3x its range collides: an error line, exit 1, no mesh."""
+    glb = carved[0]
+    import sdfjoint.audit as audit
+    from sdfjoint.joints import joint_frame
+
+    def overshoot(grid, comps, hull, *, voxel):
+        loc = hull.location
+        return joint_motion(grid, comps, center=loc.center, frame=joint_frame(loc.normal),
+                            child_point=hull.child_point(), parent_point=hull.parent_point(),
+                            r_max=loc.r_max, d=hull.joint.d, beta=3 * hull.joint.beta)
+
+    monkeypatch.setattr(audit, "motion_checker", lambda: overshoot)
+    out = tmp_path / "c.stl"
+    rc = main(["carve", str(glb), "-o", str(out), "--height", "30", "--voxel", str(VOXEL)])
+    cap = capsys.readouterr()
+    assert rc == 1 and not out.exists()
+    assert "error: joint link0 -> link1: range sweep failed" in cap.out
+    assert "checks failed (range)" in cap.err
+    rc = main(["carve", str(glb), "-o", str(out), "--height", "30", "--voxel", str(VOXEL), "-q",
+               "--allow-failed-checks"])
+    assert rc == 0 and out.exists()
+    rep = json.loads(out.with_name("c.report.json").read_text())
+    assert rep["checks_failed"] == ["range"] and not rep["print_checks"]["overall"]["range_ok"]
+
+
+def _slab_grid(gap_mm, socket: bool):
+    """Two solids on a dense grid: a ball in a spherical socket with a top opening, or two slabs."""
+    v = 0.1
+    ax = np.arange(-6, 6 + v / 2, v)
+    X, Y, Z = np.meshgrid(ax, ax, ax, indexing="ij")
+    rho = np.sqrt(X ** 2 + Y ** 2 + Z ** 2)
+    if socket:
+        ball = np.maximum(rho - 2.0, -(Z + 6))  # the ball with a stem going up
+        stem = np.maximum(np.hypot(X, Y) - 1.0, -Z)
+        child = np.minimum(ball, stem)
+        cavity = np.minimum(rho - (2.0 + gap_mm), np.maximum(np.hypot(X, Y) - (1.0 + gap_mm), -Z))
+        parent = np.maximum(np.maximum(rho - 4.0, Z - 1.5), -cavity)
+    else:
+        child = np.maximum(-(Z - gap_mm / 2), np.abs(X) - 4)
+        child = np.maximum(child, np.abs(Y) - 4)
+        parent = np.maximum(np.maximum(Z + gap_mm / 2, np.abs(X) - 4), np.abs(Y) - 4)
+        parent = np.maximum(parent, -(Z + 4))
+    sdf = np.minimum(child, parent)
+    g = SparseGrid.from_dense(sdf, origin=(ax[0],) * 3, voxel=v, band=0.3)
+    return g, components(g)
+
+
+@pytest.mark.parametrize("socket", [True, False])
+def test_capture_tells_a_held_ball_from_a_flat_cut(socket):
+    g, comps = _slab_grid(0.3, socket)
+    assert comps.count == 2
+    n = np.array([0.0, 0.0, 1.0])
+    res = joint_motion(g, comps, center=np.zeros(3), frame=(np.array([1.0, 0, 0]), n, np.array([0, 1.0, 0])),
+                       child_point=np.array([0, 0, 2.5 if not socket else 0.0]),
+                       parent_point=np.array([0, 0, -3.0]), r_max=4.0, d=0.3, beta=math.radians(5))
+    assert res["separate"]
+    assert res["rest_gap_mm"] == pytest.approx(0.3, abs=0.1)
+    assert res["capture_ok"] is socket
+    if not socket:  # the child slides sideways and lifts off freely
+        assert res["free_travel_mm"]["+n"] is None and res["free_travel_mm"]["+a"] is None
+
+
+def test_manifold_kernels_find_pinched_vertices_and_open_edges():
+    tet = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1],
+                  [0, 0, 2], [1, 0, 2], [0, 1, 2]], float)
+    # a second tetrahedron touching the first only at vertex 3
+    tet2 = np.array([[3, 5, 6], [3, 4, 5], [3, 6, 4], [4, 6, 5]])
+    for faces, pinched, open_faces in ((tet, 0, 0), (np.vstack([tet, tet2]), 1, 0), (tet[:3], 0, 3)):
+        faces = faces.astype(np.int64)
+        off, vf = _fk.vertex_faces(faces, len(v))
+        bv = np.zeros(len(v), bool)
+        bf = np.zeros(len(faces), bool)
+        _ak.nonmanifold_vertices(faces, off, vf, bv)
+        _ak.face_edge_defects(faces, off, vf, bf)
+        assert int(bf.sum()) == open_faces
+        if open_faces == 0:
+            assert int(bv.sum()) == pinched and (pinched == 0 or bv[3])
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["verify", "missing.stl"], "does not exist"),
+    (["verify", "x.obj"], "must end in .stl or .3mf"),
+])
+def test_verify_bad_input_one_line_error(tmp_path, capsys, args, needle):
+    args = [a if not a.endswith((".stl", ".obj")) else str(tmp_path / a) for a in args]
+    (tmp_path / "x.obj").write_text("")
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0]
+
+
+def test_verify_needs_the_report(carved, tmp_path, capsys):
+    _, out, _, _ = carved
+    alone = tmp_path / "alone.stl"
+    alone.write_bytes(out.read_bytes())
+    assert main(["verify", str(alone)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "alone.report.json does not exist" in err[0]
