@@ -3,7 +3,10 @@
 A hull is described by a float64 parameter row (layout below; shared fields
 written by ``carve.JointHull.params``, each type's own by ``joint.fill_params``).
 ``hull_sdf_point`` dispatches on the row's TYPE to the type's own hull
-(``ball_hull_sdf_point`` here, the hinge's in ``_hinge_kernels``).
+(``ball_hull_sdf_point`` here, the hinge's in ``_hinge_kernels``), then applies
+the friction bumps of any type (``bumps_sdf``, §5.3). A ball-and-socket's
+elliptical range (BALLX0 block) replaces the opening cone K(α + β) by
+Ω ⊕ α (``elliptic_opening_sdf``; geometry in :mod:`sdfjoint.joints`).
 """
 
 from __future__ import annotations

@@ -175,7 +175,7 @@ class JointHull:
         return p
 
     def aabb(self, margin: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """World bounding box of the joint volume (zone stack ∪ S(c, r_max))."""
+        """World bounding box of the joint volume (zone stack ∪ S(c, r_max) ∪ dimples)."""
         zn, loc = self.zone, self.location
         n = loc.normal / np.linalg.norm(loc.normal)
         K, M0, M1 = zn.sdf.shape
@@ -187,6 +187,11 @@ class JointHull:
         corners = np.array(corners)
         lo = np.minimum(corners.min(axis=0), loc.center - loc.r_max)
         hi = np.maximum(corners.max(axis=0), loc.center + loc.r_max)
+        b = self.bump_centres()
+        if len(b):  # the dimples (radius r_b + d) may reach past r_max
+            rd = self.bump_radius + self.joint.d
+            lo = np.minimum(lo, b.min(axis=0) - rd)
+            hi = np.maximum(hi, b.max(axis=0) + rd)
         return lo - margin, hi + margin
 
     def sdf(self, points: np.ndarray) -> np.ndarray:

@@ -73,7 +73,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import minimize
@@ -155,8 +155,7 @@ class Opening:
 
     def dilated(self, alpha: float, n: int = 2048) -> np.ndarray:
         """Points of ∂(Ω ⊕ α), the opening's boundary directions, (n, 3) local."""
-        th = (np.arange(n) + 0.5) * 2 * math.pi / n
-        b, nu = self.boundary(th)
+        b, nu = _boundary_samples(self.phi_a, self.phi_b, n)
         return math.cos(alpha) * b + math.sin(alpha) * nu
 
     def gamma(self, alpha: float, theta) -> np.ndarray:
@@ -171,11 +170,9 @@ class Opening:
         return np.interp(np.mod(theta + math.pi, 2 * math.pi) - math.pi, psi[order], t[order],
                          period=2 * math.pi)
 
-    @cached_property
+    @property
     def _table(self) -> tuple[np.ndarray, np.ndarray]:
-        alphas = np.linspace(0.0, math.pi / 2, _N_ALPHA)
-        th = (np.arange(N_THETA) + 0.5) * 2 * math.pi / N_THETA
-        return alphas, np.stack([self.gamma(a, th) for a in alphas])
+        return _gamma_table(self.phi_a, self.phi_b)
 
     def gamma_samples(self, alpha) -> np.ndarray:
         """γ at the N_THETA azimuths (i + ½) 2π / N_THETA for α of any shape: (..., N_THETA)."""
@@ -198,6 +195,32 @@ class Opening:
         tilt = np.arccos(np.clip(u[..., 2], -1, 1))
         inside = tilt <= self.phi(np.arctan2(u[..., 1], u[..., 0]))
         return np.where(inside, -ang, ang)
+
+
+@lru_cache(maxsize=64)
+def _boundary_samples(phi_a: float, phi_b: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    th = (np.arange(n) + 0.5) * 2 * math.pi / n
+    b, nu = Opening(phi_a, phi_b).boundary(th)
+    b.setflags(write=False)
+    nu.setflags(write=False)
+    return b, nu
+
+
+@lru_cache(maxsize=64)
+def _gamma_table(phi_a: float, phi_b: float) -> tuple[np.ndarray, np.ndarray]:
+    """γ(θ_i; α_j) on N_THETA azimuths × _N_ALPHA neck angles in [0, 90°] (elliptical ranges)."""
+    alphas = np.linspace(0.0, math.pi / 2, _N_ALPHA)
+    th = (np.arange(N_THETA) + 0.5) * 2 * math.pi / N_THETA
+    b, nu = _boundary_samples(phi_a, phi_b, 2048)
+    e = np.cos(alphas)[:, None, None] * b[None] + np.sin(alphas)[:, None, None] * nu[None]
+    t = np.arccos(np.clip(e[..., 2], -1, 1))
+    psi = np.arctan2(e[..., 1], e[..., 0])
+    tab = np.empty((len(alphas), N_THETA))
+    for k in range(len(alphas)):
+        o = np.argsort(psi[k])
+        tab[k] = np.interp(th, psi[k, o], t[k, o], period=2 * math.pi)
+    tab.setflags(write=False)
+    return alphas, tab
 
 
 @dataclass
