@@ -238,7 +238,9 @@ def build_plate(printer, *, clearances=None, radii=None, types=("ball", "hinge")
                 s.r_max = j.get("r_max")
                 s.min_area = j.get("min_area_mm2")
                 s.areas = j.get("areas_mm2", [])
-                s.params = {k: j[k] for k in ("r", "h", "R", "b") if j.get(k) is not None}
+                s.params = {k: j[k] for k in ("r", "h") if j.get(k) is not None}
+                pcj = rep.get("print_checks", {}).get("joints") or [{}]
+                s.params.update(pcj[0].get("params", {}))  # every parameter of the joint type (audit.py)
             o = rep["output"]
             s.parts = int(o["parts"])
             po = rep.get("print_checks", {}).get("overall", {})  # range sweep, capture (audit.py)

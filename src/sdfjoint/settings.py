@@ -165,9 +165,9 @@ def _check_value(key: str, value, where: str):
 
 
 def _toml_type(value) -> str:
-    return {str: "a string", bool: "a boolean", list: "an array", dict: "a table", int: "an integer",
-            float: "a number"}.get(type(value),
-                                                                                      type(value).__name__)
+    names = {str: "a string", bool: "a boolean", list: "an array", dict: "a table", int: "an integer",
+             float: "a number"}
+    return names.get(type(value), type(value).__name__)
 
 
 def _close(name: str, known, n: int = 3) -> str:
@@ -237,8 +237,9 @@ def load_joint_settings(path: str | os.PathLike) -> JointSettings:
         raise SettingsError(f"{name}: cannot read: {exc.strerror or exc}") from None
     for key, value in doc.items():
         if key not in ("defaults", "joints"):
+            hint = f"; a bone's table is {_table(key)}" if isinstance(value, dict) else ""
             raise SettingsError(f"{name}: unknown {'table' if isinstance(value, dict) else 'key'} '{key}' "
-                                "(a joint settings file has [defaults] and [joints.\"BONE\"] tables)")
+                                f"(a joint settings file has [defaults] and [joints.\"BONE\"] tables{hint})")
     defaults = doc.get("defaults", {})
     if not isinstance(defaults, dict):
         raise SettingsError(f"{name}: 'defaults' must be a table ([defaults]), got {_toml_type(defaults)}")
