@@ -122,3 +122,13 @@ def test_cli_writes_plate_and_legend(tmp_path, capsys):
     with zipfile.ZipFile(out) as z:
         model = z.read("3D/3dmodel.model").decode()
     assert model.count("<object ") == 2  # 3MF: one object per part
+
+
+def test_hinges_asked_for_where_not_built(monkeypatch):
+    import sdfjoint.settings
+
+    monkeypatch.setattr(sdfjoint.settings, "hinge_available", lambda: False)
+    with pytest.raises(SettingsError, match="hinge joints are not available"):
+        plan(clearance=0.3, min_area=10.0, types=("ball", "hinge"))
+    specs, _ = plan(clearance=0.3, min_area=10.0, types=("ball",))
+    assert {s.type for s in specs} == {"ball"}

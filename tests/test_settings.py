@@ -248,9 +248,10 @@ def test_bad_file_is_one_line_no_output(tmp_path, capsys, chain, body, message):
     assert not out.exists() and not rep.exists()
 
 
-def test_hinge_without_the_hinge_module_is_a_clear_error(tmp_path, chain, capsys):
-    if hinge_available():
-        pytest.skip("hinges are built")
+def test_hinge_without_the_hinge_module_is_a_clear_error(tmp_path, chain, capsys, monkeypatch):
+    import sdfjoint.settings
+
+    monkeypatch.setattr(sdfjoint.settings, "hinge_available", lambda: False)  # a build without sdfjoint.hinge
     glb, _ = chain
     toml = tmp_path / "hinge.toml"
     toml.write_text('[joints."link2"]\ntype = "hinge"\n')
