@@ -7,13 +7,14 @@ hulls overlap nowhere and compares what the resolution keeps with the paper's
 naive strategy (remove joints until no collision is left).
 """
 
+import functools
 import math
 
 import numpy as np
 import pytest
 
 from sdfjoint.carve import JointHull, joints_collide
-from sdfjoint.collisions import (naive_on_grid, naive_resolution, resolve_collisions,
+from sdfjoint.collisions import (hulls_collide, naive_on_grid, naive_resolution, resolve_collisions,
                                  resolve_on_grid)
 from sdfjoint.grid import SparseGrid
 from sdfjoint.joints import design_joint, optimize_ball_socket
@@ -94,6 +95,23 @@ def kinds(res):
     return [e[0] for e in res.events if e[0] != "shrink"]
 
 
+def test_coarse_to_fine_collision_test_agrees_with_the_lattice_test(finger):
+    """hulls_collide (pruned, early exit) decides like carve.joints_collide (full lattice),
+    and like the spheres' analytic gap r_a + r_b + d away from the boundary."""
+    a = hull_at(finger, 10.0, 4.0)
+    for gap in (-1.0, -0.4, -0.15, 0.15, 0.4, 1.0, 3.0):
+        b = hull_at(finger, 10.0 + 4.0 + 3.9 + D + gap, 3.9)
+        full = joints_collide(finger, a, b, inflate=D / 2)
+        assert hulls_collide(finger, a, b, inflate=D / 2) == full == (gap < 0)
+    # joints on different axes (a bent finger): agreement both ways
+    bent = JointHull.build(finger, JointLocation(1, np.array([0.0, 0.0, 17.0]), np.array([0.0, 0.28, 0.96]),
+                                                 r_max=3.6, section_radius=4.6, loop_radius=4.2),
+                           design_joint(SPEC, 3.6, D, a_min=A_MIN))
+    for z, hit in ((10.0, True), (5.0, False)):
+        h = hull_at(finger, z, 3.8)
+        assert hulls_collide(finger, h, bent, inflate=D / 2) == joints_collide(finger, h, bent, inflate=D / 2) == hit
+
+
 def test_two_knuckles_one_shrink_resolves(finger):
     hulls = [hull_at(finger, 10.0, 4.0), hull_at(finger, 10.0 + 4.0 + 3.9 + D - 0.1, 3.9)]
     assert joints_collide(finger, *hulls, inflate=D / 2)
@@ -158,6 +176,11 @@ def test_tail_joint_becomes_infeasible_one_is_excluded_and_the_group_reset(tail)
 
 
 # --------------------------------------------------------------- analytic hulls
+@functools.lru_cache(maxsize=None)
+def ball_at(r_max):
+    return optimize_ball_socket(r_max, D, a_min=A_MIN)
+
+
 class BallHull:
     """An analytic ball-and-socket hull: the sphere S(c, r_max) ∪ the rim of its cut.
 
@@ -168,14 +191,14 @@ class BallHull:
 
     def __init__(self, c, r_max, rim, u=(1.0, 0.0, 0.0)):
         self.c = np.asarray(c, dtype=float)
-        self.joint = optimize_ball_socket(r_max, D, a_min=A_MIN)
+        self.joint = ball_at(r_max)
         self.r_max, self.rim, self.u = r_max, rim, np.asarray(u, dtype=float)
         self.balls = [(self.c, r_max)]
         if rim:
             self.balls.append((self.c + self.joint.h * np.array([0, 0, 1.0]) + rim * self.u, D / 2))
 
     def remake(self, r_max):
-        j = optimize_ball_socket(r_max, D, a_min=A_MIN)
+        j = ball_at(r_max)
         return (BallHull(self.c, r_max, self.rim, self.u), "") if j.feasible else (None, j.reason)
 
 

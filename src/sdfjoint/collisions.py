@@ -29,7 +29,8 @@ The procedure (§5.4, Fig. 10):
    In the last two cases the group cannot be resolved without excluding a
    joint: the member with the highest ``priority`` (the user's
    ``JointSpec.exclude_priority``), else the one that was weakest after
-   initialisation (smallest minimal critical area), is excluded; every group
+   initialisation (smallest minimal critical area; among equally weak ones
+   the one with the most collisions, :func:`_to_exclude`), is excluded; every group
    descended from the same original group k is popped, and the original group
    k, with its members' radii reset to their initial values and without the
    excluded joint, is pushed back (its collisions are re-computed, so it may
@@ -458,13 +459,14 @@ def grid_resolver(grid, specs: Sequence, *, d: float, a_min: float):
     re-optimised with :func:`~sdfjoint.joints.design_joint` at the shrunk r_max
     (centre and orientation unchanged) and their zone rebuilt; a zone that
     cannot be cut (:class:`~sdfjoint.carve.ZoneError`) counts as infeasible.
-    Collisions are :func:`~sdfjoint.carve.joints_collide` with inflation d/2.
+    Collisions are :func:`hulls_collide` (the criterion of
+    :func:`~sdfjoint.carve.joints_collide`, coarse to fine) with inflation d/2.
     Returns a dict of keyword arguments (``make`` needs ``hulls`` bound: pass
     it as ``make=kw["make_for"](hulls)``).
     """
     from dataclasses import replace
 
-    from .carve import JointHull, ZoneError, joints_collide
+    from .carve import JointHull, ZoneError
     from .joints import design_joint
 
     def make_for(hulls):
@@ -484,7 +486,7 @@ def grid_resolver(grid, specs: Sequence, *, d: float, a_min: float):
         return (lo + hi) / 2, float(np.linalg.norm(hi - lo) / 2)
 
     return {"make_for": make_for, "bound": bound,
-            "collide": lambda a, b: joints_collide(grid, a, b, inflate=d / 2),
+            "collide": lambda a, b: hulls_collide(grid, a, b, inflate=d / 2),
             "strength": lambda h: h.joint.min_area, "radius": lambda h: h.location.r_max}
 
 
@@ -509,3 +511,85 @@ def naive_on_grid(grid, hulls: Sequence, specs: Sequence, *, d: float) -> list[i
     kw = grid_resolver(grid, specs, d=d, a_min=0.0)
     return naive_resolution(hulls, collide=kw["collide"], bound=kw["bound"], strength=kw["strength"],
                             priority=[getattr(s, "exclude_priority", 0.0) for s in specs])
+
+
+# ------------------------------------------------------ coarse-to-fine overlap test
+#: Safety factor on the cell radius when pruning coarse cells (the zone's trilinear
+#: distance field is Lipschitz only up to about this factor).
+_LIPSCHITZ = 1.5
+
+
+def hulls_collide(grid, a, b, *, inflate: float) -> bool:
+    """True when two joint volumes (hull ∪ S(c, r_max)), inflated, overlap inside the body (§5.4).
+
+    The criterion is that of :func:`sdfjoint.carve.joints_collide`: on a lattice
+    of spacing 2 voxels inside the inflated boxes' intersection, some point has
+    both volumes' signed distances below ``inflate + tol`` and the fabrication
+    grid's (nearest voxel) below ``tol``, tol = half the lattice diagonal. It is
+    evaluated coarse to fine: a cell of radius ρ is refined only while both
+    distances at its centre are below ``inflate + tol + 1.5 ρ`` and the grid's
+    below ``tol + 1.5 ρ + voxel·√3`` (the distances are Lipschitz, so no cell
+    holding a hit is pruned), and the test stops at the first hit. The cost thus
+    grows with the volume near both hulls' surfaces instead of the boxes'.
+    """
+    lo_a, hi_a = a.aabb(margin=inflate)
+    lo_b, hi_b = b.aabb(margin=inflate)
+    lo = np.maximum(lo_a, lo_b)
+    hi = np.minimum(hi_a, hi_b)
+    if (lo > hi).any():
+        return False
+    ra = np.linalg.norm(hi_a - lo_a) / 2
+    rb = np.linalg.norm(hi_b - lo_b) / 2
+    if np.linalg.norm((lo_a + hi_a) / 2 - (lo_b + hi_b) / 2) > ra + rb:
+        return False
+    step = 2.0 * grid.voxel
+    tol = 0.5 * math.sqrt(3.0) * step
+    thr = inflate + tol
+    nfine = int(np.ceil((hi - lo).max() / step)) + 1
+    level = max(0, int(math.ceil(math.log2(max(nfine, 1) / 4.0))))
+    size = step * 2 ** level
+    n0 = np.maximum(np.ceil((hi - lo + step) / size).astype(np.int64), 1)
+    ijk = np.stack(np.meshgrid(*(np.arange(m) for m in n0), indexing="ij"), axis=-1).reshape(-1, 3)
+    # cell centres chosen so that level 0 centres are lo + i * step
+    pts = lo - 0.5 * step + (ijk + 0.5) * size
+    pa, pb = a.params(), b.params()
+    kids = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=np.float64)
+    hv = 0.5 * math.sqrt(3.0) * grid.voxel
+    while True:
+        if level == 0:
+            inside = ((pts >= lo - 1e-9) & (pts <= hi + 1e-9)).all(axis=1)
+            pts = np.ascontiguousarray(pts[inside])
+            keep = _prune(grid.index, grid.tile, grid.bricks, np.float32(grid.band), grid.origin,
+                          grid.voxel, pts, pa, a.zone.sdf, pb, b.zone.sdf, thr, tol)
+            return bool(keep.any())
+        rho = _LIPSCHITZ * 0.5 * math.sqrt(3.0) * size
+        keep = _prune(grid.index, grid.tile, grid.bricks, np.float32(grid.band), grid.origin, grid.voxel,
+                      np.ascontiguousarray(pts), pa, a.zone.sdf, pb, b.zone.sdf, thr + rho, tol + rho + 2 * hv)
+        pts = pts[keep]
+        if not len(pts):
+            return False
+        size /= 2
+        level -= 1
+        pts = (pts[:, None, :] + 0.5 * size * kids[None]).reshape(-1, 3)
+
+
+import numba as _nb  # noqa: E402
+
+from . import _carve_kernels as _ck  # noqa: E402
+from . import _grid_kernels as _gk  # noqa: E402
+
+
+@_nb.njit(cache=True, parallel=True)
+def _prune(index, tile, bricks, band, origin, voxel, pts, pa, za, pb, zb, thr, ftol):
+    """Points where both joint volumes are below ``thr`` and the grid's nearest voxel below ``ftol``."""
+    out = np.zeros(pts.shape[0], dtype=np.bool_)
+    for p in _nb.prange(pts.shape[0]):
+        x, y, z = pts[p, 0], pts[p, 1], pts[p, 2]
+        if _ck.joint_volume_sdf_point(pa, za, x, y, z) >= thr:
+            continue
+        if _ck.joint_volume_sdf_point(pb, zb, x, y, z) >= thr:
+            continue
+        f = _gk.voxel_value(index, tile, bricks, band, int(round((x - origin[0]) / voxel)),
+                            int(round((y - origin[1]) / voxel)), int(round((z - origin[2]) / voxel)))
+        out[p] = f < ftol
+    return out
