@@ -1,0 +1,304 @@
+"""Hinge joints (§5.2 eq. 5, §5.3): areas measured on carved voxels, range, capture, optimiser.
+
+Each case carves one hinge out of an analytic cylinder of radius r_max (the
+body the areas are modelled on) at voxel 0.1 mm, with the joint frame turned so
+that the hinge axis a is the grid's x axis (n = z, f = −y).
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import ndimage
+from skimage.measure import perimeter
+
+from sdfjoint.carve import JointHull, carve
+from sdfjoint.errors import SettingsError
+from sdfjoint.grid import SparseGrid
+from sdfjoint.hinge import Hinge, hinge_areas, hinge_geometry, optimize_hinge, parent_section
+from sdfjoint.joints import joint_frame
+from sdfjoint.locate import JointLocation
+
+VOX = 0.1
+#: in-plane sampling of the carved SDF for section areas (trilinear), mm
+SAMPLE = VOX / 2
+#: section areas match their analytic values within this many voxels times the section's perimeter
+#: (trilinear SDF, fractional coverage of SAMPLE squares: a small fraction of a voxel) ...
+AREA_TOL_VOX = 0.1
+#: ... and within this many on a plane tangent to a curved face or through a crease (A3 on the
+#: pin's tangent plane, A4 where the neck meets the knuckle's rim): there the section changes
+#: as the square root of the distance to the plane, so sub-voxel rounding of the surface
+#: shows more
+AREA_TOL_VOX_SINGULAR = 0.5
+
+# (r_max, d, gamma_f, gamma_b) optimised, and one hand-set hinge whose forward swing cuts
+# its fork below the axis (α + γf > 90°, reduction A' on A3, weakest plane between axis and pin)
+CASES = {
+    "r4-d0.2-30/10": (4.0, 0.2, 30.0, 10.0, None),
+    "r5-d0.3-45/45": (5.0, 0.3, 45.0, 45.0, None),
+    "r5-d0.3-65/20": (5.0, 0.3, 65.0, 20.0, None),
+    "r5-d0.3-70/10-hand": (5.0, 0.3, 70.0, 10.0, (3.0, 1.5, 3.0)),
+}
+
+
+class Carved:
+    """One hinge carved out of a cylinder: grid, labels, parts and helpers."""
+
+    def __init__(self, r_max, d, gf, gb, hand):
+        gf, gb = math.radians(gf), math.radians(gb)
+        if hand is None:
+            j = optimize_hinge(r_max, d, gamma_f=gf, gamma_b=gb, a_min=0.0)
+        else:
+            j = Hinge(r_max=r_max, d=d, gamma_f=gf, gamma_b=gb, R=hand[0], r=hand[1], b=hand[2])
+            j.areas = tuple(float(a) for a in hinge_areas(*hand, r_max, d, gf, gb))
+            j.feasible = True
+        j.frame_rotation = -0.5 * math.pi  # a = +x, n = +z, f = −y
+        self.j = j
+        z_lo, z_top = j.zone_z_lo(), j.zone_z_top(r_max + 0.5)
+        x = np.arange(-r_max - 1, r_max + 1 + 1e-9, VOX)
+        z = np.arange(round(z_lo - 3), round(z_top + 3) + 1e-9, VOX)
+        X, Y, Z = np.meshgrid(x, x, z, indexing="ij")
+        dr = np.hypot(X, Y) - r_max
+        dz = np.maximum(-(Z - (z_lo - 2)), Z - (z_top + 2))
+        sdf = np.where((dr > 0) & (dz > 0), np.hypot(dr, dz), np.maximum(dr, dz))
+        self.grid = SparseGrid.from_dense(sdf, (x[0], x[0], z[0]), VOX, 3 * VOX)
+        self.c = np.zeros(3)
+        loc = JointLocation(0, self.c, np.array([0, 0, 1.0]), r_max=r_max,
+                            section_radius=r_max + 2 * VOX, loop_radius=r_max)
+        self.hull = JointHull.build(self.grid, loc, j)
+        self.out = carve(self.grid, [self.hull])
+        self.vals = self.out.dense((0, 0, 0), self.out.shape)
+        self.lab, self.n_labels = ndimage.label(self.vals < 0)
+        ijk = lambda p: tuple(np.round(self.out.world_to_voxel(p)).astype(int))
+        self.child_label = int(self.lab[ijk(self.hull.child_point())])
+        self.parent_label = int(self.lab[ijk(self.hull.parent_point())])
+        self.child = self.lab == self.child_label
+        self.parent = self.lab == self.parent_label
+        self.a, self.n, self.f = joint_frame(np.array([0, 0, 1.0]), j.frame_rotation)
+
+    # -- sections ------------------------------------------------------------------------
+    def section(self, origin, e1, e2, half, label, keep=None):
+        """Area (mm²) and perimeter (mm) of part ``label`` in the plane origin + s e1 + t e2.
+
+        The carved SDF is sampled trilinearly every SAMPLE mm; each sample counts
+        with the fraction of its square inside (0.5 − sdf / SAMPLE, clipped) and
+        belongs to the part of its cell's labelled corners (parts are > 1 voxel apart).
+        """
+        s = np.arange(-half, half + 1e-9, SAMPLE)
+        S, T = np.meshgrid(s, s, indexing="ij")
+        pts = origin + S[..., None] * e1 + T[..., None] * e2
+        v = self.out.sample(pts.reshape(-1, 3)).reshape(S.shape)
+        # fraction of the sample's square inside (the SDF is a distance near the surface)
+        cover = np.clip(0.5 - v / SAMPLE, 0.0, 1.0)
+        g = self.out.world_to_voxel(pts.reshape(-1, 3))
+        g0 = np.floor(g).astype(int)
+        lab = np.zeros(len(g0), dtype=np.int64)
+        for corner in np.ndindex(2, 2, 2):
+            idx = np.clip(g0 + np.array(corner), 0, np.array(self.lab.shape) - 1)
+            lab = np.maximum(lab, np.where(self.lab[tuple(idx.T)] == label, label, 0))
+        mine = lab.reshape(S.shape) == label
+        if keep is not None:
+            mine &= keep(S, T)
+        cover = np.where(mine, cover, 0.0)
+        return float(cover.sum()) * SAMPLE ** 2, float(perimeter(cover >= 0.5)) * SAMPLE
+
+    def section_z(self, z0, label):
+        return self.section(self.c + z0 * self.n, self.a, self.f, self.j.r_max + 0.5, label)
+
+    # -- rigid moves of the child ----------------------------------------------------------
+    def moved_overlap(self, rot=None, shift=None):
+        """The child's surface voxels moved rigidly about c: how many land inside the parent.
+
+        (Nearest voxel. A rigid move that makes the parts overlap puts some of
+        the child's surface inside the parent, so its surface is enough.)
+        """
+        if not hasattr(self, "_shell"):
+            self._shell = self.out.voxel_to_world(
+                np.argwhere(self.child & ~ndimage.binary_erosion(self.child)))
+        pts = self._shell
+        q = pts - self.c
+        if rot is not None:
+            q = q @ rot.T
+        q = q + self.c
+        if shift is not None:
+            q = q + shift
+        ijk = np.round(self.out.world_to_voxel(q)).astype(int)
+        ok = ((ijk >= 0) & (ijk < np.array(self.parent.shape))).all(axis=1)
+        return int(self.parent[tuple(ijk[ok].T)].sum())
+
+
+@pytest.fixture(scope="module", params=list(CASES), ids=list(CASES))
+def carved(request):
+    return Carved(*CASES[request.param])
+
+
+def _close(measured, analytic, perim, tol_vox=AREA_TOL_VOX):
+    tol = tol_vox * VOX * perim
+    assert abs(measured - analytic) <= tol, (measured, analytic, tol)
+
+
+def test_two_separate_parts_with_gap_d(carved):
+    assert carved.j.feasible
+    assert carved.n_labels == 2
+    assert carved.child_label != carved.parent_label and carved.child_label and carved.parent_label
+    gap = ndimage.distance_transform_edt(~carved.child)[carved.parent].min() * VOX
+    assert gap >= carved.j.d - VOX
+    inside_before = carved.grid.dense((0, 0, 0), carved.grid.shape) < 0
+    assert not ((carved.lab > 0) & ~inside_before).any()
+
+
+def test_critical_areas_match_the_carved_sections(carved):
+    j, cv = carved.j, carved
+    g = {k: float(v) for k, v in hinge_geometry(j.R, j.r, j.b, j.d, j.gamma_f, j.gamma_b).items()}
+    a1, a2, a3 = j.areas
+    # A1: the pin's disc in both gaps between the knuckle's faces and the prongs (double shear)
+    total, perim = 0.0, 0.0
+    for side in (-1, 1):
+        x0 = side * (0.5 * j.b - 0.5 * j.d)
+        area, per = cv.section(cv.c + x0 * cv.a, cv.f, cv.n, j.R, cv.parent_label,
+                               keep=lambda S, T: np.hypot(S, T) < 0.5 * (g["p"] + j.R))
+        total += area
+        perim += per
+    _close(total, a1, perim)
+    # A2: the knuckle's ring at the axis plane
+    area, per = cv.section_z(0.0, cv.child_label)
+    _close(area, a2, per)
+    # A4 = A2: the neck where the eroded wedge meets the knuckle's rim (below T)
+    t_low = (j.h + j.d) / math.cos(max(j.gamma_f, j.gamma_b))
+    if g["zw"] < t_low - 2 * VOX:
+        area, per = cv.section_z(g["zw"], cv.child_label)
+        _close(area, j.a4, per, AREA_TOL_VOX_SINGULAR)
+        assert j.a4 == pytest.approx(a2)
+    # A3: the fork at its weakest plane, and S(z0) on other planes between the pin and the axis
+    z3 = j.a3_plane
+    tangent = abs(z3 + g["p"]) < 1e-6
+    for z0 in (-g["p"] - VOX, -0.9 * g["p"], -0.5 * g["p"], 0.0):
+        area, per = cv.section_z(z0, cv.parent_label)
+        s = float(parent_section(z0, j.R, j.r, j.b, j.r_max, j.d, j.gamma_f, j.gamma_b)[0])
+        _close(area, s, per)
+        assert s >= a3 - 1e-9
+    area, per = cv.section_z(z3, cv.parent_label)
+    _close(area, a3, per, AREA_TOL_VOX_SINGULAR if tangent else AREA_TOL_VOX)
+
+
+def test_child_turns_through_its_range_and_no_further(carved):
+    j, cv = carved.j, carved
+    step = math.radians(5.0)
+    inside, beyond = j.range_rotations(cv.a, cv.n, cv.f, step)
+    assert len(inside) >= (j.gamma_f + j.gamma_b) / step
+    counts_in = [cv.moved_overlap(rot=R) for R in inside]
+    counts_out = [cv.moved_overlap(rot=R) for R in beyond]
+    assert max(counts_in) <= 0
+    assert min(counts_out) > 0
+
+
+def test_pin_is_captured(carved):
+    """Pushed d + one voxel along ±a, ±n, ±f the child hits the parent; d − one voxel it does not.
+
+    The pin has play d radially and the knuckle's faces d axially, so the free
+    travel along a unit direction u is d / max(|u·a|, |u − (u·a)a|) (up to √2 d
+    at 45° between a and the n-f plane): checked on other directions too.
+    """
+    j, cv = carved.j, carved
+    for v in (cv.a, -cv.a, cv.n, -cv.n, cv.f, -cv.f):
+        assert cv.moved_overlap(shift=(j.d - VOX) * v) == 0
+        assert cv.moved_overlap(shift=(j.d + VOX) * v) > 0
+    rng = np.random.default_rng(4)
+    for u in rng.normal(size=(6, 3)):
+        u /= np.linalg.norm(u)
+        ua = abs(u @ cv.a)
+        free = j.d / max(ua, math.sqrt(max(1 - ua * ua, 0.0)))
+        assert cv.moved_overlap(shift=(free - VOX) * u) == 0
+        assert cv.moved_overlap(shift=(free + VOX) * u) > 0
+
+
+# -- optimiser (eq. 5) ------------------------------------------------------------------------
+
+def _brute_force(r_max, d, gf, gb, n=24):
+    """Dense search over (R, r, b) in their natural ranges, then again around the best point.
+
+    Each round searches the window of ±6 lattice cells of the last round's best
+    point on a lattice of the same size (the cell shrinks to about half each round).
+
+    Besides the lattice's b values every (R, r) also tries b on the inscribed
+    sphere's bound (just inside r_max² = (b/2)² + R²), where a box lattice is sparse.
+    """
+    lo = np.array([2 * d, d, 2 * d])
+    hi = np.array([r_max, r_max, 2 * r_max])
+    best, arg = -1.0, None
+    for _ in range(10):
+        axes = [np.linspace(lo[i], hi[i], n) for i in range(3)]
+        R, r, b = np.meshgrid(*axes, indexing="ij")
+        b_edge = 2 * np.sqrt(np.maximum(r_max ** 2 - R[..., :1] ** 2, 0.0)) * (1 - 1e-9)
+        R, r, b = (np.concatenate([v, e], axis=2) for v, e in ((R, R[..., :1]), (r, r[..., :1]), (b, b_edge)))
+        a = hinge_areas(R, r, b, r_max, d, gf, gb)
+        m = np.fmin(np.fmin(a[0], a[1]), a[2])
+        k = np.unravel_index(int(np.nanargmax(m)), m.shape)
+        if m[k] > best:
+            best, arg = float(m[k]), np.array([R[k], r[k], b[k]])
+        cell = (hi - lo) / (n - 1)
+        lo, hi = arg - 6 * cell, arg + 6 * cell
+    return best, arg
+
+
+@pytest.mark.parametrize("r_max,d,gf_deg,gb_deg", [(5.0, 0.3, 45.0, 45.0), (4.0, 0.2, 30.0, 10.0),
+                                                   (8.0, 0.3, 30.0, 70.0), (3.0, 0.3, 85.0, 85.0)])
+def test_optimum_matches_brute_force(r_max, d, gf_deg, gb_deg):
+    gf, gb = math.radians(gf_deg), math.radians(gb_deg)
+    j = optimize_hinge(r_max, d, gamma_f=gf, gamma_b=gb, a_min=0.0)
+    assert j.feasible and j.reason == ""
+    bf, _ = _brute_force(r_max, d, gf, gb)
+    # never worse than the dense search, and not better than the true max (the search is fine)
+    assert j.min_area >= bf * (1 - 1e-6)
+    assert j.min_area <= bf * 1.001
+    # constraints of eq. 5
+    assert j.r > d and j.R > d + j.r and r_max ** 2 > (j.b / 2) ** 2 + j.R ** 2 and j.b > 2 * d
+    # the max-min point: A1 = A2 balanced, A3 not below them (the inscribed sphere bounds R and b)
+    a1, a2, a3 = j.areas
+    assert abs(a1 - a2) < 1e-3 * min(a1, a2)
+    assert a3 >= min(a1, a2) - 1e-9
+    assert r_max ** 2 - (j.b / 2) ** 2 - j.R ** 2 < 1e-3 * r_max ** 2
+
+
+def test_swing_reduction_lowers_a3_and_moves_its_plane():
+    R, r, b, r_max, d = 3.0, 1.5, 3.0, 5.0, 0.3
+    a3_small = hinge_areas(R, r, b, r_max, d, math.radians(20), math.radians(20))[2]
+    p = r - d
+    # no cut below the axis: the weakest plane is the pin's tangent plane, closed form
+    assert a3_small == pytest.approx(math.pi * r_max ** 2 - 2 * b * math.sqrt(R * R - p * p))
+    j = Hinge(r_max=r_max, d=d, gamma_f=math.radians(70), gamma_b=math.radians(10), R=R, r=r, b=b)
+    assert j.alpha + j.gamma_f > math.pi / 2
+    a3_big = hinge_areas(R, r, b, r_max, d, j.gamma_f, j.gamma_b)[2]
+    assert a3_big < a3_small
+    assert -p < j.a3_plane < 0  # between the pin and the axis
+    # it is the minimum of S over the planes (dense check)
+    zs = np.linspace(-p, 0, 4001)
+    s = parent_section(zs, R, r, b, r_max, d, j.gamma_f, j.gamma_b)[0]
+    assert s.min() - 1e-3 <= a3_big <= s.min() + 1e-9
+
+
+def test_infeasible_and_weak_hinges_are_rejected():
+    j = optimize_hinge(0.6, 0.3, gamma_f=0.5, gamma_b=0.5)
+    assert not j.feasible and j.reason.startswith("infeasible")
+    j = optimize_hinge(2.0, 0.3, gamma_f=0.5, gamma_b=0.5, a_min=10.0)
+    assert not j.feasible and "A_min" in j.reason
+    assert 0 < j.min_area < 10.0
+
+
+def test_bad_settings_raise():
+    with pytest.raises(SettingsError):
+        optimize_hinge(5.0, 0.0, gamma_f=0.5, gamma_b=0.5)
+    with pytest.raises(SettingsError):
+        optimize_hinge(5.0, 0.3, gamma_f=math.radians(90), gamma_b=0.5)
+    with pytest.raises(SettingsError):
+        optimize_hinge(5.0, 0.3, gamma_f=0.5, gamma_b=-0.1)
+
+
+def test_design_joint_builds_a_hinge():
+    from sdfjoint.joints import design_joint
+    from sdfjoint.settings import JointSpec
+
+    j = design_joint(JointSpec(type="hinge", gamma_f_deg=40, gamma_b_deg=20, frame_rotation_deg=30),
+                     5.0, 0.3, a_min=3.0)
+    assert j.type == "hinge" and j.feasible
+    assert j.gamma_f == pytest.approx(math.radians(40)) and j.frame_rotation == pytest.approx(math.radians(30))
