@@ -206,11 +206,14 @@ def _why_capture(mo: dict) -> str:
 
 def audit_print(mesh, face_part: np.ndarray, carved_parts, joints: list[dict], motions: list[dict], *,
                 d: float, voxel: float, parts_match: bool, expected_parts: int,
-                part_fab: np.ndarray | None = None, names: list[tuple[str, str]] | None = None) -> dict:
+                part_fab: np.ndarray | None = None, names: list[tuple[str, str]] | None = None,
+                overall_gap: tuple[float | None, list | None] | None = None) -> dict:
     """All checks of the print (module docstring) as the report's ``print_checks`` section.
 
     ``joints`` are :func:`joint_description` of the accepted joints, ``motions``
-    their :func:`joint_motions`; ``names`` the (parent, child) links of each.
+    their :func:`joint_motions`; ``names`` the (parent, child) links of each;
+    ``overall_gap`` the smallest gap between parts of one input body and its
+    pair, when the caller has measured it already.
     """
     from .verify import min_gaps_labelled
 
@@ -271,6 +274,10 @@ def audit_print(mesh, face_part: np.ndarray, carved_parts, joints: list[dict], m
 
     best, pair = math.inf, None
     groups = (np.unique(part_fab) if part_fab is not None else [None])
+    if overall_gap is not None:  # measured already (verify.check_parts, same parts and grouping)
+        best = math.inf if overall_gap[0] is None else float(overall_gap[0])
+        pair = tuple(overall_gap[1]) if overall_gap[1] else None
+        groups = []
     for fb in groups:
         idx = (np.flatnonzero(part_fab == fb) if fb is not None else np.arange(n_parts))
         if len(idx) >= 2:

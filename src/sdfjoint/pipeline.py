@@ -335,7 +335,8 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
         report["print_checks"] = audit_print(
             out, face_part, carved_parts, [joint_description(h) for h in accepted], motions,
             d=d, voxel=settings.voxel, parts_match=report["output"]["parts_match"], expected_parts=expected,
-            part_fab=part_fab, names=[(e["parent"], e["child"]) for e in report["joints"][:len(accepted)]])
+            part_fab=part_fab, names=[(e["parent"], e["child"]) for e in report["joints"][:len(accepted)]],
+            overall_gap=(checks["min_gap_mm"], checks["min_gap_pair"]))
     report["seconds"] = {k: round(v, 3) for k, v in timer.seconds.items()}
     return CarveResult(out, face_part, report, carved if keep_grid else None)
 
