@@ -317,3 +317,20 @@ def test_pipeline_report_keeps_a_chain_by_shrinking(tmp_path):
     assert all(j["r_max"] == j["r_max_final"] and j["min_area_mm2"] >= A_MIN for j in joints)
     assert rep["collisions"]["groups"] == 1 and rep["collisions"]["excluded"] == 0
     assert rep["output"]["parts"] == 4 and rep["output"]["parts_match"]
+
+
+def test_hinges_resolve_through_design_joint(finger):
+    """A hinge pair (JointSpec type hinge) that no shrink can separate above A_min: one goes,
+    the other keeps its full size, and the excluded one does not fit back."""
+    spec = JointSpec(type="hinge")
+    hulls = []
+    for z in (10.0, 17.5):
+        loc = JointLocation(0, np.array([0.0, 0.0, z]), np.array([0.0, 0.0, 1.0]), r_max=4.0,
+                            section_radius=4.0 + 2 * VOX, loop_radius=4.0)
+        hulls.append(JointHull.build(finger, loc, design_joint(spec, 4.0, D, a_min=A_MIN)))
+    assert hulls[0].joint.type == "hinge" and joints_collide(finger, *hulls, inflate=D / 2)
+    res = resolve_on_grid(finger, hulls, [spec, spec], d=D, a_min=A_MIN)
+    assert len(res.excluded) == 1 and "infeasible" in kinds(res)
+    (kept,) = res.kept
+    assert res.joints[kept].r_max == 4.0 and res.hulls[kept].joint.type == "hinge"
+    assert_no_overlap(finger, res.hulls)
