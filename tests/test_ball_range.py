@@ -64,6 +64,8 @@ def carved(name):
         grid = cylinder(r_max)
         j = optimize_ball_socket(r_max, d, a_min=0, bump_radius=rb, **rng)
         assert j.feasible
+        if "phi_a" in rng:  # the user's frame rotation turns the ellipse (θ = 0 along f)
+            j.frame_rotation = math.radians(40)
         h = place(grid, r_max, j)
         out = carve(grid, [h])
         comps = components(out)
@@ -162,6 +164,11 @@ def test_the_check_sees_a_range_that_is_not_the_one_carved():
     assert m.range_ok and not m.beyond_ok
     wide = replace(h15.joint, beta=math.radians(25), opening=Opening.constant(math.radians(25)))
     m = check_joint_motion(out15, comps15, replace(h15, joint=wide))
+    assert not m.range_ok
+    # the elliptical range turned by 90° about n (its long axis where the short one was cut)
+    _, he, oute, compse, _ = carved("elliptic-10x25-bumps")
+    turned = replace(he.joint, frame_rotation=he.joint.frame_rotation + math.pi / 2)
+    m = check_joint_motion(oute, compse, replace(he, joint=turned))
     assert not m.range_ok
 
 
