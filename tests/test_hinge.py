@@ -44,7 +44,7 @@ CASES = {
 class Carved:
     """One hinge carved out of a cylinder: grid, labels, parts and helpers."""
 
-    def __init__(self, r_max, d, gf, gb, hand):
+    def __init__(self, r_max, d, gf, gb, hand, bumps=(0.0, 0)):
         gf, gb = math.radians(gf), math.radians(gb)
         if hand is None:
             j = optimize_hinge(r_max, d, gamma_f=gf, gamma_b=gb, a_min=0.0)
@@ -52,6 +52,7 @@ class Carved:
             j = Hinge(r_max=r_max, d=d, gamma_f=gf, gamma_b=gb, R=hand[0], r=hand[1], b=hand[2])
             j.areas = tuple(float(a) for a in hinge_areas(*hand, r_max, d, gf, gb))
             j.feasible = True
+        j.bump_radius, j.bump_count = bumps
         j.frame_rotation = -0.5 * math.pi  # a = +x, n = +z, f = −y
         self.j = j
         z_lo, z_top = j.zone_z_lo(), j.zone_z_top(r_max + 0.5)
@@ -182,14 +183,18 @@ def test_critical_areas_match_the_carved_sections(carved):
 
 
 def test_child_turns_through_its_range_and_no_further(carved):
+    """Turned about a through [−γb, γf] the child never lands in the parent; one step past
+    the clearance angle d / r_max beyond either end (2.5 voxels at the body's edge) it does."""
     j, cv = carved.j, carved
-    step = math.radians(5.0)
+    step = 2.5 * VOX / j.contact_radius
     inside, beyond = j.range_rotations(cv.a, cv.n, cv.f, step)
     assert len(inside) >= (j.gamma_f + j.gamma_b) / step
-    counts_in = [cv.moved_overlap(rot=R) for R in inside]
-    counts_out = [cv.moved_overlap(rot=R) for R in beyond]
-    assert max(counts_in) <= 0
-    assert min(counts_out) > 0
+    # the turns are about a and span exactly [−γb, γf]
+    ang = [math.atan2((R @ cv.n) @ cv.f, (R @ cv.n) @ cv.n) for R in inside]
+    assert min(ang) == pytest.approx(-j.gamma_b) and max(ang) == pytest.approx(j.gamma_f)
+    assert all(np.allclose(R @ cv.a, cv.a) for R in inside)
+    assert max(cv.moved_overlap(rot=R) for R in inside) == 0
+    assert min(cv.moved_overlap(rot=R) for R in beyond) > 0
 
 
 def test_pin_is_captured(carved):
@@ -204,12 +209,21 @@ def test_pin_is_captured(carved):
         assert cv.moved_overlap(shift=(j.d - VOX) * v) == 0
         assert cv.moved_overlap(shift=(j.d + VOX) * v) > 0
     rng = np.random.default_rng(4)
-    for u in rng.normal(size=(6, 3)):
-        u /= np.linalg.norm(u)
+    dirs = rng.normal(size=(6, 3))
+    dirs /= np.linalg.norm(dirs, axis=1)[:, None]
+    for u, free in zip(dirs, j.capture_play(dirs, cv.a, cv.n, cv.f)):
         ua = abs(u @ cv.a)
-        free = j.d / max(ua, math.sqrt(max(1 - ua * ua, 0.0)))
+        assert free == pytest.approx(j.d / max(ua, math.sqrt(1 - ua * ua)))
         assert cv.moved_overlap(shift=(free - VOX) * u) == 0
         assert cv.moved_overlap(shift=(free + VOX) * u) > 0
+
+
+def test_motion_check_passes(carved):
+    motion = pytest.importorskip("sdfjoint.motion")
+    from sdfjoint.topology import components
+
+    res = motion.check_joint_motion(carved.out, components(carved.out), carved.hull)
+    assert res.ok, res
 
 
 # -- optimiser (eq. 5) ------------------------------------------------------------------------
@@ -302,3 +316,39 @@ def test_design_joint_builds_a_hinge():
                      5.0, 0.3, a_min=3.0)
     assert j.type == "hinge" and j.feasible
     assert j.gamma_f == pytest.approx(math.radians(40)) and j.frame_rotation == pytest.approx(math.radians(30))
+
+
+def test_friction_bumps_on_the_knuckle():
+    """Bumps (§5.3) sit on the knuckle's rim outside the swept opening; the parts stay apart by d."""
+    j = optimize_hinge(5.0, 0.3, gamma_f=math.radians(40), gamma_b=math.radians(30), a_min=0.0)
+    j.bump_radius, j.bump_count = 0.7, 3
+    a, n, f = joint_frame(np.array([0, 0, 1.0]), -0.5 * math.pi)
+    b = j.bump_centres(np.zeros(3), a, n, f)
+    assert b.shape == (3, 3)
+    assert np.allclose(np.hypot(b @ n, b @ f), j.R - j.d) and np.allclose(b @ a, 0.0)
+    phi = np.mod(np.arctan2(b @ f, b @ n), 2 * math.pi)
+    m = math.asin((j.bump_radius + j.d) / (j.R - j.d))
+    assert (phi >= j.alpha + j.gamma_f + j.gamma_b + m - 1e-9).all()
+    assert (phi <= 2 * math.pi - (j.alpha + j.gamma_f + j.gamma_b + m) + 1e-9).all()
+    # a range that leaves no wall under the rim: no bumps, and the reason
+    wide = Hinge(r_max=5.0, d=0.3, gamma_f=math.radians(85), gamma_b=math.radians(85), R=j.R, r=j.r, b=j.b,
+                 bump_radius=0.7, bump_count=2)
+    assert len(wide.bump_centres(np.zeros(3), a, n, f)) == 0 and "bumps_dropped" in wide.extra
+
+
+def test_carved_hinge_with_bumps_moves_and_holds():
+    motion = pytest.importorskip("sdfjoint.motion")
+    from sdfjoint.topology import components
+
+    cv = Carved(5.0, 0.3, 40.0, 30.0, None, bumps=(0.7, 3))
+    b = cv.hull.bump_centres()
+    assert len(b) == 3 and cv.hull.bumps_dropped == ""
+    assert cv.n_labels == 2
+    gap = ndimage.distance_transform_edt(~cv.child)[cv.parent].min() * VOX
+    assert gap >= cv.j.d - VOX
+    # each bump's outer half is on the knuckle (the child), sticking into the slot's wall
+    for bc in b:
+        out = bc + 0.5 * cv.j.bump_radius * (bc - (bc @ cv.a) * cv.a) / np.linalg.norm(bc - (bc @ cv.a) * cv.a)
+        assert cv.lab[tuple(np.round(cv.out.world_to_voxel(out)).astype(int))] == cv.child_label
+    res = motion.check_joint_motion(cv.out, components(cv.out), cv.hull)
+    assert res.ok, res

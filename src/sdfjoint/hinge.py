@@ -246,6 +246,9 @@ class Hinge:
     extra: dict = field(default_factory=dict)
     #: rotation of the joint frame's a about n (rad), from the user's settings
     frame_rotation: float = 0.0
+    #: friction bumps (§5.3): radius r_b (mm, 0 = none) and how many on the knuckle's rim
+    bump_radius: float = 0.0
+    bump_count: int = 0
 
     # -- derived geometry ---------------------------------------------------------------
     def _g(self) -> dict:
@@ -324,9 +327,8 @@ class Hinge:
         return np.asarray(center, dtype=np.float64) + 0.5 * (self.r + self.R - self.d) * n
 
     def parent_point(self, center: np.ndarray, n: np.ndarray, r_max: float) -> np.ndarray:
-        """A point of the parent part: below the slot, inside the inscribed sphere."""
-        n = np.asarray(n, dtype=np.float64)
-        return np.asarray(center, dtype=np.float64) - (self.R + 0.5 * max(r_max - self.R, 0.0)) * n
+        """A point of the parent part: the pin's axis at c (clear of the rim's bump dimples)."""
+        return np.array(center, dtype=np.float64)
 
     # -- motion and friction -------------------------------------------------------------
     @staticmethod
@@ -337,37 +339,73 @@ class Hinge:
         K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
         return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * (K @ K)
 
-    def range_rotations(self, a, n, f, step: float) -> tuple[np.ndarray, np.ndarray]:
-        """Turns of the child about a (through c; apply to q − c) over the range and beyond it.
+    @property
+    def contact_radius(self) -> float:
+        """Distance from the axis at which the range's stop is met (mm): the body's edge.
 
-        ``inside``: (M, 3, 3) turns from −γb to γf spaced at most ``step`` (rad);
-        ``beyond``: (2, 3, 3) turns by γf + step and −(γb + step).
+        Turned past γ, T's face (at h + d over the prongs' top h) drops by ε y
+        at lateral distance y, so the parts meet at the body's edge first; the
+        body is modelled as the disc of radius r_max (module docstring).
+        """
+        return self.r_max
+
+    def range_rotations(self, a, n, f, step: float) -> tuple[np.ndarray, np.ndarray]:
+        """Turns of the child about a through c (world frame, ``x' = c + R (x − c)``).
+
+        ``inside`` (M, 3, 3): from −γb to γf, spaced at most ``step`` (rad).
+        ``beyond`` (2, 3, 3): past each end by d / contact_radius (the clearance
+        d, used up at the body's edge) plus one ``step``: γf + ε and −(γb + ε).
         """
         if not step > 0:
             raise SettingsError(f"range step must be > 0, got {step}")
         m = max(2, int(math.ceil((self.gamma_f + self.gamma_b) / step)) + 1)
         inside = np.array([self.rotation(a, t) for t in np.linspace(-self.gamma_b, self.gamma_f, m)])
-        beyond = np.array([self.rotation(a, self.gamma_f + step), self.rotation(a, -self.gamma_b - step)])
+        eps = self.d / self.contact_radius + step
+        beyond = np.array([self.rotation(a, self.gamma_f + eps), self.rotation(a, -self.gamma_b - eps)])
         return inside, beyond
+
+    def capture_play(self, w: np.ndarray, a: np.ndarray, n: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """How far (mm) the child can translate along world unit directions w (k, 3).
+
+        The pin has play d in its hole across a, the knuckle's faces d to the
+        prongs along a (the knuckle's rim, the neck and T are d or more from the
+        parent along the same directions), so the free translations are
+        |t·a| <= d and |t − (t·a) a| <= d: ``d / max(|w·a|, |w − (w·a) a|)``.
+        """
+        w = np.asarray(w, dtype=np.float64).reshape(-1, 3)
+        a = np.asarray(a, dtype=np.float64)
+        wa = np.abs(w @ a)
+        wp = np.sqrt(np.maximum(1.0 - wa * wa, 0.0))
+        return self.d / np.maximum(wa, wp)
 
     def bump_centres(self, center, a, n, f) -> np.ndarray:
         """Centres (k, 3) of friction bumps on the knuckle's rim (ρ = R − d, x = 0), §5.3.
 
-        They sit where the slot's wall is for every turn in the range (angles
-        φ outside the opening swept by the range: α + γf + γb < φ < 2π − α − γf − γb),
-        so they rub the wall over the whole swing; two bumps 30° either side
-        of −n (closer where the free arc is narrower), none when there is no
-        such arc.
+        ``bump_count`` bumps spread evenly over the arc of the rim that stays over the
+        slot's wall for every turn in the range, a dimple's angular radius
+        asin((r_b + d) / (R − d)) clear of the opening: rest angles φ (from n
+        towards f) with α + γf + γb + m <= φ <= 2π − (α + γf + γb + m). So they
+        rub the wall over the whole swing. Fewer (or none) when the arc is too
+        short for that many dimples side by side; ``extra["bumps_dropped"]`` says so.
         """
+        k = int(self.bump_count) if self.bump_radius > 0 else 0
+        if k <= 0:
+            return np.zeros((0, 3))
         c = np.asarray(center, dtype=np.float64)
         n = np.asarray(n, dtype=np.float64)
         f = np.asarray(f, dtype=np.float64)
-        half = math.pi - (self.alpha + self.gamma_f + self.gamma_b)
-        if half <= 0:
-            return np.zeros((0, 3))
-        off = min(math.radians(30.0), 0.5 * half)
         L = self.R - self.d
-        phis = (math.pi - off, math.pi + off)
+        m = math.asin(min(1.0, (self.bump_radius + self.d) / L))
+        lo = self.alpha + self.gamma_f + self.gamma_b + m
+        hi = 2 * math.pi - lo
+        fit = 0 if hi < lo else 1 + int((hi - lo) / (2 * m))
+        if fit < k:
+            self.extra["bumps_dropped"] = (f"{k - fit} of {k}: the knuckle's rim has room for {fit} "
+                                           f"outside the range's opening")
+            k = fit
+        if k == 0:
+            return np.zeros((0, 3))
+        phis = [math.pi] if k == 1 else np.linspace(lo, hi, k)
         return np.array([c + L * (math.sin(t) * f + math.cos(t) * n) for t in phis])
 
 
