@@ -315,7 +315,8 @@ def test_design_joint_builds_a_hinge():
     j = design_joint(JointSpec(type="hinge", gamma_f_deg=40, gamma_b_deg=20, frame_rotation_deg=30),
                      5.0, 0.3, a_min=3.0)
     assert j.type == "hinge" and j.feasible
-    assert j.gamma_f == pytest.approx(math.radians(40)) and j.frame_rotation == pytest.approx(math.radians(30))
+    assert j.gamma_f == pytest.approx(math.radians(40))
+    assert j.frame_rotation == pytest.approx(math.radians(30))
 
 
 def test_friction_bumps_on_the_knuckle():
@@ -348,7 +349,45 @@ def test_carved_hinge_with_bumps_moves_and_holds():
     assert gap >= cv.j.d - VOX
     # each bump's outer half is on the knuckle (the child), sticking into the slot's wall
     for bc in b:
-        out = bc + 0.5 * cv.j.bump_radius * (bc - (bc @ cv.a) * cv.a) / np.linalg.norm(bc - (bc @ cv.a) * cv.a)
+        radial = bc - (bc @ cv.a) * cv.a
+        out = bc + 0.5 * cv.j.bump_radius * radial / np.linalg.norm(radial)
         assert cv.lab[tuple(np.round(cv.out.world_to_voxel(out)).astype(int))] == cv.child_label
     res = motion.check_joint_motion(cv.out, components(cv.out), cv.hull)
     assert res.ok, res
+
+
+def _keeps_reference(j, x, y, z):
+    """The parent's and child's kept sets of the hinge (hinge.py docstring) in plain numpy."""
+    g = {k: float(v) for k, v in hinge_geometry(j.R, j.r, j.b, j.d, j.gamma_f, j.gamma_b).items()}
+    rho = np.hypot(y, z)
+    phi = np.arctan2(y, z)
+    strip = np.abs(x) < 0.5 * j.b
+    slot = strip & (rho < j.R)
+    opening = strip & (rho <= g["ro"]) & (phi >= -(g["alpha"] + j.gamma_b)) & (phi <= g["alpha"] + j.gamma_f)
+    parent = ((z <= g["h"]) & ~(slot | opening)) | (rho <= g["p"])
+    # the neck: the wedge |φ| <= α eroded by d (distance to both edges >= d), clipped at ρ_n
+    edge = lambda t: np.where(y * np.sin(t) + z * np.cos(t) >= 0, np.abs(y * np.cos(t) - z * np.sin(t)), rho)
+    neck = ((np.abs(phi) <= g["alpha"]) & (np.minimum(edge(g["alpha"]), edge(-g["alpha"])) >= j.d)
+            & (rho <= g["rn"]))
+    hd = g["h"] + j.d
+    gf, gb = j.gamma_f, j.gamma_b
+    T = (z * np.cos(gf) - y * np.sin(gf) >= hd) & (z * np.cos(gb) + y * np.sin(gb) >= hd)
+    child = ((np.abs(x) <= 0.5 * j.b - j.d) & (rho >= j.r) & ((rho <= g["L"]) | neck)) | T
+    return parent, child
+
+
+def test_hull_kernel_matches_a_numpy_reference(carved):
+    """Inside the zone the kernel's hull is exactly what neither part keeps."""
+    j, cv = carved.j, carved
+    rng = np.random.default_rng(7)
+    lo, hi = cv.hull.zone.z_lo + 0.3, cv.hull.zone.z_top - 0.3
+    m = 40000
+    rr = (j.r_max - 0.3) * np.sqrt(rng.random(m))
+    t = 2 * math.pi * rng.random(m)
+    pts = np.stack([rr * np.cos(t), rr * np.sin(t), lo + (hi - lo) * rng.random(m)], axis=1)
+    s = cv.hull.sdf(pts)
+    q = pts - cv.c
+    parent, child = _keeps_reference(j, q @ cv.a, q @ cv.f, q @ cv.n)
+    assert not (parent & child).any()
+    clear = np.abs(s) > 1e-9
+    assert ((s < 0) == ~(parent | child))[clear].all()

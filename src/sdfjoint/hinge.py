@@ -24,10 +24,19 @@ The knuckle is round about a, the pin sits in its hole with play d, the faces
 are d from the prongs: turning leaves K clear of the parent; N turned by ψ stays
 inside O eroded by d (W(α) turned lies in O's wedge, and ρ_n + d = ρ_o), T stays
 above h + d. Turning further, T meets the prongs' top z = h (the stop) and N meets
-O's edge. h and α: cos α = h / L (Fig. 8), the wedge edge meets the knuckle's
-rim at height h; α is chosen so that A4 = A2 (below). ρ_n: T contains the
-segment |y| <= w (all x) from height z_2 = max_± (h + d + w sin γ±)/cos γ± up,
-so the neck is kept unclipped up to z_2: ρ_n = z_2 / cos α + d, ρ_o = ρ_n + d.
+O's edge; both gaps d close first at the body's edge (lateral distance ≈ r_max),
+so the child stops d / r_max past each end (``contact_radius``,
+``range_rotations``). Pushed, the child moves freely by |t·a| <= d, |t⊥| <= d
+(``capture_play``; up to √2 d between a and the n-f plane). h and α:
+cos α = h / L (Fig. 8), the wedge edge meets the knuckle's rim at height h; α
+is chosen so that A4 = A2 (below). ρ_n: T contains the segment |y| <= w (all x)
+from height z_2 = max_± (h + d + w sin γ±)/cos γ± up, so the neck is kept
+unclipped up to z_2: ρ_n = z_2 / cos α + d, ρ_o = ρ_n + d. The cut reaches
+down to the slot's bottom −R, or to −ρ_o sin δ where a swing opens O below
+z = 0 (``zone_z_lo``), and up to where T covers the body (``zone_z_top``): for
+swings near 90° T starts far up (1 / cos γ), as the ball's T does for β.
+Friction bumps (§5.3) sit on the knuckle's rim where the slot's wall is over
+the whole swing (``bump_centres``).
 
 Critical areas of that geometry (mm², derived from it; sections are planes):
 
@@ -488,7 +497,8 @@ def optimize_hinge(r_max: float, d: float, *, gamma_f: float = math.radians(45.0
     u = np.clip(res.x, 0.0, 1.0) if -res.fun >= best_m else best_u
     R, r, b = (float(v) for v in _params_uv(u, r_max, d))
     j.R, j.r, j.b = R, r, b
-    j.areas = tuple(float(a) for a in hinge_areas(R, r, b, r_max, d, gamma_f, gamma_b))  # type: ignore[assignment]
+    areas = hinge_areas(R, r, b, r_max, d, gamma_f, gamma_b)
+    j.areas = tuple(float(a) for a in areas)  # type: ignore[assignment]
     j.feasible = True
     if j.min_area < a_min:
         j.reason = f"too weak: minimal critical area {j.min_area:.2f} mm² < A_min = {a_min:g} mm²"
