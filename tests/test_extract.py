@@ -236,3 +236,20 @@ def test_failed_write_leaves_no_partial_file(sphere_mesh, tmp_path, monkeypatch)
     assert [x.name for x in tmp_path.iterdir()] == ["old.stl"]
     assert (tmp_path / "old.stl").read_bytes() == b"previous"
     os.chmod(tmp_path, 0o755)
+
+
+@pytest.mark.parametrize("quantised", [False, True])
+def test_noise_field_is_closed_and_manifold(quantised):
+    """Every ambiguous cube face and case occurs in white noise: the mesh must still be
+    closed, each edge shared by two faces traversing it oppositely, with no degenerate face."""
+    rng = np.random.default_rng(3)
+    v = rng.standard_normal((30, 30, 30)).astype(np.float32)
+    if quantised:  # many samples exactly on the level (nudged off it)
+        v = np.round(v * 2) / 2
+    m = extract_mesh(SparseGrid.from_dense(v, [0.0, 0.0, 0.0], 1.0, 3.0))
+    assert m.n_faces > 10000 and m.is_watertight()
+    assert m.volume() > 0
+    t = m.vertices[m.faces]
+    area2 = np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
+    assert area2.min() > 0
+    assert len(np.unique(m.vertices, axis=0)) == len(m.vertices)  # welded: one vertex per edge

@@ -2,10 +2,10 @@
 
 The last geometric stage of the pipeline of Bächer et al. (2012): the carved
 signed distance grid of the fabrication mesh (§3.1, §5.3) becomes a closed,
-consistently oriented triangle mesh for printing. scikit-image's Lewiner
-marching cubes runs on dense chunks of the grid (only where the level is
-crossed), the chunks are stitched by welding shared vertices, and the result is
-oriented outward (negative inside).
+consistently oriented triangle mesh for printing. Marching cubes (the classic
+256-case table) runs in parallel on blocks of one brick's cells, only where the
+level is crossed (:mod:`sdfjoint._mc_kernels`); each lattice edge's vertex is
+made once, so the mesh comes out welded and oriented outward (negative inside).
 """
 
 from __future__ import annotations
@@ -186,55 +186,6 @@ class PrintMesh:
 # --------------------------------------------------------------------------- #
 # extraction
 # --------------------------------------------------------------------------- #
-def _window_any(arr: np.ndarray, starts: np.ndarray, width: int, axis: int) -> np.ndarray:
-    """``any(arr[s : s + width + 1])`` along ``axis`` for every start ``s``
-    (the last window runs to the end of the array)."""
-    red = np.logical_or.reduceat(arr, starts, axis=axis)
-    nxt = np.minimum(starts + width, arr.shape[axis] - 1)
-    return red | np.take(arr, nxt, axis=axis)
-
-
-def _edge_keys(verts: np.ndarray, lo: np.ndarray, dims: np.ndarray, first_id: int) -> np.ndarray:
-    """Weld keys of a chunk's marching cubes vertices (local voxel coordinates).
-
-    A vertex on a lattice edge has two exactly integer coordinates (they are
-    copied, not interpolated) and one strictly fractional one (no sample sits
-    on the level after nudging): its key is the edge, the same in every chunk
-    that shares it. Other vertices (Lewiner's few cell-interior ones) get keys
-    of their own, negative, numbered from ``first_id``.
-    """
-    fl = np.floor(verts)
-    frac = verts != fl
-    on_edge = frac.sum(axis=1) == 1
-    axis = np.argmax(frac, axis=1)
-    base = fl.astype(np.int64) + lo + 1  # >= 0 (the lattice is padded by one sample)
-    key = ((base[:, 0] * dims[1] + base[:, 1]) * dims[2] + base[:, 2]) * 3 + axis
-    other = np.nonzero(~on_edge)[0]
-    key[other] = -(first_id + 1 + np.arange(len(other), dtype=np.int64))
-    return key
-
-
-def _weld(verts: np.ndarray, keys: np.ndarray, shared: np.ndarray,
-          faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Merge vertices with equal weld keys (one per lattice edge).
-
-    Only vertices on chunk faces (``shared``) can occur twice; the others are
-    unique already (marching cubes returns each chunk's vertices once), so only
-    the shared ones go through the sort.
-    """
-    n = len(verts)
-    idx = np.flatnonzero(shared)
-    n_own = n - len(idx)
-    new = np.empty(n, dtype=np.int64)
-    own = np.ones(n, dtype=bool)
-    own[idx] = False
-    new[own] = np.arange(n_own)
-    _, first, inv = np.unique(keys[idx], return_index=True, return_inverse=True)
-    new[idx] = n_own + inv.reshape(-1)
-    out = np.concatenate([verts[own], verts[idx[first]]])
-    return out, new[faces]
-
-
 def extract_mesh(
     grid: SparseGrid,
     *,
@@ -242,7 +193,7 @@ def extract_mesh(
     chunk_bricks: int = 4,
     progress: Optional[Callable[[str, float], None]] = None,
 ) -> PrintMesh:
-    """Marching cubes (Lewiner) print mesh of the level set ``grid == level``.
+    """Marching cubes (Lorensen & Cline's classic cases) print mesh of the level set ``grid == level``.
 
     Parameters
     ----------
@@ -252,8 +203,8 @@ def extract_mesh(
     level : float, optional
         Iso value in mm (``< 0`` gives an inset surface).
     chunk_bricks : int, optional
-        Chunk edge in bricks; chunks are ``chunk_bricks * BRICK`` voxels plus
-        one shared layer of samples.
+        Kept for callers of the chunked extraction; must be >= 1 and does not
+        change the mesh (blocks of one brick's cells are polygonised in parallel).
     progress : callable, optional
         ``progress("extract", fraction)``.
 
@@ -267,37 +218,32 @@ def extract_mesh(
 
     Notes
     -----
-    Only chunks whose samples (bricks and tiles) hold values on both sides of
-    the level are polygonised; tiles read as ``±band``. Neighbouring chunks
-    share their boundary samples, so shared marching cubes vertices come out
-    bit-identical and are welded exactly (by lattice edge). Samples within ``1e-3`` voxel of the
-    level are moved just above it, so no vertex lies on a sample and no face is
-    degenerate. Marching cubes orients all faces consistently with the field's
-    gradient; the whole mesh is flipped if its total signed volume is negative
-    (bodies with cavities keep inward-facing cavity walls).
+    Only blocks whose samples (bricks and tiles) hold values on both sides of
+    the level are polygonised (:mod:`sdfjoint._mc_kernels`); tiles read as
+    ``±band``. Every lattice edge that crosses the level gets one vertex,
+    computed once by the block that owns it, so the mesh is welded as it is
+    built. Samples within ``1e-3`` voxel of the level are moved just above it,
+    so every vertex lies strictly inside its edge and no face is degenerate.
+    Faces follow the field's gradient (counter-clockwise seen from the
+    positive side); bodies with cavities keep inward-facing cavity walls.
     """
-    from skimage.measure import marching_cubes
-
-    from . import _fab_kernels as _fk
+    from . import _mc_kernels as _mk
 
     cb = int(chunk_bricks)
     if cb < 1:
         raise SettingsError(f"chunk_bricks must be >= 1, got {chunk_bricks}")
     level = float(level)
-    S = cb * BRICK
     eps = _NUDGE * grid.voxel
     thr = level - eps  # after nudging: value < thr -> inside, else outside
     nbr = np.array(grid.index.shape, dtype=np.int64)
-    n = nbr * BRICK
 
     # per brick: does it hold samples inside / outside of the level?
-    tv = grid.tile.astype(np.float32) * np.float32(grid.band)
-    neg = tv < thr
+    neg = (grid.tile.astype(np.float32) * np.float32(grid.band)) < thr
     pos = ~neg
     if grid.n_bricks:
-        flat = grid.bricks.reshape(grid.n_bricks, -1)
-        bmin = flat.min(axis=1)
-        bmax = flat.max(axis=1)
+        bmin = np.empty(grid.n_bricks, dtype=np.float32)
+        bmax = np.empty(grid.n_bricks, dtype=np.float32)
+        _mk.brick_min_max(grid.bricks, bmin, bmax)
         c = grid.coords
         neg[c[:, 0], c[:, 1], c[:, 2]] = bmin < thr
         pos[c[:, 0], c[:, 1], c[:, 2]] = bmax >= thr
@@ -305,69 +251,52 @@ def extract_mesh(
     pad = [(1, 1)] * 3
     negp = np.pad(neg, pad, constant_values=outside_neg)
     posp = np.pad(pos, pad, constant_values=not outside_neg)
-    nch = (n + S - 1) // S
+    del neg, pos
+    # block b (-1 .. nbr-1) reads the samples of bricks b and b + 1: padded p = b + 1 and p + 1
     for ax in range(3):
-        starts = np.arange(nch[ax]) * cb
-        negp = _window_any(negp, starts, cb, ax)
-        posp = _window_any(posp, starts, cb, ax)
-    todo = np.argwhere(negp & posp)
-
-    dims = n + 3  # samples -1 .. n along each axis, plus one
-    all_v: list[np.ndarray] = []
-    all_k: list[np.ndarray] = []
-    all_f: list[np.ndarray] = []
-    all_s: list[np.ndarray] = []
-    nv = 0
-    n_other = 0
-    for it, ch in enumerate(todo):
-        lo = ch * S - 1
-        hi = np.where(ch == nch - 1, n, ch * S + S - 1)
-        shape = tuple(int(x) for x in hi - lo + 1)
-        vol = grid.dense(tuple(int(x) for x in lo), shape)
-        near = (vol >= level - eps) & (vol < level + eps)
-        if near.any():
-            vol[near] = np.float32(level + eps)
-        if not (vol.min() < level < vol.max()):
-            continue
-        verts, faces, _, _ = marching_cubes(vol, level=level, method="lewiner")
-        if not len(faces):
-            continue
-        keys = _edge_keys(verts, lo, dims, n_other)
-        n_other += int((keys < 0).sum())
-        sh = np.asarray(shape) - 1
-        all_k.append(keys)
-        all_s.append(((verts == 0) | (verts == sh)).any(axis=1))
-        # float32 / int32 while collecting (exact enough: local voxel units), widened at the end
-        all_v.append(verts.astype(np.float32) + lo.astype(np.float32))
-        all_f.append(faces.astype(np.int32) + np.int32(nv))
-        nv += len(verts)
-        if progress is not None and (it % 64 == 0):
-            progress("extract", it / max(len(todo), 1))
-    if not all_f:
+        lo_ = [slice(None)] * 3
+        hi_ = [slice(None)] * 3
+        lo_[ax] = slice(0, -1)
+        hi_[ax] = slice(1, None)
+        negp = negp[tuple(lo_)] | negp[tuple(hi_)]
+        posp = posp[tuple(lo_)] | posp[tuple(hi_)]
+    blocks = np.argwhere(negp & posp).astype(np.int64) - 1
+    del negp, posp
+    tab, ntri = _mk.case_table()
+    args = (grid.index, grid.tile, grid.bricks, np.float32(grid.band), np.float32(level), np.float32(eps))
+    nv = np.zeros(len(blocks), dtype=np.int64)
+    nt = np.zeros(len(blocks), dtype=np.int64)
+    if len(blocks):
+        _mk.count_blocks(*args, blocks, ntri, nv, nt)
+    keep = (nv > 0) | (nt > 0)
+    blocks, nv, nt = blocks[keep], nv[keep], nt[keep]
+    if progress is not None:
+        progress("extract", 0.2)
+    if not len(blocks) or nt.sum() == 0:
         if progress is not None:
             progress("extract", 1.0)
         return PrintMesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
-    verts = np.concatenate(all_v)
-    keys = np.concatenate(all_k)
-    shared = np.concatenate(all_s)
-    faces = np.concatenate(all_f)
-    del all_v, all_f, all_k, all_s
-    verts, faces = _weld(verts, keys, shared, faces)
-    faces = faces.astype(np.int64, copy=False)
-    del keys, shared
-    # chunks share samples, not cells: no face comes twice; drop only degenerate ones
-    ok = np.empty(len(faces), dtype=np.bool_)
-    if len(faces):
-        _fk.face_ok_and_hash(verts, faces, ok, np.empty(len(faces), dtype=np.uint64))
-        faces = faces[ok]
-    used = np.zeros(len(verts), dtype=bool)
-    used[faces] = True
-    remap = np.cumsum(used, dtype=np.int64) - 1
-    verts = grid.origin + grid.voxel * verts[used]
-    faces = remap[faces]
+    voff = np.zeros(len(blocks), dtype=np.int64)
+    toff = np.zeros(len(blocks), dtype=np.int64)
+    np.cumsum(nv[:-1], out=voff[1:])
+    np.cumsum(nt[:-1], out=toff[1:])
+    n_verts, n_faces = int(nv.sum()), int(nt.sum())
+    del nv, nt
+    block_map = np.full(tuple(nbr + 2), -1, dtype=np.int32)
+    block_map[blocks[:, 0] + 1, blocks[:, 1] + 1, blocks[:, 2] + 1] = np.arange(len(blocks), dtype=np.int32)
+    verts = np.empty((n_verts, 3), dtype=np.float64)
+    face_rank = np.empty((len(blocks), 3, BRICK, BRICK, 2), dtype=np.int16)
+    _mk.block_vertices(*args, blocks, voff, np.asarray(grid.origin, dtype=np.float64),
+                       float(grid.voxel), verts, face_rank)
+    if progress is not None:
+        progress("extract", 0.5)
+    faces = np.empty((n_faces, 3), dtype=np.int64)
+    missing = _mk.block_triangles(*args, blocks, block_map, voff, toff, face_rank, tab,
+                                  _mk._EDGES, faces)
+    if missing:  # cannot happen: every block with a crossing is in the list
+        raise RuntimeError(f"marching cubes: {missing} edge crossings without a vertex")
+    del face_rank, block_map
     mesh = PrintMesh(verts, faces)
-    if mesh.volume() < 0:
-        mesh.faces = np.ascontiguousarray(mesh.faces[:, ::-1])
     if progress is not None:
         progress("extract", 1.0)
     return mesh
