@@ -147,7 +147,7 @@ def test_carve_fails_when_a_joint_cannot_move_through_its_range(carved, tmp_path
 def _slab_grid(gap_mm, socket: bool):
     """Two solids on a dense grid: a ball in a spherical socket with a top opening, or two slabs."""
     v = 0.1
-    ax = np.arange(-6, 6 + v / 2, v)
+    ax = np.arange(-4.6, 4.6 + v / 2, v)
     X, Y, Z = np.meshgrid(ax, ax, ax, indexing="ij")
     rho = np.sqrt(X ** 2 + Y ** 2 + Z ** 2)
     if socket:
@@ -155,11 +155,11 @@ def _slab_grid(gap_mm, socket: bool):
         stem = np.maximum(np.hypot(X, Y) - 1.0, -Z)
         child = np.minimum(ball, stem)
         cavity = np.minimum(rho - (2.0 + gap_mm), np.maximum(np.hypot(X, Y) - (1.0 + gap_mm), -Z))
-        parent = np.maximum(np.maximum(rho - 4.0, Z - 1.5), -cavity)
+        parent = np.maximum(np.maximum(rho - 4.0, Z - 1.5), -cavity)  # the socket, open at the top
     else:
-        child = np.maximum(-(Z - gap_mm / 2), np.abs(X) - 4)
-        child = np.maximum(child, np.abs(Y) - 4)
-        parent = np.maximum(np.maximum(Z + gap_mm / 2, np.abs(X) - 4), np.abs(Y) - 4)
+        child = np.maximum(np.maximum(-(Z - gap_mm / 2), Z - 4), np.abs(X) - 3)
+        child = np.maximum(child, np.abs(Y) - 3)
+        parent = np.maximum(np.maximum(Z + gap_mm / 2, np.abs(X) - 3), np.abs(Y) - 3)
         parent = np.maximum(parent, -(Z + 4))
     sdf = np.minimum(child, parent)
     g = SparseGrid.from_dense(sdf, origin=(ax[0],) * 3, voxel=v, band=0.3)
@@ -173,7 +173,7 @@ def test_capture_tells_a_held_ball_from_a_flat_cut(socket):
     n = np.array([0.0, 0.0, 1.0])
     res = joint_motion(g, comps, center=np.zeros(3), frame=(np.array([1.0, 0, 0]), n, np.array([0, 1.0, 0])),
                        child_point=np.array([0, 0, 2.5 if not socket else 0.0]),
-                       parent_point=np.array([0, 0, -3.0]), r_max=4.0, d=0.3, beta=math.radians(5))
+                       parent_point=np.array([0, 0, -3.0]), r_max=3.0, d=0.3, beta=math.radians(5))
     assert res["separate"]
     assert res["rest_gap_mm"] == pytest.approx(0.3, abs=0.1)
     assert res["capture_ok"] is socket

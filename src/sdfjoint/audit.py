@@ -186,6 +186,30 @@ def part_bodies(mesh, face_part: np.ndarray, n_parts: int, comps) -> np.ndarray:
     return body
 
 
+def _joint_gap(mesh, face_part, pc: int, pp: int, desc: dict, *, d: float, within: float,
+               cell: float) -> float:
+    """Smallest distance between a joint's child and parent parts near the joint (mm).
+
+    Only the two parts' faces within ``3 r_max + d`` of the joint centre are
+    measured (where the cut divided them), so a joint's gap costs its own
+    neighbourhood, not the whole mesh.
+    """
+    from .verify import min_gaps_labelled
+
+    c = np.asarray(desc["center"], dtype=np.float64)
+    reach = 3.0 * float(desc.get("r_max", desc.get("params", {}).get("r_max", 0.0))) + d + within
+    sel = (face_part == pc) | (face_part == pp)
+    idx = np.flatnonzero(sel)
+    near = np.linalg.norm(mesh.vertices[mesh.faces[idx, 0]] - c, axis=1) <= reach
+    idx = idx[near]
+    if not len(idx):
+        return math.inf
+    mask = np.zeros(len(mesh.faces), dtype=bool)
+    mask[idx] = True
+    sub = mesh.submesh(mask)  # faces keep their order: face_part[idx] labels them
+    return min_gaps_labelled(sub, face_part[idx], [pc, pp], within=within, cell=cell)[0]
+
+
 def _why_range(mo: dict, d: float, voxel: float) -> str:
     if isinstance(mo.get("worst_inside_overlap"), (int, float)):
         return f"the child overlaps its parent by {mo['worst_inside_overlap']:.2f} voxels within the range"
@@ -247,7 +271,7 @@ def audit_print(mesh, face_part: np.ndarray, carved_parts, joints: list[dict], m
         e["separate"] = sep
         gap = None
         if sep:
-            g, _ = min_gaps_labelled(mesh, face_part, [pc, pp], within=within, cell=cell)
+            g = _joint_gap(mesh, face_part, pc, pp, desc, d=d, within=within, cell=cell)
             gap = round(g, 4) if math.isfinite(g) else None
         e["gap_mm"] = gap
         e["gap_ok"] = bool(sep and (gap is None or gap >= d - voxel))
