@@ -452,11 +452,15 @@ def optimize_hinge(r_max: float, d: float, *, gamma_f: float = math.radians(45.0
                    gamma_b: float = math.radians(45.0), a_min: float = 10.0) -> Hinge:
     """Maximise min(A1, A2, A3) over (R, r, b) (eq. 5), reductions A' recomputed each step.
 
-    A coarse grid over the normalised feasible box, zoomed in around the best
-    cell a few times, then Nelder–Mead on −min A_i (every evaluation recomputes
-    the swing reductions and A3's plane). Rejected (``feasible=False``, with
-    the reason) when no feasible (R, r, b) has a positive minimal area, or when
-    it is below ``a_min`` (§4).
+    A coarse grid over the normalised feasible box (:func:`_params_uv`: each
+    constraint a face of the unit cube), zoomed in around the best cell a few
+    times, then Nelder–Mead on −min A_i. Every evaluation recomputes the swing
+    reductions A' and A3's plane, except where a bound that includes the
+    swings already shows A3 above min(A1, A2) (the objective is exact either
+    way). Typically the optimum lies on the inscribed sphere's constraint
+    r_max² = (b/2)² + R² with A1 = A2 and A3 above them. Rejected
+    (``feasible=False``, with the reason) when no feasible (R, r, b) has a
+    positive minimal area, or when it is below ``a_min`` (§4).
     """
     if not (d > 0 and math.isfinite(d)):
         raise SettingsError(f"clearance d must be > 0 mm, got {d}")
