@@ -124,7 +124,6 @@ def test_ball_is_captured_and_moves_through_its_range(cylinder):
 import math  # noqa: E402
 
 from sdfjoint import _carve_kernels as K  # noqa: E402
-from sdfjoint.joints import Opening  # noqa: E402
 
 
 def _rand_points(n, radius, seed=0):

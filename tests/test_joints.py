@@ -73,7 +73,7 @@ def test_bad_settings_raise():
 
 
 # -- ranges φ(θ) (§5.2 User-Intervention, Fig. 8) ---------------------------------------
-from sdfjoint.joints import BallSocket, Opening, design_joint, joint_frame  # noqa: E402
+from sdfjoint.joints import Opening, design_joint, joint_frame  # noqa: E402
 from sdfjoint.settings import JointSpec  # noqa: E402
 
 
