@@ -34,7 +34,7 @@ AREA_TOL_VOX_SINGULAR = 0.5
 # (r_max, d, gamma_f, gamma_b) optimised, and one hand-set hinge whose forward swing cuts
 # its fork below the axis (α + γf > 90°, reduction A' on A3, weakest plane between axis and pin)
 CASES = {
-    "r4-d0.2-30/10": (4.0, 0.2, 30.0, 10.0, None),
+    "r4-d0.2-30/0": (4.0, 0.2, 30.0, 0.0, None),
     "r5-d0.3-45/45": (5.0, 0.3, 45.0, 45.0, None),
     "r5-d0.3-65/20": (5.0, 0.3, 65.0, 20.0, None),
     "r5-d0.3-70/10-hand": (5.0, 0.3, 70.0, 10.0, (3.0, 1.5, 3.0)),
