@@ -403,6 +403,7 @@ def _cmd_verify(args) -> int:
               f"{f['shells']} surfaces, {res['overall']['parts']} parts "
               f"(expected {res['overall']['expected_parts']})")
         print("\n".join(l for l in print_checks_lines(res) if not l.startswith("  error: ")))
+        print("time      " + " | ".join(f"{k} {v:.1f} s" for k, v in res.get("seconds", {}).items()))
     for line in res["failed"]:
         print(f"sdfjoint: check failed: {line}", file=sys.stderr)
     if res["failed"]:

@@ -136,6 +136,25 @@ class _FileHull:
         return self._bumps
 
 
+def _shell_bodies(mesh, labels: np.ndarray, n_shells: int, comps, samples: int = 64) -> np.ndarray:
+    """The re-voxelised body each surface bounds: a vote of up to ``samples`` of its vertices.
+
+    One vertex is not enough: near a thin tip the re-voxelised solid may have
+    no inside voxel at a vertex's cell.
+    """
+    order = np.argsort(labels, kind="stable")
+    bounds = np.searchsorted(labels[order], np.arange(n_shells + 1))
+    out = np.full(n_shells, -1, dtype=np.int64)
+    for k in range(n_shells):
+        faces = order[bounds[k]:bounds[k + 1]]
+        pick = faces[np.linspace(0, len(faces) - 1, min(samples, len(faces))).astype(np.int64)]
+        b = comps.body_of_surface_points(mesh.vertices[mesh.faces[pick, 0]])
+        b = b[b >= 0]
+        if len(b):
+            out[k] = int(np.bincount(b).argmax())
+    return out
+
+
 def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress=None) -> dict:
     """Re-run the print checks on ``mesh_path`` with the joints of ``report_path`` (module docstring).
 
@@ -146,9 +165,14 @@ def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress
     from .fabrication import build_fabrication_grid
     from .topology import components
 
+    import time
+
+    t0 = time.perf_counter()
+    seconds = {}
     _check_mesh_path(mesh_path)
     rep = read_report(report_path)
     mesh = read_print_mesh(mesh_path)
+    seconds["read"] = time.perf_counter() - t0
     s = rep["settings"]
     d = float(s["clearance_mm"])
     voxel = float(voxel if voxel is not None else s["voxel_mm"])
@@ -161,11 +185,10 @@ def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress
                                  closed=True)
     grid = fab.grid
     comps = components(grid)
+    seconds["voxelise"] = time.perf_counter() - t0 - sum(seconds.values())
     # the mesh's surfaces, labelled by the body they bound
     labels, n_shells = mesh.face_components()
-    first = np.full(n_shells, -1, dtype=np.int64)
-    first[labels[::-1]] = np.arange(len(labels))[::-1]
-    body = comps.body_of_surface_points(mesh.vertices[mesh.faces[first, 0]])
+    body = _shell_bodies(mesh, labels, n_shells, comps)
     bodies, shell_part = np.unique(body, return_inverse=True)
     face_part = shell_part.reshape(-1)[labels]
     n_parts = len(bodies)
@@ -180,7 +203,9 @@ def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress
                    or rep.get("output", {}).get("expected_parts", n_parts))
     joints = _joints_of(rep)
     check = motion_checker()
+    t1 = time.perf_counter()
     motions = [run_motion(check, grid, comps, _FileHull(j, d), voxel=voxel) for j in joints]
+    seconds["motion"] = time.perf_counter() - t1
     parts_match = bool(n_parts == expected == comps.count and not (bodies < 0).any())
     out = audit_print(mesh, face_part, comps, [{k: v for k, v in j.items() if k not in ("parent", "child")}
                                                for j in joints], motions,
@@ -189,6 +214,9 @@ def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress
     if (bodies < 0).any():
         out["failed"].insert(0, "parts: a surface of the mesh bounds no solid of the re-voxelised print")
         out["ok"] = False
+    seconds["total"] = time.perf_counter() - t0
+    seconds["checks"] = seconds["total"] - seconds["read"] - seconds["voxelise"] - seconds["motion"]
+    out["seconds"] = {k: round(v, 3) for k, v in seconds.items()}
     out["files"] = {"mesh": str(mesh_path), "report": str(report_path), "voxel_mm": voxel,
                     "shells": int(n_shells), "bodies_in_grid": int(comps.count)}
     return out
