@@ -345,6 +345,18 @@ class BallSocket:
         """Distance from c at which the range's limits are met (the cavity's rim), mm."""
         return self.r
 
+    @property
+    def motion_radius(self) -> float:
+        """Distance from c within which the parts meet over the range (mm): the lip's outer edge.
+
+        The cavity (r) and the opening's face up to the lip's top plane h, at
+        distance h / cos(α + φmax) from c, with a margin of d + r_b; r_max when
+        the opening reaches the equator.
+        """
+        g = self.alpha + self.beta
+        top = self.h / math.cos(g) if g < math.pi / 2 - 1e-3 else self.r_max
+        return min(self.r_max, max(self.r, top)) + self.d + self.bump_radius
+
     def range_rotations(self, a: np.ndarray, n: np.ndarray, f: np.ndarray, step: float):
         """Rotations about c (world frame, ``x' = c + R (x − c)``) inside and just beyond the range.
 

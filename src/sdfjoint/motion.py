@@ -3,8 +3,9 @@
 Checks one joint on the carved grid (negative inside, mm), generic over joint
 types: the joint class supplies its range and play, this module moves voxels.
 
-* The grid is read as a dense box of half-size ``1.25 r_max`` around the joint
-  centre c; the box's inside is labelled (6-connected, as
+* The grid is read as a dense box around the joint centre c, of half-size
+  ``joint.motion_radius`` (where its parts meet over the range; default and
+  at most 1.25 r_max) plus 4 voxels; the box's inside is labelled (6-connected, as
   :func:`sdfjoint.topology.components`) and each label mapped to the print's
   body with :meth:`~sdfjoint.topology.Components.body_of_points`. The child
   and parent are the bodies of ``hull.child_point()`` / ``hull.parent_point()``.
@@ -96,12 +97,13 @@ class _Block:
         lab, nl = ndimage.label(self.vals < 0)
         flat = lab.ravel()
         ids, first = np.unique(flat, return_index=True)
-        body = np.full(nl + 1, -1, dtype=np.int64)
+        body = np.full(nl + 1, -1, dtype=np.int32)
         sel = ids > 0
         if sel.any():
             ijk = np.stack(np.unravel_index(first[sel], lab.shape), axis=1)
             body[ids[sel]] = comps.body_of_points(grid.voxel_to_world(ijk + lo))
         self.body = body[lab]
+        del lab, flat
         self.vox = vox
         self._grown = None
 
@@ -143,7 +145,8 @@ class JointParts:
         self.vox = float(carved.voxel)
         loc = hull.location
         self.c = np.asarray(loc.center, dtype=np.float64)
-        self.half = 1.25 * loc.r_max + 2 * self.vox
+        reach = float(getattr(hull.joint, "motion_radius", 1.25 * loc.r_max))
+        self.half = min(reach, 1.25 * loc.r_max) + 4 * self.vox
         self.child = int(comps.body_of_points(hull.child_point())[0])
         self.parent = int(comps.body_of_points(hull.parent_point())[0])
         self.separated = self.child >= 0 and self.parent >= 0 and self.child != self.parent
