@@ -3,7 +3,8 @@
 A ball-and-socket's *joint hull* H is the volume removed from the fabrication
 solid F (regions as in :mod:`sdfjoint.joints`, joint frame z along n):
 
-* parent keeps  PK = {z <= h} \\ (S(c, r) ∪ K(α + β))
+* parent keeps  PK = {z <= h} \\ (S(c, r) ∪ O), the opening O = K(α + β) for a
+  constant range β, Ω ⊕ α for an elliptical one (:mod:`sdfjoint.joints`)
 * child keeps   CK = S(c, r') ∪ (K(α) ⊖ d) ∪ T,  T = {z >= (h + d)/cos β + ρ tan β}
 * zone          Z  = the piece of the body, between z = −(r + d) and z_top,
   that is connected to the transition's cross-section (found by labelling the
