@@ -58,6 +58,9 @@ def _build_parser() -> argparse.ArgumentParser:
     c.add_argument("--min-area", type=float, default=None,
                    help="critical area threshold A_min, in mm²: weaker joints are rejected (§4); "
                         "default: the printer profile's")
+    c.add_argument("--bump-radius", type=float, default=None,
+                   help="friction bump radius r_b, in mm (§5.3; 0 = no bumps); the number of bumps per "
+                        "joint is the joint settings' 'bumps' (default 6); default: the printer profile's")
     c.add_argument("--range", type=float, default=5.0, dest="opening_range",
                    help="opening range β of the default ball-and-socket joints, in degrees (§5.2)")
     c.add_argument("--degeneracy-factor", type=float, default=3.75,
@@ -300,7 +303,8 @@ def _cmd_carve(args) -> int:
         printer=PrinterSettings(
             clearance=prof.clearance if args.clearance is None else args.clearance,
             min_area=prof.min_area if args.min_area is None else args.min_area,
-            bump_radius=prof.bump_radius, name=prof.name),
+            bump_radius=prof.bump_radius if args.bump_radius is None else args.bump_radius,
+            name=prof.name),
         opening_range_deg=args.opening_range, degeneracy_factor=args.degeneracy_factor,
         seed=args.seed, max_bytes=int(args.max_memory * 2**30), centres=args.centres,
         floating=args.floating,

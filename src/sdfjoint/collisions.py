@@ -452,7 +452,8 @@ def naive_resolution(hulls: Sequence[Hull], *, collide: Callable[[Hull, Hull], b
 
 
 # ----------------------------------------------------------------- fabrication grid adapter
-def grid_resolver(grid, specs: Sequence, *, d: float, a_min: float):
+def grid_resolver(grid, specs: Sequence, *, d: float, a_min: float,
+                  bump_radius: float | None = None):
     """The callables :func:`resolve_collisions` needs for :class:`~sdfjoint.carve.JointHull` s.
 
     ``specs[i]`` is joint i's :class:`~sdfjoint.settings.JointSpec`. Joints are
@@ -472,7 +473,7 @@ def grid_resolver(grid, specs: Sequence, *, d: float, a_min: float):
     def make_for(hulls):
         def make(i: int, r_max: float):
             loc = replace(hulls[i].location, r_max=float(r_max))
-            j = design_joint(specs[i], float(r_max), d, a_min=a_min)
+            j = design_joint(specs[i], float(r_max), d, a_min=a_min, bump_radius=bump_radius)
             if not j.feasible:
                 return None, j.reason
             try:
@@ -492,13 +493,13 @@ def grid_resolver(grid, specs: Sequence, *, d: float, a_min: float):
 
 def resolve_on_grid(grid, hulls: Sequence, specs: Sequence, *, d: float, a_min: float,
                     names: Sequence[str] | None = None, shrink: float = SHRINK_FRACTION,
-                    min_step: float | None = None) -> Resolution:
+                    min_step: float | None = None, bump_radius: float | None = None) -> Resolution:
     """§5.4 on the fabrication grid: :func:`resolve_collisions` with :func:`grid_resolver`.
 
     ``min_step`` defaults to half a voxel. Exclusion priorities come from
     ``specs[i].exclude_priority``.
     """
-    kw = grid_resolver(grid, specs, d=d, a_min=a_min)
+    kw = grid_resolver(grid, specs, d=d, a_min=a_min, bump_radius=bump_radius)
     return resolve_collisions(hulls, make=kw["make_for"](hulls), collide=kw["collide"],
                               bound=kw["bound"], strength=kw["strength"], radius=kw["radius"],
                               priority=[getattr(s, "exclude_priority", 0.0) for s in specs],

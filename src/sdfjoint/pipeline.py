@@ -29,7 +29,7 @@ class PrinterSettings:
 
     clearance: float = 0.3  # d: minimal distance between parts
     min_area: float = 10.0  # A_min: critical area threshold
-    bump_radius: float = 0.7  # r_b: friction bump radius (not generated yet)
+    bump_radius: float = 0.7  # r_b: friction bump radius (§5.3); 0 = no bumps
     name: str = "objet-veroclear"  # the profile these came from (sdfjoint.printers)
 
 
@@ -80,6 +80,13 @@ class CarveSettings:
         if self.voxel > d / 2:
             warnings.append(f"voxel {self.voxel:g} mm is coarser than d/2 = {d / 2:g} mm: "
                             "gaps may come out narrower than d by up to one voxel")
+        rb = self.printer.bump_radius
+        if not (math.isfinite(rb) and rb >= 0):
+            raise SettingsError(f"--bump-radius must be >= 0 mm, got {rb:g}")
+        if 0 < rb <= d:  # a bump no larger than the gap would never touch the socket (§5.3)
+            warnings.append(f"friction bumps left out: r_b = {rb:g} mm is not larger than d = {d:g} mm "
+                            "(set --bump-radius above d to get them)")
+            self.printer.bump_radius = 0.0
         if not (math.isfinite(self.printer.min_area) and self.printer.min_area >= 0):
             raise SettingsError(f"--min-area must be >= 0 mm², got {self.printer.min_area:g}")
         if not (0 <= self.opening_range_deg < 90):
@@ -210,7 +217,8 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
             if spec.type == "none":
                 rejected.append((loc, None, "fused by the joint settings"))
                 continue
-            j = design_joint(spec, loc.r_max, d, a_min=settings.printer.min_area)
+            j = design_joint(spec, loc.r_max, d, a_min=settings.printer.min_area,
+                             bump_radius=settings.printer.bump_radius)
             if not j.feasible:
                 rejected.append((loc, j, j.reason))
                 continue
@@ -225,7 +233,8 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
 
         child_of = [mesh.link_names[seg.transitions[h.location.transition].child] for h in candidates]
         resolution = resolve_on_grid(grid, candidates, [settings.joint_spec(c) for c in child_of],
-                                     d=d, a_min=settings.printer.min_area, names=child_of)
+                                     d=d, a_min=settings.printer.min_area, names=child_of,
+                                     bump_radius=settings.printer.bump_radius)
         collision_of = {h.location.transition: o for h, o in zip(candidates, resolution.joints)}
         accepted: list[JointHull] = []
         for h0, h, o in zip(candidates, resolution.hulls, resolution.joints):
@@ -288,6 +297,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
         "settings": {"height_mm": settings.height, "voxel_mm": settings.voxel,
                      "printer": settings.printer.name,
                      "clearance_mm": d, "min_area_mm2": settings.printer.min_area,
+                     "bump_radius_mm": settings.printer.bump_radius,
                      "opening_range_deg": settings.opening_range_deg,
                      "degeneracy_factor": settings.degeneracy_factor, "seed": settings.seed,
                      "centres": settings.centres, "scale_factor": settings.scale_factor,
