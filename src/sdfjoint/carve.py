@@ -242,7 +242,8 @@ def build_zone(grid: SparseGrid, loc: JointLocation, joint: BallSocket, *,
     d = joint.d
     z_lo = joint.zone_z_lo() - grid.voxel
     pad = grid.band + 0.5 * math.sqrt(3.0) * BRICK * grid.voxel + 2 * grid.voxel
-    r_in = -joint.zone_z_lo()  # the joint's own extent below c (cavity + d)
+    # the joint's own sideways extent from its axis (the ball's cavity + d, the hinge's slot)
+    r_in = joint.zone_radius() if hasattr(joint, "zone_radius") else -joint.zone_z_lo()
     reach = max(ZONE_LOOP_FACTOR * loc.loop_radius, r_in + d) + 2 * grid.voxel
     radius = min(reach, max(loc.section_radius, r_in + d))
     half = reach + pad

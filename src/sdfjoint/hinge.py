@@ -325,6 +325,10 @@ class Hinge:
         g = self._g()
         return -(max(self.R, g["ro"] * math.sin(self._delta_max())) + self.d)
 
+    def zone_radius(self) -> float:
+        """How far from the axis n the hinge itself reaches sideways: its slot's corner, plus d."""
+        return math.hypot(self.R, self.b / 2) + self.d
+
     def zone_z_top(self, radius: float) -> float:
         """Highest z the cut needs at distance ``radius`` from the axis: where T starts."""
         hd = self.h + self.d
