@@ -1123,3 +1123,156 @@ def face_components(faces, off, vf):
             n += 1
         labels[q] = root_label[r]
     return labels, n
+
+
+@nb.njit(cache=True)
+def _fill_vertex_faces(faces, off, vf):
+    pos = off[:-1].copy()
+    for q in range(faces.shape[0]):
+        for c in range(3):
+            v = faces[q, c]
+            vf[pos[v]] = q
+            pos[v] += 1
+
+
+def vertex_faces_csr(faces, nv):
+    """CSR of the faces around each vertex (``vf`` int32 where the faces fit): faces of v are
+    ``vf[off[v]:off[v+1]]``; the counts come from numpy's bincount, the fill from numba."""
+    off = np.zeros(nv + 1, dtype=np.int64)
+    if len(faces):
+        np.cumsum(np.bincount(faces.ravel(), minlength=nv), out=off[1:])
+    vf = np.empty(int(off[nv]), dtype=np.int32 if len(faces) < 2**31 - 1 else np.int64)
+    _fill_vertex_faces(faces, off, vf)
+    return off, vf
+
+
+@nb.njit(cache=True, inline="always")
+def _find32(parent, x):
+    while parent[x] != x:
+        parent[x] = parent[parent[x]]
+        x = parent[x]
+    return x
+
+
+@nb.njit(cache=True)
+def vertex_connected_shells(faces, nv):
+    """Number of connected surfaces (faces joined through shared vertices; for a manifold
+    mesh the same as through shared edges)."""
+    parent = np.arange(nv).astype(np.int32)
+    used = np.zeros(nv, dtype=np.bool_)
+    for q in range(faces.shape[0]):
+        a = faces[q, 0]
+        used[a] = True
+        ra = _find32(parent, a)
+        for c in range(1, 3):
+            b = faces[q, c]
+            used[b] = True
+            rb = _find32(parent, b)
+            if ra != rb:
+                if ra < rb:
+                    parent[rb] = ra
+                else:
+                    parent[ra] = rb
+                    ra = rb
+    n = 0
+    for v in range(nv):
+        if used[v] and _find32(parent, v) == v:
+            n += 1
+    return n
+
+
+@nb.njit(cache=True)
+def vertex_part(faces, face_part, out):
+    """out[v] = part of (one of) the faces using vertex v (a face's corners share its part)."""
+    for q in range(faces.shape[0]):
+        p = face_part[q]
+        out[faces[q, 0]] = p
+        out[faces[q, 1]] = p
+        out[faces[q, 2]] = p
+
+
+@nb.njit(cache=True, parallel=True)
+def max_edge_length(verts, faces):
+    best = 0.0
+    for q in nb.prange(faces.shape[0]):
+        m = 0.0
+        for c in range(3):
+            a = faces[q, c]
+            b = faces[q, (c + 1) % 3]
+            dx = verts[a, 0] - verts[b, 0]
+            dy = verts[a, 1] - verts[b, 1]
+            dz = verts[a, 2] - verts[b, 2]
+            m = max(m, dx * dx + dy * dy + dz * dz)
+        best = max(best, m)
+    return np.sqrt(best)
+
+
+@nb.njit(cache=True, inline="always")
+def _cell_of(verts, v, lo, inv, shape):
+    i = min(max(int((verts[v, 0] - lo[0]) * inv), 0), shape[0] - 1)
+    j = min(max(int((verts[v, 1] - lo[1]) * inv), 0), shape[1] - 1)
+    k = min(max(int((verts[v, 2] - lo[2]) * inv), 0), shape[2] - 1)
+    return i, j, k
+
+
+@nb.njit(cache=True)
+def part_cell_masks(verts, vpart, bit_of, lo, inv, mask):
+    """mask[cell] |= bit of the part of every vertex in it (bit 0: vertex not measured)."""
+    shape = mask.shape
+    for v in range(verts.shape[0]):
+        b = bit_of[vpart[v]] if vpart[v] >= 0 else 0
+        if b == 0:
+            continue
+        i, j, k = _cell_of(verts, v, lo, inv, shape)
+        mask[i, j, k] |= b
+
+
+@nb.njit(cache=True, parallel=True)
+def gap_candidates(verts, vpart, bit_of, bigger_of, lo, inv, mask, r, cand):
+    """cand[v] = bits of the larger parts with a vertex within ``r`` cells of vertex v."""
+    shape = mask.shape
+    for v in nb.prange(verts.shape[0]):
+        p = vpart[v]
+        b = bit_of[p] if p >= 0 else 0
+        cand[v] = 0
+        if b == 0:
+            continue
+        i, j, k = _cell_of(verts, v, lo, inv, shape)
+        acc = np.int64(0)
+        for a in range(max(i - r, 0), min(i + r + 1, shape[0])):
+            for bb in range(max(j - r, 0), min(j + r + 1, shape[1])):
+                for c in range(max(k - r, 0), min(k + r + 1, shape[2])):
+                    acc |= mask[a, bb, c]
+        cand[v] = acc & bigger_of[p]
+
+
+@nb.njit(cache=True)
+def spread_candidates(verts, cand, lo, inv, r, want):
+    """want[cell] |= cand bits within ``r`` cells of every candidate vertex."""
+    shape = want.shape
+    seen = np.zeros(shape, dtype=np.int64)
+    for v in range(verts.shape[0]):
+        m = cand[v]
+        if m == 0:
+            continue
+        i, j, k = _cell_of(verts, v, lo, inv, shape)
+        if (seen[i, j, k] | m) == seen[i, j, k]:
+            continue
+        seen[i, j, k] |= m
+        for a in range(max(i - r, 0), min(i + r + 1, shape[0])):
+            for bb in range(max(j - r, 0), min(j + r + 1, shape[1])):
+                for c in range(max(k - r, 0), min(k + r + 1, shape[2])):
+                    want[a, bb, c] |= m
+
+
+@nb.njit(cache=True, parallel=True)
+def faces_wanted(verts, faces, face_part, bit_of, lo, inv, want, out):
+    """out[q]: face q's part bit is wanted in the cell of its first corner."""
+    shape = want.shape
+    for q in nb.prange(faces.shape[0]):
+        b = bit_of[face_part[q]] if face_part[q] >= 0 else 0
+        out[q] = False
+        if b == 0:
+            continue
+        i, j, k = _cell_of(verts, faces[q, 0], lo, inv, shape)
+        out[q] = (want[i, j, k] & b) != 0

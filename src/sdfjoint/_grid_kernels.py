@@ -96,7 +96,13 @@ def max_at_crossings(index, tile, bricks, band, coords, f_index, f_tile, f_brick
                         ni = gi + (sg if axis == 0 else 0)
                         nj = gj + (sg if axis == 1 else 0)
                         nk = gk + (sg if axis == 2 else 0)
-                        v1 = voxel_value(index, tile, bricks, band, ni, nj, nk)
+                        li = ni - a0
+                        lj = nj - b0
+                        lk = nk - c0
+                        if 0 <= li < B and 0 <= lj < B and 0 <= lk < B:
+                            v1 = bricks[s, li, lj, lk]  # inside the brick: no lookup
+                        else:
+                            v1 = voxel_value(index, tile, bricks, band, ni, nj, nk)
                         if (v0 < 0) == (v1 < 0):
                             continue
                         t = v0 / (v0 - v1)
@@ -110,3 +116,38 @@ def max_at_crossings(index, tile, bricks, band, coords, f_index, f_tile, f_brick
                         if fv > best:
                             best = fv
         out[s] = best
+
+
+@nb.njit(cache=True, parallel=True)
+def uniform_bricks(bricks, band, out_all, in_all):
+    """Per brick: all voxels >= band (out_all) / all <= -band (in_all)."""
+    for s in nb.prange(bricks.shape[0]):
+        br = bricks[s]
+        o = True
+        n = True
+        for i in range(B):
+            for j in range(B):
+                for k in range(B):
+                    w = br[i, j, k]
+                    if w < band:
+                        o = False
+                    if w > -band:
+                        n = False
+            if not o and not n:
+                break
+        out_all[s] = o
+        in_all[s] = n
+
+
+@nb.njit(cache=True)
+def move_kept(bricks, coords, keep):
+    """Move the kept bricks (and coords) to the front, in order; returns how many."""
+    w = 0
+    for s in range(bricks.shape[0]):
+        if not keep[s]:
+            continue
+        if w != s:
+            bricks[w] = bricks[s]
+            coords[w] = coords[s]
+        w += 1
+    return w

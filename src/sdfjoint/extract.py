@@ -83,7 +83,7 @@ class PrintMesh:
 
         cache = self.__dict__.get("_vf_cache")
         if cache is None or cache[0] is not self.faces:
-            cache = (self.faces, _fk.vertex_faces(self.faces, len(self.vertices)))
+            cache = (self.faces, _fk.vertex_faces_csr(self.faces, len(self.vertices)))
             self.__dict__["_vf_cache"] = cache
         return cache[1]
 
@@ -95,7 +95,9 @@ class PrintMesh:
 
         if self.faces.min() < 0 or self.faces.max() >= len(self.vertices):
             return False
-        off, vf = self._vertex_faces()
+        cache = self.__dict__.get("_vf_cache")  # not cached here: a big mesh's table is 16 bytes a face
+        off, vf = cache[1] if cache is not None and cache[0] is self.faces else \
+            _fk.vertex_faces_csr(self.faces, len(self.vertices))
         return int(_fk.directed_edge_defects(self.faces, off, vf)) == 0
 
     def face_components(self) -> tuple[np.ndarray, int]:

@@ -151,20 +151,21 @@ class SparseGrid:
         """Turn bricks whose voxels all read ±band into tiles of that sign; returns how many."""
         if self.n_bricks == 0:
             return 0
-        flat = self.bricks.reshape(self.n_bricks, -1)
-        band = np.float32(self.band)
-        out_all = (flat >= band).all(axis=1)
-        in_all = (flat <= -band).all(axis=1)
+        out_all = np.empty(self.n_bricks, dtype=np.bool_)
+        in_all = np.empty(self.n_bricks, dtype=np.bool_)
+        _k.uniform_bricks(self.bricks, np.float32(self.band), out_all, in_all)
         drop = out_all | in_all
         if not drop.any():
             return 0
         c = self.coords
         self.tile[c[out_all, 0], c[out_all, 1], c[out_all, 2]] = 1
         self.tile[c[in_all, 0], c[in_all, 1], c[in_all, 2]] = -1
-        keep = ~drop
         self.index[c[drop, 0], c[drop, 1], c[drop, 2]] = -1
-        self.bricks = np.ascontiguousarray(self.bricks[keep])
-        self.coords = np.ascontiguousarray(c[keep])
+        # in place (no second pool): the kept bricks move to the front
+        self.coords = np.ascontiguousarray(self.coords)
+        w = int(_k.move_kept(self.bricks, self.coords, ~drop))
+        self.bricks = self.bricks[:w]
+        self.coords = self.coords[:w]
         self.index[self.coords[:, 0], self.coords[:, 1], self.coords[:, 2]] = np.arange(
             len(self.coords), dtype=np.int32)
         return int(drop.sum())

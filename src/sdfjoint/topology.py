@@ -98,18 +98,12 @@ def components(grid: SparseGrid, *, level: float = 0.0) -> Components:
     nt = int(inside_tiles.sum())
     tile_node[inside_tiles] = n_local + np.arange(nt)
     parent = np.arange(n_local + nt, dtype=np.int64)
-    _k.global_union(grid.index, grid.tile, local, offset, tile_node, grid.coords.astype(np.int64), parent)
+    _k.global_union_parallel(grid.index, grid.tile, local, offset, tile_node, grid.coords.astype(np.int64),
+                             parent)
     root = np.empty_like(parent)
     _k.roots(parent, root)
     # voxel count per node
-    size = np.zeros(n_local + nt, dtype=np.int64)
-    if K:
-        lab = local.reshape(K, -1)
-        for s in range(0, K, 4096):
-            blk = lab[s:s + 4096]
-            ok = blk >= 0
-            nodes = (offset[s:s + 4096, None] + blk)[ok]
-            size += np.bincount(nodes, minlength=len(size))
+    size = _k.node_sizes(local, offset, n_local + nt)
     size[n_local:] = grid.bricks.shape[1] ** 3
     uniq, inv = np.unique(root, return_inverse=True)
     body_size = np.bincount(inv, weights=size).astype(np.int64)

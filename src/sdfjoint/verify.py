@@ -46,79 +46,108 @@ def min_gaps_labelled(mesh, face_part: np.ndarray, part_ids, *, within: float,
 
     Exact point-triangle distances from the smaller part's vertices to the
     larger part's triangles, but only where the two parts come near each other:
-    every part marks the cells (edge ``cell``) its vertices fall in on one coarse
-    occupancy lattice, and only vertices of A in cells within ``within`` of B's
-    cells are measured, against B's triangles in the cells around them (MC
-    vertices lie within a voxel of each other, so the vertex-face distance is the
-    surface distance to well within a voxel). No part is copied.
+    every part sets its bit in the cells (edge ``cell``) its vertices fall in on
+    one coarse lattice; only vertices with another, larger part's bit within
+    ``within`` plus one triangle's size are measured, against that part's
+    triangles in the cells around them (MC vertices lie within a voxel of each
+    other, so the vertex-face distance is the surface distance to well within a
+    voxel). No part is copied; one distance tree per larger part.
     Returns (inf, None) when no two parts are that close.
     """
-    from scipy import ndimage
-
+    from . import _fab_kernels as _fk
     from ._meshquery import MeshQuery
 
-    part_ids = list(part_ids)
+    part_ids = [int(p) for p in part_ids]
     if len(part_ids) < 2:
         return float("inf"), None
+    if len(part_ids) > 63:  # one int64 bit per part: measure in groups of pairs
+        best, pair = float("inf"), None
+        for s in range(0, len(part_ids), 31):
+            for t in range(s, len(part_ids), 31):
+                ids = sorted(set(part_ids[s:s + 31]) | set(part_ids[t:t + 31]))
+                g, pr = min_gaps_labelled(mesh, face_part, ids, within=within, cell=cell)
+                if g < best:
+                    best, pair = g, pr
+        return best, pair
     V, F = mesh.vertices, mesh.faces
+    face_part = np.asarray(face_part)
     vpart = np.full(len(V), -1, dtype=np.int32)
-    for col in range(3):  # a face's corners all belong to its part
-        vpart[F[:, col]] = face_part
-    lo = V.min(axis=0) - 2 * cell
-    c = np.floor((V - lo) / cell).astype(np.int32)
-    shape = tuple(int(x) for x in c.max(axis=0) + 3)
-    r = int(np.ceil(within / cell))
-    ball = ndimage.generate_binary_structure(3, 3)
-    occ, near, pverts, pfaces = {}, {}, {}, {}
-    for p in part_ids:
-        o = np.zeros(shape, dtype=bool)
-        pverts[p] = np.flatnonzero(vpart == p).astype(np.int32)
-        pfaces[p] = np.flatnonzero(face_part == p).astype(np.int32)
-        cp = c[pverts[p]]
-        o[cp[:, 0], cp[:, 1], cp[:, 2]] = True
-        occ[p] = o
-        near[p] = ndimage.binary_dilation(o, structure=ball, iterations=r)
-    del vpart
-    nfaces = {p: len(pfaces[p]) for p in part_ids}
+    _fk.vertex_part(F, face_part, vpart)
+    nfaces = np.bincount(face_part[face_part >= 0], minlength=max(part_ids) + 1)
+    bit_of = np.zeros(max(int(vpart.max()), max(part_ids)) + 2, dtype=np.int64)
+    bigger_of = np.zeros_like(bit_of)
+    for n, p in enumerate(part_ids):
+        bit_of[p] = np.int64(1) << n
+    for p in part_ids:  # measured from the smaller part (fewer faces; ties by id) to the larger
+        bigger_of[p] = sum(int(bit_of[b]) for b in part_ids if (nfaces[b], b) > (nfaces[p], p))
+    emax = float(_fk.max_edge_length(V, F)) if len(F) else 0.0
+    lo = V.min(axis=0) - cell
+    span = V.max(axis=0) - lo + cell
+    while np.prod(np.ceil(span / cell) + 1) > 2**25:  # at most 256 MB of masks
+        cell *= 1.5
+    shape = tuple(int(x) for x in np.ceil(span / cell) + 1)
+    inv = 1.0 / cell
+    r = int(np.floor((within + emax) / cell)) + 1
+    mask = np.zeros(shape, dtype=np.int64)
+    _fk.part_cell_masks(V, vpart, bit_of, lo, inv, mask)
+    cand = np.empty(len(V), dtype=np.int64)
+    _fk.gap_candidates(V, vpart, bit_of, bigger_of, lo, inv, mask, r, cand)
+    del mask
+    if not cand.any():
+        return float("inf"), None
+    want = np.zeros(shape, dtype=np.int64)
+    _fk.spread_candidates(V, cand, lo, inv, r, want)
+    sel_faces = np.empty(len(F), dtype=np.bool_)
+    _fk.faces_wanted(V, F, face_part, bit_of, lo, inv, want, sel_faces)
+    del want
+    cand_v = np.flatnonzero(cand)
+    cand_m = cand[cand_v]
+    del cand
     best, pair = float("inf"), None
-    for a in part_ids:
-        for b in part_ids:
-            if a == b or (nfaces[a], a) > (nfaces[b], b):
-                continue
-            cand = occ[a] & near[b]
-            if not cand.any():
-                continue
-            ca = c[pverts[a]]
-            sel = pverts[a][cand[ca[:, 0], ca[:, 1], ca[:, 2]]]
-            around = ndimage.binary_dilation(cand, structure=ball, iterations=r + 1)
-            cf = c[F[pfaces[b], 0]]  # a face's corners lie within one cell of its first corner
-            fb = F[pfaces[b][around[cf[:, 0], cf[:, 1], cf[:, 2]]]]
-            del cf
-            if not len(fb) or not len(sel):
-                continue
-            q = MeshQuery(V, fb)
-            m = float(q.closest(V[sel], max_distance=within)[0].min())
-            if m < best:
-                best, pair = m, (min(a, b), max(a, b))
+    for b in part_ids:
+        bb = int(bit_of[b])
+        sel = cand_v[(cand_m & bb) != 0]
+        if not len(sel):
+            continue
+        fb = F[sel_faces & (face_part == b)]
+        if not len(fb):
+            continue
+        dist = MeshQuery(V, fb).closest(V[sel], max_distance=within)[0]
+        k = int(np.argmin(dist))
+        if dist[k] < best:
+            a = int(vpart[sel[k]])
+            best, pair = float(dist[k]), (min(a, b), max(a, b))
     return best, pair
 
 
 def split_parts(mesh, carved_components, fab_of_body: np.ndarray):
     """Label the print mesh's faces by part: one part per carved body (cavity walls join their body).
 
-    Returns ``(face_part, part_fab_body, n_shells)``: the part (0..P-1) of every
-    face, the fabrication body each part was carved from, and the number of
-    connected surfaces of the mesh.
+    Every face is labelled by the carved body its first vertex's lattice edge
+    comes out of (marching cubes puts each vertex on an edge between an inside
+    and an outside sample). Returns ``(face_part, part_fab_body, n_shells)``:
+    the part (0..P-1) of every face, the fabrication body each part was carved
+    from, and the number of connected surfaces of the mesh.
     """
-    labels, n_shells = mesh.face_components()
-    if n_shells == 0:
+    from . import _fab_kernels as _fk
+    from . import _label_kernels as _lk
+
+    if not len(mesh.faces):
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), 0
-    first_face = np.full(n_shells, -1, dtype=np.int64)
-    first_face[labels[::-1]] = np.arange(len(labels))[::-1]
-    body = carved_components.body_of_surface_points(mesh.vertices[mesh.faces[first_face, 0]])
-    bodies, shell_part = np.unique(body, return_inverse=True)
+    c = carved_components
+    g = c.grid
+    body = np.empty(len(mesh.faces), dtype=np.int64)
+    _lk.body_of_mesh_faces(mesh.vertices, mesh.faces, np.asarray(g.origin, dtype=np.float64), float(g.voxel),
+                           g.index, g.tile, c.local, c.offset, c.tile_node, c.node_body, body)
+    n_shells = int(_fk.vertex_connected_shells(mesh.faces, len(mesh.vertices)))
+    body += 1  # -1 (no inside sample) -> 0
+    present = np.flatnonzero(np.bincount(body, minlength=c.count + 1))  # body + 1, ascending
+    remap = np.full(c.count + 1, -1, dtype=np.int64)
+    remap[present] = np.arange(len(present))
+    face_part = np.take(remap, body, out=body)
+    bodies = present - 1
     fab = np.array([int(fab_of_body[b]) if b >= 0 else -1 for b in bodies], dtype=np.int64)
-    return shell_part.reshape(-1)[labels], fab, n_shells
+    return face_part, fab, n_shells
 
 
 def check_parts(mesh, n_shells: int, face_part, part_fab_body, outside_input: float, *,
@@ -140,7 +169,7 @@ def check_parts(mesh, n_shells: int, face_part, part_fab_body, outside_input: fl
         if len(idx) < 2:
             continue
         gap, pr = min_gaps_labelled(mesh, face_part, idx.tolist(), within=d + 2 * voxel,
-                                    cell=max(d + 2 * voxel, 8 * voxel))
+                                    cell=d + 4 * voxel)
         if gap < best:
             best, pair = gap, pr
     outside = max(float(outside_input), 0.0)
