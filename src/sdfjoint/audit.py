@@ -175,15 +175,25 @@ def part_topology(mesh, face_part: np.ndarray, n_parts: int) -> list[dict]:
             for p in range(n_parts)]
 
 
-def part_bodies(mesh, face_part: np.ndarray, n_parts: int, comps) -> np.ndarray:
-    """The carved grid's body of each mesh part (-1 where none)."""
-    first = np.full(n_parts, -1, dtype=np.int64)
-    first[face_part[::-1]] = np.arange(len(face_part))[::-1]
-    body = np.full(n_parts, -1, dtype=np.int64)
-    ok = first >= 0
-    if ok.any():
-        body[ok] = comps.body_of_surface_points(mesh.vertices[mesh.faces[first[ok], 0]])
-    return body
+def part_bodies(mesh, face_part: np.ndarray, n_parts: int, comps, samples: int = 64) -> np.ndarray:
+    """The grid's body of each mesh part (-1 where none): a vote of up to ``samples`` of its faces.
+
+    One vertex is not enough: near a thin tip a re-voxelised solid may have no
+    inside voxel at a vertex's cell (Fox's hand at 0.15 mm).
+    """
+    order = np.argsort(face_part, kind="stable")
+    bounds = np.searchsorted(face_part[order], np.arange(n_parts + 1))
+    out = np.full(n_parts, -1, dtype=np.int64)
+    for k in range(n_parts):
+        faces = order[bounds[k]:bounds[k + 1]]
+        if not len(faces):
+            continue
+        pick = faces[np.linspace(0, len(faces) - 1, min(samples, len(faces))).astype(np.int64)]
+        b = comps.body_of_surface_points(mesh.vertices[mesh.faces[pick, 0]])
+        b = b[b >= 0]
+        if len(b):
+            out[k] = int(np.bincount(b).argmax())
+    return out
 
 
 def _joint_gap(mesh, face_part, pc: int, pp: int, desc: dict, *, d: float, within: float,

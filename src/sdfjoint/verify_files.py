@@ -136,32 +136,13 @@ class _FileHull:
         return self._bumps
 
 
-def _shell_bodies(mesh, labels: np.ndarray, n_shells: int, comps, samples: int = 64) -> np.ndarray:
-    """The re-voxelised body each surface bounds: a vote of up to ``samples`` of its vertices.
-
-    One vertex is not enough: near a thin tip the re-voxelised solid may have
-    no inside voxel at a vertex's cell.
-    """
-    order = np.argsort(labels, kind="stable")
-    bounds = np.searchsorted(labels[order], np.arange(n_shells + 1))
-    out = np.full(n_shells, -1, dtype=np.int64)
-    for k in range(n_shells):
-        faces = order[bounds[k]:bounds[k + 1]]
-        pick = faces[np.linspace(0, len(faces) - 1, min(samples, len(faces))).astype(np.int64)]
-        b = comps.body_of_surface_points(mesh.vertices[mesh.faces[pick, 0]])
-        b = b[b >= 0]
-        if len(b):
-            out[k] = int(np.bincount(b).argmax())
-    return out
-
-
 def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress=None) -> dict:
     """Re-run the print checks on ``mesh_path`` with the joints of ``report_path`` (module docstring).
 
     Returns the ``print_checks`` dict of :func:`sdfjoint.audit.audit_print`
     (``failed`` lists one line per failed check) plus ``files``.
     """
-    from .audit import audit_print, motion_checker, run_motion
+    from .audit import audit_print, motion_checker, part_bodies, run_motion
     from .fabrication import build_fabrication_grid
     from .topology import components
 
@@ -188,7 +169,7 @@ def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress
     seconds["voxelise"] = time.perf_counter() - t0 - sum(seconds.values())
     # the mesh's surfaces, labelled by the body they bound
     labels, n_shells = mesh.face_components()
-    body = _shell_bodies(mesh, labels, n_shells, comps)
+    body = part_bodies(mesh, labels, n_shells, comps)
     bodies, shell_part = np.unique(body, return_inverse=True)
     face_part = shell_part.reshape(-1)[labels]
     n_parts = len(bodies)
