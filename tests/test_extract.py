@@ -54,7 +54,7 @@ def sphere_mesh(sphere_grid):
 
 def test_sphere_is_one_watertight_body(sphere_mesh):
     m = sphere_mesh
-    assert m.vertices.dtype == np.float64 and m.faces.dtype == np.int64
+    assert m.vertices.dtype == np.float64 and m.faces.dtype == np.int32
     assert m.is_watertight()
     bodies = m.split()
     assert len(bodies) == 1 and bodies[0].n_faces == m.n_faces

@@ -41,8 +41,9 @@ class PrintMesh:
     ----------
     vertices : (N, 3) float64 ndarray
         Positions in mm.
-    faces : (M, 3) int64 ndarray
-        Triangles, counter-clockwise seen from outside.
+    faces : (M, 3) int32 ndarray
+        Triangles, counter-clockwise seen from outside (int64 only for meshes
+        of more than 2**31 - 1 vertices).
     """
 
     vertices: np.ndarray
@@ -50,7 +51,8 @@ class PrintMesh:
 
     def __post_init__(self) -> None:
         self.vertices = np.ascontiguousarray(np.asarray(self.vertices, dtype=np.float64).reshape(-1, 3))
-        self.faces = np.ascontiguousarray(np.asarray(self.faces, dtype=np.int64).reshape(-1, 3))
+        index_t = np.int32 if len(self.vertices) < 2**31 - 1 else np.int64
+        self.faces = np.ascontiguousarray(np.asarray(self.faces, dtype=index_t).reshape(-1, 3))
 
     @property
     def n_faces(self) -> int:
@@ -95,10 +97,20 @@ class PrintMesh:
 
         if self.faces.min() < 0 or self.faces.max() >= len(self.vertices):
             return False
-        cache = self.__dict__.get("_vf_cache")  # not cached here: a big mesh's table is 16 bytes a face
-        off, vf = cache[1] if cache is not None and cache[0] is self.faces else \
-            _fk.vertex_faces_csr(self.faces, len(self.vertices))
-        return int(_fk.directed_edge_defects(self.faces, off, vf)) == 0
+        cache = self.__dict__.get("_vf_cache")
+        if cache is not None and cache[0] is self.faces:
+            off, vf = cache[1]
+            return int(_fk.directed_edge_defects(self.faces, off, vf)) == 0
+        # not cached: the faces around a range of vertices at a time (a big mesh's whole
+        # table would take 12 bytes a face), each directed edge checked at its tail
+        nv = len(self.vertices)
+        chunks = max(1, -(-3 * len(self.faces) // (1 << 24)))
+        step = -(-nv // chunks)
+        for v0 in range(0, nv, step):
+            off, vf = _fk.range_vertex_faces(self.faces, v0, min(nv, v0 + step))
+            if int(_fk.range_edge_defects(self.faces, v0, min(nv, v0 + step), off, vf)):
+                return False
+        return True
 
     def face_components(self) -> tuple[np.ndarray, int]:
         """Connected surface of each face (through shared edges) and how many there are."""
@@ -292,7 +304,7 @@ def extract_mesh(
                        float(grid.voxel), verts, face_rank)
     if progress is not None:
         progress("extract", 0.5)
-    faces = np.empty((n_faces, 3), dtype=np.int64)
+    faces = np.empty((n_faces, 3), dtype=np.int32 if n_verts < 2**31 - 1 else np.int64)
     missing = _mk.block_triangles(*args, blocks, block_map, voff, toff, face_rank, tab,
                                   _mk._EDGES, faces)
     if missing:  # cannot happen: every block with a crossing is in the list

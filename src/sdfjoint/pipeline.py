@@ -274,7 +274,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     outside_input = carved.max_of_at_surface(grid)
     fab_grid_report = {"bricks": grid.n_bricks, "dense_equivalent_mb": round(grid.dense_nbytes() / 2**20, 2),
                        "lattice": list(grid.shape), "fabrication_memory_mb": round(grid.nbytes / 2**20, 2)}
-    del grid, fab
+    del grid, fab, changed  # (changed: the same fabrication grid, or the one floating pieces changed)
     with timer.stage("mesh"):
         out = extract_mesh(carved, progress=timer.within("mesh"))
     report_grid = {"bricks_carved": carved.n_bricks, "memory_mb": round(carved.nbytes / 2**20, 2)}
