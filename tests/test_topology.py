@@ -50,3 +50,15 @@ def test_representative_points_lie_in_their_bodies():
     assert len(pts) == comp.count == 3
     assert (g.sample(pts) < 0).all()
     assert sorted(comp.body_of_points(pts).tolist()) == [0, 1, 2]
+
+
+def test_many_small_bodies_across_brick_faces_match_dense_labelling():
+    """Smoothed noise: hundreds of bodies crossing brick faces in every direction."""
+    rng = np.random.default_rng(7)
+    v = ndimage.gaussian_filter(rng.standard_normal((56, 48, 40)), 1.5)
+    sdf = (0.12 - v) * 4  # inside where the noise is high
+    g = SparseGrid.from_dense(sdf, (0, 0, 0), 0.25, 0.75)
+    comp = components(g)
+    lab, n = ndimage.label(g.dense((0, 0, 0), g.shape) < 0)
+    assert n > 50 and comp.count == n
+    assert sorted(comp.voxels.tolist()) == sorted(np.bincount(lab.ravel())[1:].tolist())
