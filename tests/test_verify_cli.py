@@ -218,3 +218,15 @@ def test_verify_needs_the_report(carved, tmp_path, capsys):
     assert main(["verify", str(alone)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "alone.report.json does not exist" in err[0]
+
+
+def test_verify_reads_3mf_and_binary_stl_alike(carved, tmp_path):
+    from sdfjoint.verify_files import verify_files
+
+    _, out, report, _ = carved
+    stl = read_print_mesh(out)
+    assert stl.is_watertight() and len(stl.vertices) < len(stl.faces)  # welded corners
+    three = tmp_path / "chain.3mf"
+    write_mesh(stl, three)
+    res = verify_files(three, report)
+    assert res["ok"] and res["overall"]["parts"] == 3
