@@ -1,9 +1,7 @@
 """sdfjoint tune: voxel sizes worth using for a character on a printer (issue 5)."""
 
 import json
-import math
 
-import numpy as np
 import pytest
 
 from sdfjoint.cli import main

@@ -90,7 +90,7 @@ def test_verify_fails_on_a_missing_part(carved, tmp_path, capsys):
     _write(m, lab != top, bad)
     assert main(["verify", str(bad), "--report", str(report), "-q"]) == 1
     err = capsys.readouterr().err
-    assert "check failed: parts: 2 parts, expected 3" in err
+    assert "check failed: parts: 2 parts, expected 3" in err and "2 bodies in the grid" in err
     assert "link1 -> link2: parts not separate" in err
 
 

@@ -304,8 +304,6 @@ def audit_print(mesh, face_part: np.ndarray, carved_parts, joints: list[dict], m
                 failed.append(f"{label}: capture failed ({_why_capture(mo)})")
         jout.append(e)
     # overall
-    from .verify import min_gaps_labelled as _mgl
-
     best, pair = math.inf, None
     groups = (np.unique(part_fab) if part_fab is not None else [None])
     if overall_gap is not None:  # measured already (verify.check_parts, same parts and grouping)
@@ -315,7 +313,7 @@ def audit_print(mesh, face_part: np.ndarray, carved_parts, joints: list[dict], m
     for fb in groups:
         idx = (np.flatnonzero(part_fab == fb) if fb is not None else np.arange(n_parts))
         if len(idx) >= 2:
-            g, pr = _mgl(mesh, face_part, idx.tolist(), within=within, cell=cell)
+            g, pr = min_gaps_labelled(mesh, face_part, idx.tolist(), within=within, cell=cell)
             if g < best:
                 best, pair = g, pr
     overall = {
@@ -329,7 +327,8 @@ def audit_print(mesh, face_part: np.ndarray, carved_parts, joints: list[dict], m
         "manifold": bool(topo) and all(t["manifold"] for t in topo),
     }
     if not parts_match:
-        failed.insert(0, f"parts: {n_parts} parts, expected {expected_parts} (links as the joints divide them)")
+        failed.insert(0, f"parts: {n_parts} parts, expected {expected_parts} (links as the joints divide "
+                         f"them), {carved_parts.count} bodies in the grid")
     if not overall["gap_ok"]:
         failed.append(f"gap: parts {pair[0]} and {pair[1]} are {best:.3f} mm apart < d - voxel = "
                       f"{d - voxel:.3f} mm")
