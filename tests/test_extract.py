@@ -253,3 +253,11 @@ def test_noise_field_is_closed_and_manifold(quantised):
     area2 = np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
     assert area2.min() > 0
     assert len(np.unique(m.vertices, axis=0)) == len(m.vertices)  # welded: one vertex per edge
+
+
+def test_degenerate_or_doubled_faces_are_not_watertight(sphere_mesh):
+    f = sphere_mesh.faces.copy()
+    f[0, 1] = f[0, 0]  # a face with a repeated corner
+    assert not PrintMesh(sphere_mesh.vertices, f).is_watertight()
+    doubled = np.concatenate([sphere_mesh.faces, sphere_mesh.faces[:1]])
+    assert not PrintMesh(sphere_mesh.vertices, doubled).is_watertight()

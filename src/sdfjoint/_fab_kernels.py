@@ -1324,3 +1324,50 @@ def range_edge_defects(faces, v0, v1, off, vf):
             if n_rev != 1 or n_same != 0:
                 bad += 1
     return bad
+
+
+@nb.njit(cache=True)
+def range_fill_vertex_faces(faces, v0, v1, off):
+    """The face ids of the CSR whose offsets ``off`` (vertices v0 .. v1 - 1) are given."""
+    n = v1 - v0
+    pos = off[:-1].copy()
+    vf = np.empty(off[n], dtype=np.int32)
+    for q in range(faces.shape[0]):
+        for c in range(3):
+            v = faces[q, c]
+            if v >= v0 and v < v1:
+                vf[pos[v - v0]] = q
+                pos[v - v0] += 1
+    return vf
+
+
+@nb.njit(cache=True, parallel=True)
+def star_edge_defects(faces, v0, v1, off, vf):
+    """Directed edges a -> b with tail a in v0 .. v1 - 1 (found in a's star) that are not
+    matched by exactly one reversed edge, or that another face also traverses the same way."""
+    bad = 0
+    for a in nb.prange(v0, v1):
+        s0 = off[a - v0]
+        s1 = off[a - v0 + 1]
+        for k in range(s0, s1):
+            q = vf[k]
+            if faces[q, 0] == faces[q, 1] or faces[q, 1] == faces[q, 2] or faces[q, 2] == faces[q, 0]:
+                bad += 1  # a face with a repeated corner closes nothing
+                continue
+            c = 0
+            while faces[q, c] != a:
+                c += 1
+            b = faces[q, (c + 1) % 3]
+            n_rev = 0
+            n_same = 0
+            for m in range(s0, s1):
+                g = vf[m]
+                if g == q:
+                    continue
+                if _has_directed(faces, g, b, a):
+                    n_rev += 1
+                if _has_directed(faces, g, a, b):
+                    n_same += 1
+            if n_rev != 1 or n_same != 0:
+                bad += 1
+    return bad

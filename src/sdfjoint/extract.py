@@ -104,11 +104,15 @@ class PrintMesh:
         # not cached: the faces around a range of vertices at a time (a big mesh's whole
         # table would take 12 bytes a face), each directed edge checked at its tail
         nv = len(self.vertices)
-        chunks = max(1, -(-3 * len(self.faces) // (1 << 24)))
+        deg = np.bincount(self.faces.ravel(), minlength=nv)
+        chunks = max(1, -(-3 * len(self.faces) // (1 << 25)))
         step = -(-nv // chunks)
         for v0 in range(0, nv, step):
-            off, vf = _fk.range_vertex_faces(self.faces, v0, min(nv, v0 + step))
-            if int(_fk.range_edge_defects(self.faces, v0, min(nv, v0 + step), off, vf)):
+            v1 = min(nv, v0 + step)
+            off = np.zeros(v1 - v0 + 1, dtype=np.int64)
+            np.cumsum(deg[v0:v1], out=off[1:])
+            vf = _fk.range_fill_vertex_faces(self.faces, v0, v1, off)
+            if int(_fk.star_edge_defects(self.faces, v0, v1, off, vf)):
                 return False
         return True
 
