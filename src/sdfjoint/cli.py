@@ -469,11 +469,13 @@ def summary(rep: dict, out: Path | None, report_path: Path) -> str:
         lines.append(f"  collisions (§5.4): {col['groups']} groups, {col['shrinks']} shrink steps, "
                      f"{col['resets']} resets, {col['excluded']} joints excluded")
     if acc:
-        lines.append(f"  {'child link':<22} type  {'centre (mm)':<24} r_max    r      h   A_min(mm²)")
+        lines.append(f"  {'child link':<22} type  {'centre (mm)':<22} r_max  A_min(mm²) bumps parameters (mm, °)")
     for j in acc:
         c = ", ".join(f"{x:.1f}" for x in j["center"])
-        lines.append(f"  {j['child'][:22]:<22} {j['type']:<5} {c:<24} {j['r_max']:5.2f} {j['r']:6.2f} "
-                     f"{j['h']:6.2f} {j['min_area_mm2']:8.1f}")
+        par = " ".join(f"{k.replace('_deg', '')} {v:.3g}" for k, v in (j.get("parameters") or {}).items()
+                       if v is not None)
+        lines.append(f"  {j['child'][:22]:<22} {j['type']:<5} {c:<22} {j['r_max']:5.2f} "
+                     f"{j['min_area_mm2']:9.1f} {j.get('bumps', 0):5d} {par}")
     for j in js:
         if not j["accepted"]:
             lines.append(f"  {'fused' if j.get('type') == 'none' else 'rejected'} {j['child']}: {j['reason']}")

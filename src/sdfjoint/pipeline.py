@@ -324,7 +324,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
                                        "radius_mm": round(t.radius, 3), "area_mm2": round(t.area, 3),
                                        "axis_points": t.points} for t in thin[:20]]},
         "joints": [_joint_entry(mesh, seg, h.location, h.joint, True, "",
-                                collision_of.get(h.location.transition)) for h in accepted]
+                                collision_of.get(h.location.transition), hull=h) for h in accepted]
         + [_joint_entry(mesh, seg, loc, j, False, why, collision_of.get(loc.transition))
            for loc, j, why in rejected],
         "collisions": {"groups": resolution.groups, "shrinks": resolution.shrinks,
@@ -377,7 +377,23 @@ def _joint_settings_report(settings: CarveSettings) -> dict:
             "joints": {b: s.values() for b, s in settings.joints.items()}}
 
 
-def _joint_entry(mesh, seg, loc, j, accepted: bool, reason: str, collision=None) -> dict:
+def _joint_parameters(j) -> dict:
+    """The joint type's own parameters (mm, degrees): ball (r, h, range), hinge (R, r, b, h, swings)."""
+    deg = lambda x: round(math.degrees(float(x)), 3)  # noqa: E731
+    mm = lambda x: round(float(x), 4) if math.isfinite(float(x)) else None  # noqa: E731
+    if j.type == "hinge":
+        return {"R": mm(j.R), "r": mm(j.r), "b": mm(j.b), "h": mm(getattr(j, "h", float("nan"))),
+                "gamma_f_deg": deg(j.gamma_f), "gamma_b_deg": deg(j.gamma_b)}
+    p = {"r": mm(j.r), "h": mm(j.h)}
+    op = getattr(j, "opening", None)
+    if op is not None and not op.is_constant:
+        p.update({"phi_a_deg": deg(op.phi_a), "phi_b_deg": deg(op.phi_b)})
+    else:
+        p["beta_deg"] = deg(j.beta)
+    return p
+
+
+def _joint_entry(mesh, seg, loc, j, accepted: bool, reason: str, collision=None, hull=None) -> dict:
     """One joint of the report; ``collision`` is its §5.4 outcome (collisions.JointOutcome)."""
     t = seg.transitions[loc.transition]
     e = {"parent": mesh.link_names[t.parent], "child": mesh.link_names[t.child],
@@ -390,7 +406,11 @@ def _joint_entry(mesh, seg, loc, j, accepted: bool, reason: str, collision=None)
         e.update({"r": round(j.r, 4) if math.isfinite(j.r) else None,
                   "h": round(j.h, 4) if math.isfinite(j.h) else None,
                   "areas_mm2": [round(a, 3) if math.isfinite(a) else None for a in j.areas],
-                  "min_area_mm2": round(j.min_area, 3)})
+                  "min_area_mm2": round(j.min_area, 3), "parameters": _joint_parameters(j),
+                  "frame_rotation_deg": round(math.degrees(getattr(j, "frame_rotation", 0.0)), 3)})
+    if hull is not None:
+        e.update({"bumps": int(len(hull.bump_centres())), "bump_radius_mm": hull.bump_radius,
+                  "bumps_dropped": hull.bumps_dropped or None})
     # §5.4: initial and final r_max, and what the collision resolution did
     c = collision
     e.update({"r_max_initial": round(float(c.r_max_initial if c else loc.r_max), 4),
