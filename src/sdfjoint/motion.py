@@ -13,9 +13,17 @@ types: the joint class supplies its range and play, this module moves voxels.
   of its surface, away from the friction bumps: their interference with the
   socket wall is the design) is moved rigidly. Each x carries the ball
   B(x, δ) ⊂ child, δ = −F(x) its stored depth; the *overlap* of a pose is
-  ``max(δ − F_parent(x'))`` over the moved points x' (F_parent the parent's
-  own signed distance, trilinear, clamped at the grid's band), in voxels: how
-  far the moved child reaches into the parent. At rest it is <= −d.
+  ``max(δ − F_parent(x'))`` over the moved points x' (trilinear), in voxels:
+  how far the moved child reaches into the parent (a lower bound of it). At
+  rest it is <= −d. F_parent is the parent's own signed distance on the
+  block: its stored values inside it; outside it (in the gap, inside the
+  child) ``min |x − p| + F(p)`` over the parent's boundary voxels p, an upper
+  bound of the distance within a fraction of a voxel (the ball B(p, −F(p))
+  lies in the parent), out to past the band and the shell's depth. (A constant
+  band value there would hide a contact less than a voxel deep at an edge:
+  trilinear reads between the lip's rim and its outside would stay positive.)
+  The poses run in a numba kernel (:mod:`sdfjoint._motion_kernels`), one pose
+  per thread.
 * **range**: every rotation of ``joint.range_rotations(a, n, f, step)``'s
   ``inside`` set (about c) overlaps by at most ``tolerance`` voxels;
   **beyond**: every rotation of its ``beyond`` set overlaps by more;
@@ -25,7 +33,7 @@ types: the joint class supplies its range and play, this module moves voxels.
   it cannot slide out (a contact on the lip's rim, an edge, grows slower
   than one on the cavity wall: about 0.5 voxel per voxel moved);
 * **gap**: at rest the two parts are at least d − 1 voxel apart (voxel-centre
-  distance, Euclidean distance transform).
+  distance to the nearest parent voxel, from the same scatter as F_parent).
 
 ``step`` defaults to 2.5 voxels at the joint's contact radius
 (``joint.contact_radius``, else r_max): the angle at which the range's limit
@@ -41,10 +49,14 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy import ndimage
 
+from . import _motion_kernels as _mk
+
 #: moved child points deeper than this (voxels) inside the parent count as overlap
 TOLERANCE_VOXELS = 1.0
 #: a capture translation must reach at least this deep (voxels) into the parent
 CAPTURE_VOXELS = 0.25
+#: the moved child points: inside the child within this many voxels of its surface
+SHELL_VOXELS = 2.5
 
 
 @dataclass
@@ -95,15 +107,13 @@ class _Block:
         self.lo = lo
         self.vals = grid.dense(tuple(lo), tuple(hi - lo))
         lab, nl = ndimage.label(self.vals < 0)
-        flat = lab.ravel()
-        ids, first = np.unique(flat, return_index=True)
+        first = _mk.first_of_label(lab, nl)[1:]
         body = np.full(nl + 1, -1, dtype=np.int32)
-        sel = ids > 0
-        if sel.any():
-            ijk = np.stack(np.unravel_index(first[sel], lab.shape), axis=1)
-            body[ids[sel]] = comps.body_of_points(grid.voxel_to_world(ijk + lo))
+        if nl:
+            ijk = np.stack(np.unravel_index(first, lab.shape), axis=1)
+            body[1:] = comps.body_of_points(grid.voxel_to_world(ijk + lo))
         self.body = body[lab]
-        del lab, flat
+        del lab
         self.vox = vox
         self._grown = None
 
@@ -157,8 +167,15 @@ class JointParts:
         self.band = float(carved.band)
         self.P = blk.body == self.parent
         self.C = blk.body == self.child
-        self.pf = np.where(self.P, blk.vals, self.band).astype(np.float32)
-        self.shell = self.C & (blk.vals > -2.5 * vox)
+        # the parent's own signed distance (negative inside it) and the voxel-centre distance to
+        # it, out to ``far``: past the band, the shell's depth and d + 2 voxels (the rest gap's
+        # reach); ``far`` beyond (the distance there is within half a voxel of it or more, past
+        # any shell point's depth)
+        self.far = max(self.band, float(hull.joint.d) + 2 * vox, (SHELL_VOXELS + 1) * vox)
+        self.pf, self._cd = _mk.part_field(blk.vals, blk.body, np.int32(self.parent),
+                                           np.float32(self.far), np.float32(vox), self.far / vox)
+        self._lo = blk.world(np.zeros(3))
+        self.shell = self.C & (blk.vals > -SHELL_VOXELS * vox)
         ijk = np.argwhere(self.shell)
         pts = blk.world(ijk)
         keep = np.linalg.norm(pts - self.c, axis=1) <= self.half - 2 * vox
@@ -179,28 +196,38 @@ class JointParts:
             return self.pts_all, self.depth_all
         return self.pts_all[~self.on_bump], self.depth_all[~self.on_bump]
 
-    def _depth(self, moved, dc):
-        """max(dc − F_parent(moved)): how far the balls B(x, dc) ⊂ child, moved, reach into the parent."""
-        v = ndimage.map_coordinates(self.pf, self.blk.coords(moved), order=1, mode="constant",
-                                    cval=self.band)
-        return max(0.0, float((dc - v).max())) / self.vox if len(v) else 0.0
+    def _depths(self, rotations, shifts, include_bumps):
+        """Overlap (voxels) per pose: ``max(δ − F_parent(x'))`` over the moved shell, at least 0."""
+        p, dc = self._pts(include_bumps)
+        R = np.ascontiguousarray(np.asarray(rotations, dtype=np.float64).reshape(-1, 3, 3))
+        t = np.ascontiguousarray(np.asarray(shifts, dtype=np.float64).reshape(-1, 3))
+        if not len(R):
+            return np.zeros(0)
+        if not len(p):
+            return np.zeros(len(R))
+        d = _mk.pose_depths(self.pf, self._lo, self.vox, self.far, np.ascontiguousarray(p),
+                            np.ascontiguousarray(dc), self.c, R, t)
+        return np.maximum(d, 0.0) / self.vox
 
     def overlap(self, rotations, *, include_bumps: bool = False) -> np.ndarray:
         """Overlap (voxels) of the child turned about c by each rotation (M, 3, 3)."""
-        p, dc = self._pts(include_bumps)
-        q = p - self.c
-        return np.array([self._depth(self.c + q @ R.T, dc)
-                         for R in np.asarray(rotations).reshape(-1, 3, 3)])
+        R = np.asarray(rotations, dtype=np.float64).reshape(-1, 3, 3)
+        return self._depths(R, np.zeros((len(R), 3)), include_bumps)
 
     def overlap_moved(self, shifts, *, include_bumps: bool = False) -> np.ndarray:
         """Overlap (voxels) of the child translated by each vector (K, 3) mm."""
-        p, dc = self._pts(include_bumps)
-        return np.array([self._depth(p + t, dc) for t in np.asarray(shifts, dtype=np.float64).reshape(-1, 3)])
+        t = np.asarray(shifts, dtype=np.float64).reshape(-1, 3)
+        return self._depths(np.broadcast_to(np.eye(3), (len(t), 3, 3)), t, include_bumps)
 
     def gap(self) -> float:
         """Smallest voxel-centre distance (mm) from the child to the parent at rest."""
-        dist = ndimage.distance_transform_edt(~self.P, sampling=self.vox)
-        return float(dist[self.shell].min()) if self.shell.any() else float("nan")
+        if not self.shell.any():
+            return float("nan")
+        g = float(self._cd[self.shell].min())
+        if math.isfinite(g):
+            return g
+        dist = ndimage.distance_transform_edt(~self.P, sampling=self.vox)  # farther than the band
+        return float(dist[self.shell].min())
 
 
 def check_joint_motion(carved, comps, hull, *, voxel: float | None = None,
