@@ -283,7 +283,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
 
         motions = joint_motions(carved, carved_parts, accepted, voxel=settings.voxel)
     if not keep_grid:  # part lookups below need the carved grid's index, not its values
-        carved.bricks = carved.bricks[:0]
+        carved.bricks = np.empty((0,) + carved.bricks.shape[1:], dtype=np.float32)  # not a view: frees them
     with timer.stage("verify"):
         face_part, part_fab, n_shells = split_parts(out, carved_parts, fab_of_body)
         checks = check_parts(out, n_shells, face_part, part_fab, outside_input, d=d, voxel=settings.voxel)
