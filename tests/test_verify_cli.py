@@ -8,10 +8,10 @@ import pytest
 
 from sdfjoint import _audit_kernels as _ak
 from sdfjoint import _fab_kernels as _fk
-from sdfjoint._motion_min import joint_motion
 from sdfjoint.cli import main
 from sdfjoint.extract import PrintMesh, write_mesh
 from sdfjoint.grid import SparseGrid
+from sdfjoint.motion import check_joint_motion
 from sdfjoint.synthetic import skinned_cylinder
 from sdfjoint.topology import components
 from sdfjoint.verify_files import read_print_mesh
@@ -121,14 +121,15 @@ def test_verify_fails_on_an_open_part(carved, tmp_path, capsys):
 def test_carve_fails_when_a_joint_cannot_move_through_its_range(carved, tmp_path, capsys, monkeypatch):
     """Sweeping each joint through 3x its range collides: an error line, exit 1, no mesh."""
     glb = carved[0]
+    from dataclasses import replace
+
     import sdfjoint.audit as audit
-    from sdfjoint.joints import joint_frame
+    from sdfjoint.joints import Opening
 
     def overshoot(grid, comps, hull, *, voxel):
-        loc = hull.location
-        return joint_motion(grid, comps, center=loc.center, frame=joint_frame(loc.normal),
-                            child_point=hull.child_point(), parent_point=hull.parent_point(),
-                            r_max=loc.r_max, d=hull.joint.d, beta=3 * hull.joint.beta)
+        wide = 3 * hull.joint.beta
+        joint = replace(hull.joint, beta=wide, opening=Opening.constant(wide))
+        return check_joint_motion(grid, comps, replace(hull, joint=joint), voxel=voxel)
 
     monkeypatch.setattr(audit, "motion_checker", lambda: overshoot)
     out = tmp_path / "c.stl"
@@ -166,19 +167,37 @@ def _slab_grid(gap_mm, socket: bool):
     return g, components(g)
 
 
+class _Tilt:
+    """A test joint: the child tilts about a by up to 5°, stops 10° further; no capture_play (d)."""
+
+    d = D
+    contact_radius = 2.0
+
+    def range_rotations(self, a, n, f, step):
+        from sdfjoint.joints import _rot_axis
+
+        inside = [_rot_axis(a, t) for t in np.linspace(-math.radians(5), math.radians(5), 5)]
+        return np.array(inside), np.array([_rot_axis(a, s * math.radians(15)) for s in (-1, 1)])
+
+
 @pytest.mark.parametrize("socket", [True, False])
 def test_capture_tells_a_held_ball_from_a_flat_cut(socket):
-    g, comps = _slab_grid(0.3, socket)
+    from types import SimpleNamespace
+
+    g, comps = _slab_grid(D, socket)
     assert comps.count == 2
-    n = np.array([0.0, 0.0, 1.0])
-    res = joint_motion(g, comps, center=np.zeros(3), frame=(np.array([1.0, 0, 0]), n, np.array([0, 1.0, 0])),
-                       child_point=np.array([0, 0, 2.5 if not socket else 0.0]),
-                       parent_point=np.array([0, 0, -3.0]), r_max=3.0, d=0.3, beta=math.radians(5))
-    assert res["separate"]
-    assert res["rest_gap_mm"] == pytest.approx(0.3, abs=0.1)
-    assert res["capture_ok"] is socket
-    if not socket:  # the child slides sideways and lifts off freely
-        assert res["free_travel_mm"]["+n"] is None and res["free_travel_mm"]["+a"] is None
+    a, n, f = np.array([1.0, 0, 0]), np.array([0.0, 0.0, 1.0]), np.array([0, 1.0, 0])
+    hull = SimpleNamespace(location=SimpleNamespace(center=np.zeros(3), normal=n, r_max=3.0), joint=_Tilt(),
+                           frame=lambda: (a, n, f), child_point=lambda: np.array([0, 0, 2.5 if not socket else 0.0]),
+                           parent_point=lambda: np.array([0, 0, -3.0]))
+    m = check_joint_motion(g, comps, hull)
+    assert m.separated
+    assert D - 0.1 <= m.min_gap_mm <= D + 0.1 + 1e-6 and m.gap_ok  # voxel centres, 0.1 mm voxels
+    # pulled d + 1.5 voxels in any of 26 directions the ball meets its socket; a flat cut's
+    # child lifts off and slides sideways freely
+    assert m.capture_ok is socket
+    if not socket:
+        assert m.least_capture_overlap == 0
 
 
 def test_manifold_kernels_find_pinched_vertices_and_open_edges():
@@ -230,3 +249,15 @@ def test_verify_reads_3mf_and_binary_stl_alike(carved, tmp_path):
     write_mesh(stl, three)
     res = verify_files(three, report)
     assert res["ok"] and res["overall"]["parts"] == 3
+
+
+def test_verify_refuses_a_report_without_joint_classes(carved, tmp_path, capsys):
+    _, out, report, rep = carved
+    old = json.loads(json.dumps(rep))
+    for j in old["print_checks"]["joints"]:
+        del j["class"]
+    bad = tmp_path / "old.report.json"
+    bad.write_text(json.dumps(old))
+    assert main(["verify", str(out), "--report", str(bad)]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "joints' classes" in err[0]

@@ -9,10 +9,9 @@ when
 * **gap**: no two parts that move against each other come closer than the
   clearance d minus one voxel (§4, §6), measured on the mesh;
 * **range sweep** and **capture** (§5.2): on the final carved grid, each
-  joint's child turns through its opening range without coming closer to its
-  parent than d minus two voxels, and cannot be pulled out of it
-  (:func:`sdfjoint.motion.check_joint_motion` when that module is present,
-  else :func:`sdfjoint._motion_min.check_joint_motion`);
+  joint's child turns through its range (and no further) without reaching
+  into its parent by more than a voxel, and cannot be pulled out of it
+  (:func:`sdfjoint.motion.check_joint_motion`, for every joint class);
 * **watertight and manifold**: every part is a closed surface whose edges are
   shared by exactly two oppositely oriented faces and whose vertices each have
   one fan of faces.
@@ -37,10 +36,8 @@ _ANGLES = ("beta", "gamma_f", "gamma_b", "frame_rotation", "alpha", "phi_a", "ph
 
 def motion_checker():
     """The range sweep and capture of one joint: ``check_joint_motion(grid, comps, hull, *, voxel)``."""
-    try:
-        from .motion import check_joint_motion  # the joints issue's own check
-    except ImportError:
-        from ._motion_min import check_joint_motion
+    from .motion import check_joint_motion
+
     return check_joint_motion
 
 
@@ -91,7 +88,7 @@ def rebuild_joint(cls_path: str, fields: dict):
             kw["opening"] = Opening(math.radians(fields["opening"]["phi_a"]),
                                     math.radians(fields["opening"]["phi_b"]))
         return cls(**kw)
-    except Exception as exc:  # an older or newer report: the minimal check takes over
+    except Exception as exc:  # a report of another sdfjoint: its joints cannot be re-checked
         log.info("cannot rebuild joint %s: %s", cls_path, exc)
         return None
 
@@ -118,19 +115,12 @@ def joint_description(hull) -> dict:
 def run_motion(check, grid, comps, hull, *, voxel: float) -> dict:
     """One joint's motion check as a dict with ``separate``, ``range_ok``, ``capture_ok``, parts.
 
-    ``range_ok`` includes the joints issue's *beyond* check (the child stops at
-    the range's end) where the checker makes it. A joint type without the
-    motion interface (``range_rotations``) gets :mod:`sdfjoint._motion_min`.
+    ``range_ok`` includes the *beyond* check (the child stops at the range's
+    end). A check that raises fails the joint (its message is the reason).
     """
-    from . import _motion_min
-
     checker = getattr(check, "__module__", "?")
     try:
         res = _as_dict(check(grid, comps, hull, voxel=voxel))
-    except AttributeError as exc:
-        log.info("motion check falls back to the minimal one: %s", exc)
-        res = _as_dict(_motion_min.check_joint_motion(grid, comps, hull, voxel=voxel))
-        checker = _motion_min.__name__
     except Exception as exc:  # a check that cannot run fails, it does not pass
         log.warning("motion check failed to run: %s", exc)
         res = {"range_ok": False, "capture_ok": False, "reason": f"check did not run: {exc}"}
@@ -221,20 +211,15 @@ def _joint_gap(mesh, face_part, pc: int, pp: int, desc: dict, *, d: float, withi
 
 
 def _why_range(mo: dict, d: float, voxel: float) -> str:
-    if isinstance(mo.get("worst_inside_overlap"), (int, float)):
+    if isinstance(mo.get("worst_inside_overlap"), (int, float)) and math.isfinite(mo["worst_inside_overlap"]):
         return f"the child overlaps its parent by {mo['worst_inside_overlap']:.2f} voxels within the range"
-    if isinstance(mo.get("sweep_min_gap_mm"), (int, float)):
-        return f"gap {mo['sweep_min_gap_mm']:.3f} mm over the sweep, needs >= {d - 2 * voxel:.3f} mm"
     return mo.get("reason") or "no result"
 
 
 def _why_capture(mo: dict) -> str:
-    if isinstance(mo.get("least_capture_overlap"), (int, float)):
+    if isinstance(mo.get("least_capture_overlap"), (int, float)) and math.isfinite(mo["least_capture_overlap"]):
         return (f"pulled out past its play the child overlaps its parent by only "
                 f"{mo['least_capture_overlap']:.2f} voxels")
-    free = [k for k, v in (mo.get("free_travel_mm") or {}).items() if v is None]
-    if free:
-        return f"the child slides out along {', '.join(free)}"
     return mo.get("reason") or "no result"
 
 

@@ -14,9 +14,10 @@ report, with nothing of the carve kept in memory:
    input body (the report's part points say which) may come closer than
    d minus one voxel;
 4. every joint of the report (its centre, frame, type, parameters, friction
-   bumps and a point of its child and of its parent) is rebuilt and gets the
-   same range sweep and capture as in the carve
-   (:func:`sdfjoint.audit.motion_checker`) on the re-voxelised print.
+   bumps and a point of its child and of its parent; its joint class by
+   name) is rebuilt and gets the same range sweep, beyond-range and capture
+   as in the carve (:func:`sdfjoint.motion.check_joint_motion`) on the
+   re-voxelised print.
 """
 
 from __future__ import annotations
@@ -119,35 +120,21 @@ def read_report(path) -> dict:
 
 
 def _joints_of(rep: dict) -> list[dict]:
-    """Joint descriptions (audit.joint_description) of the report; older reports: ball joints."""
+    """Joint descriptions (audit.joint_description) of the report, each naming its joint class."""
     pc = rep.get("print_checks")
-    if pc and "joints" in pc:
-        keys = ("parent", "child", "type", "class", "center", "normal", "r_max", "frame", "child_point",
-                "parent_point", "bumps", "bump_radius", "params")
-        return [{k: j[k] for k in keys if k in j} for j in pc["joints"]]
-    from .joints import joint_frame
-
-    out = []
-    d = float(rep["settings"]["clearance_mm"])
-    for j in rep["joints"]:
-        if not j.get("accepted") or j.get("type", "ball") != "ball" or j.get("r") is None:
-            continue
-        c, n = np.array(j["center"], float), np.array(j["normal"], float)
-        n = n / np.linalg.norm(n)
-        a, n, f = joint_frame(n)
-        r, r_max = float(j["r"]), float(j.get("r_max_final") or j["r_max"])
-        out.append({"parent": j["parent"], "child": j["child"], "type": "ball", "center": list(c),
-                    "normal": list(n), "frame": {"a": list(a), "n": list(n), "f": list(f)},
-                    "child_point": list(c), "parent_point": list(c - (r + 0.5 * max(r_max - r, 0)) * n),
-                    "params": {"r_max": r_max, "d": d, "r": r, "h": j.get("h"),
-                               "beta": rep["settings"].get("opening_range_deg", 5.0)}})
-    return out
+    joints = (pc or {}).get("joints")
+    if joints is None or any("class" not in j for j in joints):
+        raise InputError("the report does not name its joints' classes (written by an older sdfjoint); "
+                         "carve the character again")
+    keys = ("parent", "child", "type", "class", "center", "normal", "r_max", "frame", "child_point",
+            "parent_point", "bumps", "bump_radius", "params")
+    return [{k: j[k] for k in keys if k in j} for j in joints]
 
 
 class _FileHull:
     """A joint read back from the report, with what the motion checks ask of a JointHull."""
 
-    def __init__(self, desc: dict, d: float):
+    def __init__(self, desc: dict):
         from types import SimpleNamespace
 
         from .audit import rebuild_joint
@@ -157,12 +144,10 @@ class _FileHull:
         r_max = float(desc.get("r_max", prm.get("r_max")))
         self.location = SimpleNamespace(center=np.array(desc["center"], dtype=np.float64),
                                         normal=np.array(desc["normal"], dtype=np.float64), r_max=r_max)
-        joint = rebuild_joint(desc["class"], prm) if "class" in desc else None
-        if joint is None:  # the minimal check needs only these
-            joint = SimpleNamespace(type=desc.get("type", "ball"), d=float(prm.get("d", d)),
-                                    beta=math.radians(float(prm.get("beta", 0.0) or 0.0)),
-                                    gamma_f=math.radians(float(prm.get("gamma_f", 0.0) or 0.0)),
-                                    gamma_b=math.radians(float(prm.get("gamma_b", 0.0) or 0.0)))
+        joint = rebuild_joint(desc["class"], prm)
+        if joint is None:
+            raise InputError(f"joint {desc.get('parent', '?')} -> {desc.get('child', '?')}: cannot rebuild "
+                             f"its class {desc['class']} from the report")
         self.joint = joint
         self.bump_radius = float(desc.get("bump_radius", 0.0) or 0.0)
         self._bumps = np.array(desc.get("bumps") or np.zeros((0, 3)), dtype=np.float64).reshape(-1, 3)
@@ -197,6 +182,8 @@ def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress
     seconds = {}
     _check_mesh_path(mesh_path)
     rep = read_report(report_path)
+    joints = _joints_of(rep)
+    hulls = [_FileHull(j) for j in joints]  # every joint rebuilt before the mesh is read
     mesh = read_print_mesh(mesh_path)
     seconds["read"] = time.perf_counter() - t0
     s = rep["settings"]
@@ -227,10 +214,9 @@ def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress
         part_fab = np.array([fab_of.get(int(b), -1 - i) for i, b in enumerate(bodies)], dtype=np.int64)
     expected = int((rep.get("print_checks") or {}).get("overall", {}).get("expected_parts")
                    or rep.get("output", {}).get("expected_parts", n_parts))
-    joints = _joints_of(rep)
     check = motion_checker()
     t1 = time.perf_counter()
-    motions = [run_motion(check, grid, comps, _FileHull(j, d), voxel=voxel) for j in joints]
+    motions = [run_motion(check, grid, comps, h, voxel=voxel) for h in hulls]
     seconds["motion"] = time.perf_counter() - t1
     parts_match = bool(n_parts == expected == comps.count and not (bodies < 0).any())
     out = audit_print(mesh, face_part, comps, [{k: v for k, v in j.items() if k not in ("parent", "child")}
