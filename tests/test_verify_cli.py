@@ -261,3 +261,35 @@ def test_verify_refuses_a_report_without_joint_classes(carved, tmp_path, capsys)
     assert main(["verify", str(out), "--report", str(bad)]) != 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "joints' classes" in err[0]
+
+
+def test_verify_rechecks_a_hinge_with_its_own_range(carved, tmp_path, capsys):
+    """A hinge is rebuilt from its class in the report and gets the same motion check as a ball;
+    the same files with the report's swing widened fail the range sweep."""
+    from sdfjoint.settings import hinge_available
+
+    if not hinge_available():
+        pytest.skip("hinges not built")
+    glb = carved[0]
+    toml = tmp_path / "hinge.toml"
+    toml.write_text('[defaults]\ntype = "hinge"\n')
+    out = tmp_path / "h.stl"
+    assert main(["carve", str(glb), "-o", str(out), "--height", "30", "--voxel", str(VOXEL), "-q",
+                 "--joints", str(toml)]) == 0
+    js = tmp_path / "h.json"
+    assert main(["verify", str(out), "--json", str(js), "-q"]) == 0
+    res = json.loads(js.read_text())
+    hinges = [j for j in res["joints"] if j["type"] == "hinge"]
+    assert hinges and res["ok"]
+    for j in hinges:
+        assert j["class"].endswith(".Hinge") and j["motion"]["checker"] == "sdfjoint.motion"
+        assert j["motion"]["n_inside"] > 0 and j["range_ok"] and j["capture_ok"]
+    rep = json.loads(out.with_name("h.report.json").read_text())
+    for j in rep["print_checks"]["joints"]:
+        if j["type"] == "hinge":
+            j["params"]["gamma_f"] = 3 * j["params"]["gamma_f"]
+    wide = tmp_path / "wide.report.json"
+    wide.write_text(json.dumps(rep))
+    capsys.readouterr()
+    assert main(["verify", str(out), "--report", str(wide), "-q"]) == 1
+    assert "range sweep failed" in capsys.readouterr().err
