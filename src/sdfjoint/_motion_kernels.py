@@ -11,6 +11,8 @@ import math
 import numba as nb
 import numpy as np
 
+from . import _label_kernels as _lk
+
 
 def part_field(vals, part, which, far, vox, radius):
     """The part's own signed distance on the block, and the voxel-centre distance to it (mm).
@@ -121,13 +123,13 @@ def pose_depths(pf, lo, vox, band, pts, depth, center, rots, shifts):
     return out
 
 
-@nb.njit(cache=True)
-def first_of_label(lab, n):
-    """Flat index of the first voxel of each label 1..n (index 0 unused, -1 where absent)."""
-    first = np.full(n + 1, -1, dtype=np.int64)
-    flat = lab.ravel()
-    for p in range(flat.size):
-        v = flat[p]
-        if v > 0 and first[v] < 0:
-            first[v] = p
-    return first
+@nb.njit(cache=True, parallel=True)
+def block_bodies(index, tile, local, offset, tile_node, node_body, lo, shape):
+    """The print's body (``Components`` labels, -1 outside) of every voxel of a box, int32."""
+    out = np.empty((shape[0], shape[1], shape[2]), dtype=np.int32)
+    for i in nb.prange(shape[0]):
+        for j in range(shape[1]):
+            for k in range(shape[2]):
+                node = _lk._node(index, tile, local, offset, tile_node, lo[0] + i, lo[1] + j, lo[2] + k)
+                out[i, j, k] = node_body[node] if node >= 0 else -1
+    return out

@@ -5,9 +5,8 @@ types: the joint class supplies its range and play, this module moves voxels.
 
 * The grid is read as a dense box around the joint centre c, of half-size
   ``joint.motion_radius`` (where its parts meet over the range; default and
-  at most 1.25 r_max) plus 4 voxels; the box's inside is labelled (6-connected, as
-  :func:`sdfjoint.topology.components`) and each label mapped to the print's
-  body with :meth:`~sdfjoint.topology.Components.body_of_points`. The child
+  at most 1.25 r_max) plus 4 voxels; each voxel of the box gets the print's
+  body from the labelling of :func:`sdfjoint.topology.components`. The child
   and parent are the bodies of ``hull.child_point()`` / ``hull.parent_point()``.
 * The child's surface shell (voxel centres x inside the child within 2.5 voxels
   of its surface, away from the friction bumps: their interference with the
@@ -106,14 +105,9 @@ class _Block:
         hi = np.ceil(grid.world_to_voxel(center + half)).astype(np.int64) + 3
         self.lo = lo
         self.vals = grid.dense(tuple(lo), tuple(hi - lo))
-        lab, nl = ndimage.label(self.vals < 0)
-        first = _mk.first_of_label(lab, nl)[1:]
-        body = np.full(nl + 1, -1, dtype=np.int32)
-        if nl:
-            ijk = np.stack(np.unravel_index(first, lab.shape), axis=1)
-            body[1:] = comps.body_of_points(grid.voxel_to_world(ijk + lo))
-        self.body = body[lab]
-        del lab
+        g = comps.grid
+        self.body = _mk.block_bodies(g.index, g.tile, comps.local, comps.offset, comps.tile_node,
+                                     comps.node_body, lo, hi - lo)
         self.vox = vox
         self._grown = None
 
@@ -168,10 +162,9 @@ class JointParts:
         self.P = blk.body == self.parent
         self.C = blk.body == self.child
         # the parent's own signed distance (negative inside it) and the voxel-centre distance to
-        # it, out to ``far``: past the band, the shell's depth and d + 2 voxels (the rest gap's
-        # reach); ``far`` beyond (the distance there is within half a voxel of it or more, past
-        # any shell point's depth)
-        self.far = max(self.band, float(hull.joint.d) + 2 * vox, (SHELL_VOXELS + 1) * vox)
+        # it, out to ``far``: a voxel past the shell's depth (no point farther can reach the parent)
+        # and past d + 1 voxel (the rest gap's voxel-centre distance); ``far`` beyond
+        self.far = max(SHELL_VOXELS + 1, float(hull.joint.d) / vox + 1) * vox
         self.pf, self._cd = _mk.part_field(blk.vals, blk.body, np.int32(self.parent),
                                            np.float32(self.far), np.float32(vox), self.far / vox)
         self._lo = blk.world(np.zeros(3))
