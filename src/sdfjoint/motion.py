@@ -18,7 +18,8 @@ types: the joint class supplies its range and play, this module moves voxels.
   block: its stored values inside it; outside it (in the gap, inside the
   child) ``min |x − p| + F(p)`` over the parent's boundary voxels p, an upper
   bound of the distance within a fraction of a voxel (the ball B(p, −F(p))
-  lies in the parent), out to past the band and the shell's depth. (A constant
+  lies in the parent), out to a voxel past the shell's depth and past d + 1
+  voxel (a value there that no shell point's depth exceeds). (A constant
   band value there would hide a contact less than a voxel deep at an edge:
   trilinear reads between the lip's rim and its outside would stay positive.)
   The poses run in a numba kernel (:mod:`sdfjoint._motion_kernels`), one pose
