@@ -142,20 +142,17 @@ def joint_motions(carved, carved_parts, hulls, *, voxel: float) -> list[dict]:
     return [run_motion(check, carved, carved_parts, h, voxel=voxel) for h in hulls]
 
 
-def part_topology(mesh, face_part: np.ndarray, n_parts: int) -> list[dict]:
-    """Watertight and manifold, per part of the print mesh (faces labelled by ``face_part``)."""
-    from . import _audit_kernels as _ak
-    from . import _fab_kernels as _fk
+def part_topology(mesh, face_part: np.ndarray, n_parts: int, defects=None) -> list[dict]:
+    """Watertight and manifold, per part of the print mesh (faces labelled by ``face_part``).
 
-    faces = mesh.faces
-    if not len(faces):
+    ``defects`` is :func:`sdfjoint.verify.mesh_defects` of the mesh when the
+    caller has it already.
+    """
+    from .verify import mesh_defects
+
+    if not len(mesh.faces):
         return []
-    off, vf = _fk.vertex_faces(faces, len(mesh.vertices))
-    bad_face = np.zeros(len(faces), dtype=np.bool_)
-    _ak.face_edge_defects(faces, off, vf, bad_face)
-    bad_vert = np.zeros(len(mesh.vertices), dtype=np.bool_)
-    _ak.nonmanifold_vertices(faces, off, vf, bad_vert)
-    pinched = bad_vert[faces].any(axis=1)
+    bad_face, pinched = defects if defects is not None else mesh_defects(mesh)
     nf = np.bincount(face_part, minlength=n_parts)
     open_f = np.bincount(face_part, weights=bad_face, minlength=n_parts)
     pinch_f = np.bincount(face_part, weights=pinched, minlength=n_parts)
@@ -186,30 +183,6 @@ def part_bodies(mesh, face_part: np.ndarray, n_parts: int, comps, samples: int =
     return out
 
 
-def _joint_gap(mesh, face_part, pc: int, pp: int, desc: dict, *, d: float, within: float,
-               cell: float) -> float:
-    """Smallest distance between a joint's child and parent parts near the joint (mm).
-
-    Only the two parts' faces within ``3 r_max + d`` of the joint centre are
-    measured (where the cut divided them), so a joint's gap costs its own
-    neighbourhood, not the whole mesh.
-    """
-    from .verify import min_gaps_labelled
-
-    c = np.asarray(desc["center"], dtype=np.float64)
-    reach = 3.0 * float(desc.get("r_max", desc.get("params", {}).get("r_max", 0.0))) + d + within
-    sel = (face_part == pc) | (face_part == pp)
-    idx = np.flatnonzero(sel)
-    near = np.linalg.norm(mesh.vertices[mesh.faces[idx, 0]] - c, axis=1) <= reach
-    idx = idx[near]
-    if not len(idx):
-        return math.inf
-    mask = np.zeros(len(mesh.faces), dtype=bool)
-    mask[idx] = True
-    sub = mesh.submesh(mask)  # faces keep their order: face_part[idx] labels them
-    return min_gaps_labelled(sub, face_part[idx], [pc, pp], within=within, cell=cell)[0]
-
-
 def _why_range(mo: dict, d: float, voxel: float) -> str:
     if isinstance(mo.get("worst_inside_overlap"), (int, float)) and math.isfinite(mo["worst_inside_overlap"]):
         return f"the child overlaps its parent by {mo['worst_inside_overlap']:.2f} voxels within the range"
@@ -226,18 +199,25 @@ def _why_capture(mo: dict) -> str:
 def audit_print(mesh, face_part: np.ndarray, carved_parts, joints: list[dict], motions: list[dict], *,
                 d: float, voxel: float, parts_match: bool, expected_parts: int,
                 part_fab: np.ndarray | None = None, names: list[tuple[str, str]] | None = None,
-                overall_gap: tuple[float | None, list | None] | None = None) -> dict:
+                gaps: tuple | None = None, defects: tuple | None = None) -> dict:
     """All checks of the print (module docstring) as the report's ``print_checks`` section.
 
     ``joints`` are :func:`joint_description` of the accepted joints, ``motions``
-    their :func:`joint_motions`; ``names`` the (parent, child) links of each;
-    ``overall_gap`` the smallest gap between parts of one input body and its
-    pair, when the caller has measured it already.
+    their :func:`joint_motions`; ``names`` the (parent, child) links of each.
+    The gaps between parts (:func:`sdfjoint.verify.part_gaps`: the smallest,
+    its pair, every pair's) and the mesh's defects
+    (:func:`sdfjoint.verify.mesh_defects`) are measured once, here or by the
+    caller (``gaps``, ``defects``); a joint's gap is its child's and parent's
+    pair gap, over the whole of the two parts.
     """
-    from .verify import min_gaps_labelled
+    from .verify import min_gaps_labelled, part_gaps
 
     n_parts = int(face_part.max()) + 1 if len(face_part) else 0
-    topo = part_topology(mesh, face_part, n_parts)
+    topo = part_topology(mesh, face_part, n_parts, defects)
+    if gaps is None:
+        gaps = part_gaps(mesh, face_part, part_fab, d=d, voxel=voxel)
+    best, pair, pair_gaps = gaps
+    best = math.inf if best is None else float(best)
     body = part_bodies(mesh, face_part, n_parts, carved_parts)
     part_of_body = {int(b): p for p, b in enumerate(body) if b >= 0}
     rep_pts = carved_parts.representative_points() if carved_parts.count else np.zeros((0, 3))
@@ -251,8 +231,6 @@ def audit_print(mesh, face_part: np.ndarray, carved_parts, joints: list[dict], m
             e["point"] = _vec(rep_pts[body[p]])
         parts.append(e)
     failed: list[str] = []
-    within = d + 2 * voxel
-    cell = max(d + 2 * voxel, 8 * voxel)
     jout = []
     for i, (desc, mo) in enumerate(zip(joints, motions)):
         par, chi = names[i] if names else ("?", f"joint {i}")
@@ -266,7 +244,10 @@ def audit_print(mesh, face_part: np.ndarray, carved_parts, joints: list[dict], m
         e["separate"] = sep
         gap = None
         if sep:
-            g = _joint_gap(mesh, face_part, pc, pp, desc, d=d, within=within, cell=cell)
+            g = pair_gaps.get((min(pc, pp), max(pc, pp)), math.inf)
+            if part_fab is not None and part_fab[pc] != part_fab[pp]:  # not measured as one group
+                g = min_gaps_labelled(mesh, face_part, [pc, pp], within=d + 2 * voxel,
+                                      cell=max(d + 2 * voxel, 8 * voxel))[0]
             gap = round(g, 4) if math.isfinite(g) else None
         e["gap_mm"] = gap
         e["gap_ok"] = bool(sep and (gap is None or gap >= d - voxel))
@@ -288,19 +269,6 @@ def audit_print(mesh, face_part: np.ndarray, carved_parts, joints: list[dict], m
             if not e["capture_ok"]:
                 failed.append(f"{label}: capture failed ({_why_capture(mo)})")
         jout.append(e)
-    # overall
-    best, pair = math.inf, None
-    groups = (np.unique(part_fab) if part_fab is not None else [None])
-    if overall_gap is not None:  # measured already (verify.check_parts, same parts and grouping)
-        best = math.inf if overall_gap[0] is None else float(overall_gap[0])
-        pair = tuple(overall_gap[1]) if overall_gap[1] else None
-        groups = []
-    for fb in groups:
-        idx = (np.flatnonzero(part_fab == fb) if fb is not None else np.arange(n_parts))
-        if len(idx) >= 2:
-            g, pr = min_gaps_labelled(mesh, face_part, idx.tolist(), within=within, cell=cell)
-            if g < best:
-                best, pair = g, pr
     overall = {
         "parts": n_parts, "expected_parts": int(expected_parts), "parts_separate": bool(parts_match),
         "min_gap_mm": round(best, 4) if math.isfinite(best) else None,

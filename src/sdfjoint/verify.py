@@ -40,8 +40,8 @@ def min_gaps(parts, *, within: float, cell: float) -> tuple[float, tuple[int, in
                              within=within, cell=cell)
 
 
-def min_gaps_labelled(mesh, face_part: np.ndarray, part_ids, *, within: float,
-                      cell: float) -> tuple[float, tuple[int, int] | None]:
+def min_gaps_labelled(mesh, face_part: np.ndarray, part_ids, *, within: float, cell: float,
+                      pair_gaps: dict | None = None) -> tuple[float, tuple[int, int] | None]:
     """Smallest distance between two of the parts ``part_ids`` of one mesh (mm), and which pair.
 
     Exact point-triangle distances from the smaller part's vertices to the
@@ -52,7 +52,9 @@ def min_gaps_labelled(mesh, face_part: np.ndarray, part_ids, *, within: float,
     triangles in the cells around them (MC vertices lie within a voxel of each
     other, so the vertex-face distance is the surface distance to well within a
     voxel). No part is copied; one distance tree per larger part.
-    Returns (inf, None) when no two parts are that close.
+    Returns (inf, None) when no two parts are that close. ``pair_gaps``, when
+    given, receives the smallest distance of every pair ``(a, b)``, a < b, that
+    comes within ``within`` (the per-joint gap of :mod:`sdfjoint.audit`).
     """
     from . import _fab_kernels as _fk
     from ._meshquery import MeshQuery
@@ -65,7 +67,8 @@ def min_gaps_labelled(mesh, face_part: np.ndarray, part_ids, *, within: float,
         for s in range(0, len(part_ids), 31):
             for t in range(s, len(part_ids), 31):
                 ids = sorted(set(part_ids[s:s + 31]) | set(part_ids[t:t + 31]))
-                g, pr = min_gaps_labelled(mesh, face_part, ids, within=within, cell=cell)
+                g, pr = min_gaps_labelled(mesh, face_part, ids, within=within, cell=cell,
+                                          pair_gaps=pair_gaps)
                 if g < best:
                     best, pair = g, pr
         return best, pair
@@ -113,11 +116,71 @@ def min_gaps_labelled(mesh, face_part: np.ndarray, part_ids, *, within: float,
         if not len(fb):
             continue
         dist = MeshQuery(V, fb).closest(V[sel], max_distance=within)[0]
+        if pair_gaps is not None:
+            _merge_pair_gaps(pair_gaps, vpart[sel], dist, b)
         k = int(np.argmin(dist))
         if dist[k] < best:
             a = int(vpart[sel[k]])
             best, pair = float(dist[k]), (min(a, b), max(a, b))
     return best, pair
+
+
+def _merge_pair_gaps(pair_gaps: dict, part_a: np.ndarray, dist: np.ndarray, b: int) -> None:
+    """Fold the distances of vertices of parts ``part_a`` to part ``b`` into ``pair_gaps``."""
+    ok = np.isfinite(dist)
+    if not ok.any():
+        return
+    a, dd = part_a[ok].astype(np.int64), dist[ok]
+    order = np.lexsort((dd, a))
+    a, dd = a[order], dd[order]
+    first = np.r_[True, a[1:] != a[:-1]]
+    for pa, g in zip(a[first].tolist(), dd[first].tolist()):
+        key = (min(pa, b), max(pa, b))
+        if g < pair_gaps.get(key, float("inf")):
+            pair_gaps[key] = float(g)
+
+
+def part_gaps(mesh, face_part: np.ndarray, part_fab_body: np.ndarray | None, *, d: float,
+              voxel: float) -> tuple[float, tuple[int, int] | None, dict]:
+    """Smallest gap between parts carved from one fabrication body, which pair, and every pair's.
+
+    Parts of separate input bodies are not measured against each other (they
+    are the fabrication solid's own business, §3.1); ``part_fab_body`` None:
+    all parts are one group. Distances up to ``d + 2 voxel`` count (a pair
+    farther apart is not in the dict).
+    """
+    n_parts = int(face_part.max()) + 1 if len(face_part) else 0
+    groups = (np.unique(part_fab_body) if part_fab_body is not None else [None])
+    best, pair, pairs = float("inf"), None, {}
+    for fb in groups:
+        idx = (np.flatnonzero(part_fab_body == fb) if fb is not None else np.arange(n_parts))
+        if len(idx) < 2:
+            continue
+        gap, pr = min_gaps_labelled(mesh, face_part, idx.tolist(), within=d + 2 * voxel,
+                                    cell=max(d + 2 * voxel, 8 * voxel), pair_gaps=pairs)
+        if gap < best:
+            best, pair = gap, pr
+    return best, pair, pairs
+
+
+def mesh_defects(mesh) -> tuple[np.ndarray, np.ndarray]:
+    """Per face: on an open or mis-oriented edge; touching a pinched (non-manifold) vertex.
+
+    An edge a -> b of a closed, consistently oriented surface is traversed
+    b -> a by exactly one other face and a -> b by none; a vertex is manifold
+    when its faces form one closed fan.
+    """
+    from . import _audit_kernels as _ak
+    from . import _fab_kernels as _fk
+
+    faces = mesh.faces
+    off, vf = _fk.vertex_faces_csr(faces, len(mesh.vertices))
+    bad_face = np.zeros(len(faces), dtype=np.bool_)
+    _ak.face_edge_defects(faces, off, vf, bad_face)
+    bad_vert = np.zeros(len(mesh.vertices), dtype=np.bool_)
+    _ak.nonmanifold_vertices(faces, off, vf, bad_vert)
+    del off, vf
+    return bad_face, bad_vert[faces].any(axis=1)
 
 
 def split_parts(mesh, carved_components, fab_of_body: np.ndarray):
@@ -151,7 +214,7 @@ def split_parts(mesh, carved_components, fab_of_body: np.ndarray):
 
 
 def check_parts(mesh, n_shells: int, face_part, part_fab_body, outside_input: float, *,
-                d: float, voxel: float) -> dict:
+                d: float, voxel: float, gaps=None, defects=None) -> dict:
     """Watertightness, smallest gap and containment of the print (report dict).
 
     ``outside_input`` is the largest input signed distance on the print's
@@ -160,18 +223,15 @@ def check_parts(mesh, n_shells: int, face_part, part_fab_body, outside_input: fl
 
     Gaps are measured between parts carved out of the same fabrication body,
     the parts meant to move against each other; separate input bodies may lie
-    closer (they are the fabrication solid's own business, §3.1).
+    closer (they are the fabrication solid's own business, §3.1). ``gaps`` is
+    :func:`part_gaps` and ``defects`` :func:`mesh_defects` when the caller has
+    them already (the print checks share them).
     """
-    watertight = bool(mesh.is_watertight())  # edge-local: the whole mesh iff every shell
-    best, pair = float("inf"), None
-    for fb in np.unique(part_fab_body):
-        idx = np.flatnonzero(part_fab_body == fb)
-        if len(idx) < 2:
-            continue
-        gap, pr = min_gaps_labelled(mesh, face_part, idx.tolist(), within=d + 2 * voxel,
-                                    cell=d + 4 * voxel)
-        if gap < best:
-            best, pair = gap, pr
+    if defects is not None:  # edge-local: the whole mesh iff every shell
+        watertight = bool(len(mesh.faces)) and not bool(defects[0].any())
+    else:
+        watertight = bool(mesh.is_watertight())
+    best, pair = (gaps if gaps is not None else part_gaps(mesh, face_part, part_fab_body, d=d, voxel=voxel))[:2]
     outside = max(float(outside_input), 0.0)
     return {
         "shells": int(n_shells),
