@@ -170,7 +170,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     from ._meshquery import MeshQuery
     from .segment import segment
     from .topology import components
-    from .verify import check_parts, separated_joints, split_parts
+    from .verify import check_parts, mesh_defects, part_gaps, separated_joints, split_parts
 
     warnings = settings.validate()
     timer = _Timer(progress)
@@ -286,7 +286,11 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
         carved.bricks = np.empty((0,) + carved.bricks.shape[1:], dtype=np.float32)  # not a view: frees them
     with timer.stage("verify"):
         face_part, part_fab, n_shells = split_parts(out, carved_parts, fab_of_body)
-        checks = check_parts(out, n_shells, face_part, part_fab, outside_input, d=d, voxel=settings.voxel)
+        # gaps (overall and per pair) and edge/vertex defects, measured once for both reports
+        gaps = part_gaps(out, face_part, part_fab, d=d, voxel=settings.voxel)
+        defects = mesh_defects(out)
+        checks = check_parts(out, n_shells, face_part, part_fab, outside_input, d=d, voxel=settings.voxel,
+                             gaps=gaps, defects=defects)
         n_parts = len(part_fab)
 
     expected = len(accepted) + fab_bodies
@@ -346,7 +350,8 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
             out, face_part, carved_parts, [joint_description(h) for h in accepted], motions,
             d=d, voxel=settings.voxel, parts_match=report["output"]["parts_match"], expected_parts=expected,
             part_fab=part_fab, names=[(e["parent"], e["child"]) for e in report["joints"][:len(accepted)]],
-            overall_gap=(checks["min_gap_mm"], checks["min_gap_pair"]))
+            gaps=gaps, defects=defects)
+        del gaps, defects
     report["seconds"] = {k: round(v, 3) for k, v in timer.seconds.items()}
     return CarveResult(out, face_part, report, carved if keep_grid else None)
 
