@@ -1279,54 +1279,6 @@ def faces_wanted(verts, faces, face_part, bit_of, lo, inv, want, out):
 
 
 @nb.njit(cache=True)
-def range_vertex_faces(faces, v0, v1):
-    """CSR of the faces around vertices v0 .. v1 - 1 only (int32 face ids)."""
-    n = v1 - v0
-    off = np.zeros(n + 1, dtype=np.int64)
-    for q in range(faces.shape[0]):
-        for c in range(3):
-            v = faces[q, c]
-            if v >= v0 and v < v1:
-                off[v - v0 + 1] += 1
-    for v in range(n):
-        off[v + 1] += off[v]
-    pos = off[:-1].copy()
-    vf = np.empty(off[n], dtype=np.int32)
-    for q in range(faces.shape[0]):
-        for c in range(3):
-            v = faces[q, c]
-            if v >= v0 and v < v1:
-                vf[pos[v - v0]] = q
-                pos[v - v0] += 1
-    return off, vf
-
-
-@nb.njit(cache=True, parallel=True)
-def range_edge_defects(faces, v0, v1, off, vf):
-    """:func:`directed_edge_defects` for the directed edges whose tail is in v0 .. v1 - 1."""
-    bad = 0
-    for q in nb.prange(faces.shape[0]):
-        for c in range(3):
-            a = faces[q, c]
-            if a < v0 or a >= v1:
-                continue
-            b = faces[q, (c + 1) % 3]
-            n_rev = 0
-            n_same = 0
-            for k in range(off[a - v0], off[a - v0 + 1]):
-                g = vf[k]
-                if g == q:
-                    continue
-                if _has_directed(faces, g, b, a):
-                    n_rev += 1
-                if _has_directed(faces, g, a, b):
-                    n_same += 1
-            if n_rev != 1 or n_same != 0:
-                bad += 1
-    return bad
-
-
-@nb.njit(cache=True)
 def range_fill_vertex_faces(faces, v0, v1, off):
     """The face ids of the CSR whose offsets ``off`` (vertices v0 .. v1 - 1) are given."""
     n = v1 - v0
