@@ -275,13 +275,15 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     fab_grid_report = {"bricks": grid.n_bricks, "dense_equivalent_mb": round(grid.dense_nbytes() / 2**20, 2),
                        "lattice": list(grid.shape), "fabrication_memory_mb": round(grid.nbytes / 2**20, 2)}
     del grid, fab, changed  # (changed: the same fabrication grid, or the one floating pieces changed)
-    with timer.stage("mesh"):
-        out = extract_mesh(carved, progress=timer.within("mesh"))
-    report_grid = {"bricks_carved": carved.n_bricks, "memory_mb": round(carved.nbytes / 2**20, 2)}
-    with timer.stage("motion"):  # range sweep and capture need the carved grid's values (audit.py)
+    # range sweep and capture need the carved grid's values (audit.py); they run before
+    # meshing so that their dense blocks never share memory with the print mesh
+    with timer.stage("motion"):
         from .audit import joint_description, joint_motions
 
         motions = joint_motions(carved, carved_parts, accepted, voxel=settings.voxel)
+    with timer.stage("mesh"):
+        out = extract_mesh(carved, progress=timer.within("mesh"))
+    report_grid = {"bricks_carved": carved.n_bricks, "memory_mb": round(carved.nbytes / 2**20, 2)}
     if not keep_grid:  # part lookups below need the carved grid's index, not its values
         carved.bricks = np.empty((0,) + carved.bricks.shape[1:], dtype=np.float32)  # not a view: frees them
     with timer.stage("verify"):
