@@ -327,6 +327,22 @@ def carve(grid: SparseGrid, hulls: list[JointHull]) -> SparseGrid:
     return out
 
 
+def overlap_box(a: JointHull, b: JointHull, inflate: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """The intersection of two joints' inflated bounding boxes, or None when their
+    boxes or bounding spheres already keep them apart (§5.4's culling)."""
+    lo_a, hi_a = a.aabb(margin=inflate)
+    lo_b, hi_b = b.aabb(margin=inflate)
+    lo = np.maximum(lo_a, lo_b)
+    hi = np.minimum(hi_a, hi_b)
+    if (lo > hi).any():
+        return None
+    ra = np.linalg.norm(hi_a - lo_a) / 2
+    rb = np.linalg.norm(hi_b - lo_b) / 2
+    if np.linalg.norm((lo_a + hi_a) / 2 - (lo_b + hi_b) / 2) > ra + rb:
+        return None
+    return lo, hi
+
+
 def joints_collide(grid: SparseGrid, a: JointHull, b: JointHull, *, inflate: float) -> bool:
     """True when the joints' volumes, inflated by ``inflate``, overlap inside the body (§5.4).
 
@@ -335,16 +351,10 @@ def joints_collide(grid: SparseGrid, a: JointHull, b: JointHull, *, inflate: flo
     intersection, with a tolerance of half that lattice's diagonal (the SDFs are
     1-Lipschitz, so no overlap thicker than zero is missed).
     """
-    lo_a, hi_a = a.aabb(margin=inflate)
-    lo_b, hi_b = b.aabb(margin=inflate)
-    lo = np.maximum(lo_a, lo_b)
-    hi = np.minimum(hi_a, hi_b)
-    if (lo > hi).any():
+    box = overlap_box(a, b, inflate)
+    if box is None:
         return False
-    ra = np.linalg.norm(hi_a - lo_a) / 2
-    rb = np.linalg.norm(hi_b - lo_b) / 2
-    if np.linalg.norm((lo_a + hi_a) / 2 - (lo_b + hi_b) / 2) > ra + rb:
-        return False
+    lo, hi = box
     step = 2.0 * grid.voxel
     n = np.maximum(np.ceil((hi - lo) / step).astype(np.int64) + 1, 1)
     tol = 0.5 * math.sqrt(3.0) * step

@@ -533,16 +533,12 @@ def hulls_collide(grid, a, b, *, inflate: float) -> bool:
     holding a hit is pruned), and the test stops at the first hit. The cost thus
     grows with the volume near both hulls' surfaces instead of the boxes'.
     """
-    lo_a, hi_a = a.aabb(margin=inflate)
-    lo_b, hi_b = b.aabb(margin=inflate)
-    lo = np.maximum(lo_a, lo_b)
-    hi = np.minimum(hi_a, hi_b)
-    if (lo > hi).any():
+    from .carve import overlap_box
+
+    box = overlap_box(a, b, inflate)
+    if box is None:
         return False
-    ra = np.linalg.norm(hi_a - lo_a) / 2
-    rb = np.linalg.norm(hi_b - lo_b) / 2
-    if np.linalg.norm((lo_a + hi_a) / 2 - (lo_b + hi_b) / 2) > ra + rb:
-        return False
+    lo, hi = box
     step = 2.0 * grid.voxel
     tol = 0.5 * math.sqrt(3.0) * step
     thr = inflate + tol
