@@ -7,7 +7,9 @@ when
 * **parts separate**: the print's connected bodies are exactly the links as
   the joints divide them, and every joint's child and parent are two of them;
 * **gap**: no two parts that move against each other come closer than the
-  clearance d minus one voxel (§4, §6), measured on the mesh;
+  clearance d minus one voxel (§4, §6), measured on the mesh once for every
+  pair of parts carved from one body (:func:`sdfjoint.verify.part_gaps`); a
+  joint's gap is its child's and parent's pair gap;
 * **range sweep** and **capture** (§5.2): on the final carved grid, each
   joint's child turns through its range (and no further) without reaching
   into its parent by more than a voxel, and cannot be pulled out of it
