@@ -160,8 +160,6 @@ class JointParts:
         vox = self.vox
         self.blk = blk = _Block(carved, comps, self.c, self.half)
         self.band = float(carved.band)
-        self.P = blk.body == self.parent
-        self.C = blk.body == self.child
         # the parent's own signed distance (negative inside it) and the voxel-centre distance to
         # it, out to ``far``: a voxel past the shell's depth (no point farther can reach the parent)
         # and past d + 1 voxel (the rest gap's voxel-centre distance); ``far`` beyond
@@ -169,8 +167,15 @@ class JointParts:
         self.pf, self._cd = _mk.part_field(blk.vals, blk.body, np.int32(self.parent),
                                            np.float32(self.far), np.float32(vox), self.far / vox)
         self._lo = blk.world(np.zeros(3))
-        self.shell = self.C & (blk.vals > -SHELL_VOXELS * vox)
-        ijk = np.argwhere(self.shell)
+        shell = (blk.body == self.child) & (blk.vals > -SHELL_VOXELS * vox)
+        ijk = np.argwhere(shell)
+        # the rest gap now, so that the voxel-centre distances (a box-sized array) can go
+        self._gap = float(self._cd[shell].min()) if len(ijk) else float("nan")
+        if not math.isfinite(self._gap) and len(ijk):  # farther than the field reaches
+            dist = ndimage.distance_transform_edt(~self.P, sampling=self.vox)
+            self._gap = float(dist[shell].min())
+        del shell
+        self._cd = None
         pts = blk.world(ijk)
         keep = np.linalg.norm(pts - self.c, axis=1) <= self.half - 2 * vox
         self.pts_all = pts[keep]
@@ -213,15 +218,19 @@ class JointParts:
         t = np.asarray(shifts, dtype=np.float64).reshape(-1, 3)
         return self._depths(np.broadcast_to(np.eye(3), (len(t), 3, 3)), t, include_bumps)
 
+    @property
+    def P(self) -> np.ndarray:
+        """The parent's voxels in the box (computed on demand: the box is large)."""
+        return self.blk.body == self.parent
+
+    @property
+    def C(self) -> np.ndarray:
+        """The child's voxels in the box (computed on demand)."""
+        return self.blk.body == self.child
+
     def gap(self) -> float:
         """Smallest voxel-centre distance (mm) from the child to the parent at rest."""
-        if not self.shell.any():
-            return float("nan")
-        g = float(self._cd[self.shell].min())
-        if math.isfinite(g):
-            return g
-        dist = ndimage.distance_transform_edt(~self.P, sampling=self.vox)  # farther than the band
-        return float(dist[self.shell].min())
+        return self._gap
 
 
 def check_joint_motion(carved, comps, hull, *, voxel: float | None = None,
