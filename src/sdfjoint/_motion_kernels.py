@@ -14,16 +14,19 @@ import numpy as np
 from . import _label_kernels as _lk
 
 
-def part_field(vals, part, which, far, vox, radius):
-    """The part's own signed distance on the block, and the voxel-centre distance to it (mm).
+def part_field(vals, part, which, far, vox, radius, other=-2, other_above=0.0):
+    """The part's own signed distance on the block, and the rest gap to another part (mm).
 
     Inside the part: its stored value. Elsewhere, within ``radius`` voxels of
     the part: ``min |x − p| + F(p)`` over the part's boundary voxels p (those
     with a 6-neighbour not of the part; the nearest voxel centre of a part is
     always one): the ball B(p, −F(p)) lies in the part, so this is an upper
     bound of the distance to it, within a fraction of a voxel of it; ``far``
-    further out. The second array is ``min |x − p|`` (voxel centres; inf beyond
-    ``radius``), 0 inside the part.
+    further out. The second result is the smallest voxel-centre distance
+    ``min |x − p|`` from the part to the voxels x of part ``other`` whose value
+    is above ``other_above`` (the other part's surface shell; inf when none is
+    within ``radius``), gathered per slab so that no box-sized array of these
+    distances is needed.
     """
     r = int(math.ceil(radius))
     o = np.arange(-r, r + 1)
@@ -33,17 +36,18 @@ def part_field(vals, part, which, far, vox, radius):
     off = np.ascontiguousarray(off[keep], dtype=np.int64)
     dist = (np.sqrt(q2[keep]) * vox).astype(np.float32)
     pf = np.full(vals.shape, far, dtype=np.float32)
-    cd = np.full(vals.shape, np.inf, dtype=np.float32)
     # slabs of 2r + 1 along x: no two slabs of one parity write the same voxel
     w = 2 * r + 1
     n_slab = (vals.shape[0] + w - 1) // w
+    gmin = np.full(n_slab, np.inf)
     for parity in (0, 1):
-        _scatter(vals, part, np.int32(which), off, dist, pf, cd, w, parity, n_slab)
-    return pf, cd
+        _scatter(vals, part, np.int32(which), off, dist, pf, w, parity, n_slab,
+                 np.int32(other), np.float32(other_above), gmin)
+    return pf, float(gmin.min()) if n_slab else float("inf")
 
 
 @nb.njit(cache=True, parallel=True)
-def _scatter(vals, part, which, off, dist, pf, cd, w, parity, n_slab):
+def _scatter(vals, part, which, off, dist, pf, w, parity, n_slab, other, other_above, gmin):
     nx, ny, nz = vals.shape
     for s in nb.prange((n_slab - parity + 1) // 2):
         i_lo = (2 * s + parity) * w
@@ -54,7 +58,6 @@ def _scatter(vals, part, which, off, dist, pf, cd, w, parity, n_slab):
                         continue
                     v = vals[i, j, k]
                     pf[i, j, k] = v
-                    cd[i, j, k] = 0.0
                     if not (i == 0 or part[i - 1, j, k] != which or i == nx - 1 or part[i + 1, j, k] != which
                             or j == 0 or part[i, j - 1, k] != which or j == ny - 1
                             or part[i, j + 1, k] != which or k == 0 or part[i, j, k - 1] != which
@@ -66,11 +69,12 @@ def _scatter(vals, part, which, off, dist, pf, cd, w, parity, n_slab):
                         kk = k + off[q, 2]
                         if ii < 0 or ii >= nx or jj < 0 or jj >= ny or kk < 0 or kk >= nz:
                             continue
-                        if part[ii, jj, kk] == which:
+                        pq = part[ii, jj, kk]
+                        if pq == which:
                             continue
                         dq = dist[q]
-                        if dq < cd[ii, jj, kk]:
-                            cd[ii, jj, kk] = dq
+                        if pq == other and dq < gmin[2 * s + parity] and vals[ii, jj, kk] > other_above:
+                            gmin[2 * s + parity] = dq
                         u = dq + v
                         if u < pf[ii, jj, kk]:
                             pf[ii, jj, kk] = u

@@ -164,18 +164,19 @@ class JointParts:
         # it, out to ``far``: a voxel past the shell's depth (no point farther can reach the parent)
         # and past d + 1 voxel (the rest gap's voxel-centre distance); ``far`` beyond
         self.far = max(SHELL_VOXELS + 1, float(hull.joint.d) / vox + 1) * vox
-        self.pf, self._cd = _mk.part_field(blk.vals, blk.body, np.int32(self.parent),
-                                           np.float32(self.far), np.float32(vox), self.far / vox)
+        # (and the rest gap: the smallest of those distances to the child's surface shell)
+        self.pf, self._gap = _mk.part_field(blk.vals, blk.body, np.int32(self.parent),
+                                            np.float32(self.far), np.float32(vox), self.far / vox,
+                                            other=self.child, other_above=-SHELL_VOXELS * vox)
         self._lo = blk.world(np.zeros(3))
         shell = (blk.body == self.child) & (blk.vals > -SHELL_VOXELS * vox)
         ijk = np.argwhere(shell)
-        # the rest gap now, so that the voxel-centre distances (a box-sized array) can go
-        self._gap = float(self._cd[shell].min()) if len(ijk) else float("nan")
-        if not math.isfinite(self._gap) and len(ijk):  # farther than the field reaches
+        if not len(ijk):
+            self._gap = float("nan")
+        elif not math.isfinite(self._gap):  # farther than the field reaches
             dist = ndimage.distance_transform_edt(~self.P, sampling=self.vox)
             self._gap = float(dist[shell].min())
         del shell
-        self._cd = None
         pts = blk.world(ijk)
         keep = np.linalg.norm(pts - self.c, axis=1) <= self.half - 2 * vox
         self.pts_all = pts[keep]
