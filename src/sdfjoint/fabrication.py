@@ -48,6 +48,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from . import _closed_kernels as _ck
 from . import _fab_kernels as _fk
 from .errors import InputError, SettingsError
 from .grid import BRICK, SparseGrid
@@ -180,6 +181,58 @@ def clean_triangles(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray
     return vu, f
 
 
+def _clean_closed(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`clean_triangles` with sorts of columns instead of ``np.unique(axis=0)``.
+
+    Same welded vertices (same order: rows sorted lexicographically) and the
+    same kept triangles (same order), several times faster on millions of
+    triangles.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces)
+    if v.ndim != 2 or v.shape[1] != 3 or f.ndim != 2 or f.shape[1] != 3 \
+            or not np.issubdtype(f.dtype, np.integer):
+        return clean_triangles(vertices, faces)  # its errors
+    f = f.astype(np.int64)
+    if len(f) and (f.min() < 0 or f.max() >= len(v)):
+        raise InputError("face indices out of range of the vertices")
+    finite = np.isfinite(v).all(axis=1)
+    if not finite.all():
+        f = f[finite[f].all(axis=1)]
+    if len(f) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    used = np.zeros(len(v), dtype=bool)
+    used[f.ravel()] = True
+    used = np.nonzero(used)[0]
+    vs = v[used]
+    order = np.lexsort((vs[:, 2], vs[:, 1], vs[:, 0]))
+    so = vs[order]
+    new = np.ones(len(order), dtype=bool)
+    new[1:] = (so[1:] != so[:-1]).any(axis=1)
+    vu = so[new]
+    inv = np.empty(len(order), dtype=np.int64)
+    inv[order] = np.cumsum(new) - 1
+    del vs, so, new, order
+    remap = np.empty(len(v), dtype=np.int64)
+    remap[used] = inv
+    f = remap[f]
+    del remap, inv, used
+    keep = np.empty(len(f), dtype=np.bool_)
+    _ck.nondegenerate(vu, f, keep)
+    f = f[keep]
+    del keep
+    r = np.argmin(f, axis=1)
+    idx = (r[:, None] + np.arange(3)[None, :]) % 3
+    fc = np.take_along_axis(f, idx, axis=1)
+    del r, idx
+    order = np.lexsort((fc[:, 2], fc[:, 1], fc[:, 0]))  # stable: first of a group is the first
+    so = fc[order]
+    new = np.ones(len(order), dtype=bool)
+    new[1:] = (so[1:] != so[:-1]).any(axis=1)
+    first = order[new]
+    return vu, f[np.sort(first)]
+
+
 # --------------------------------------------------------------------------- #
 # helpers
 # --------------------------------------------------------------------------- #
@@ -252,6 +305,7 @@ def build_fabrication_grid(
     max_bytes: int = 8 * 2**30,
     progress: Progress = None,
     closed: bool = False,
+    full_band_boxes=None,
 ) -> FabricationGrid:
     """Signed distance grid of the fabrication mesh (§3.1) from a triangle soup.
 
@@ -282,6 +336,12 @@ def build_fabrication_grid(
         The caller knows the mesh is watertight and free of buried faces (a
         print mesh read back by ``sdfjoint verify``): every triangle bounds the
         solid, and step 2 (classify) is skipped.
+    full_band_boxes : (M, 2, 3) array_like of float, optional
+        Only with ``closed``: boxes (lo, hi corners, mm) where the values must be
+        exact out to the full band (the neighbourhoods a caller reads
+        distances in). Bricks meeting none of them get exact values only out to
+        ``_SPECK_VOXELS + 0.5`` voxels (clamped there); their signs, and so
+        components, specks and ties, are the same as with the full band.
 
     Returns
     -------
@@ -341,12 +401,14 @@ def build_fabrication_grid(
     faces = np.asarray(faces)
     if faces.size == 0:
         raise InputError("the mesh has no triangles")
-    v, f = clean_triangles(vertices, faces)
+    v, f = _clean_closed(vertices, faces) if closed else clean_triangles(vertices, faces)
     n_in = int(faces.shape[0])
     if len(f) == 0:
         raise InputError("the mesh has no usable (finite, non-degenerate) triangle")
-    vmin = v[np.unique(f)].min(axis=0)
-    vmax = v[np.unique(f)].max(axis=0)
+    vf = v[np.unique(f)]
+    vmin = vf.min(axis=0)
+    vmax = vf.max(axis=0)
+    del vf
     lo = (np.floor(vmin / voxel) - pad_voxels) * voxel
     hi = (np.ceil(vmax / voxel) + pad_voxels) * voxel
     nvox = np.ceil((hi - lo) / voxel).astype(np.int64) + 1
@@ -365,10 +427,14 @@ def build_fabrication_grid(
 
     # ------------------------------------------------------------- classify
     # Rough size of what follows, before allocating the bins: refuse early.
-    proj = np.abs(np.cross(tv[:, 1] - tv[:, 0], tv[:, 2] - tv[:, 0])) * 0.5  # (F, 3) voxel^2
-    area_vox = float(np.linalg.norm(proj, axis=1).sum())
+    if closed:
+        area_vox, proj_sum = _ck.projected_areas(tv)
+    else:
+        proj = np.abs(np.cross(tv[:, 1] - tv[:, 0], tv[:, 2] - tv[:, 0])) * 0.5  # (F, 3) voxel^2
+        area_vox, proj_sum = float(np.linalg.norm(proj, axis=1).sum()), float(proj.sum())
+        del proj
     est_bricks_lo = area_vox / (BRICK * BRICK)
-    crossings_est = float(proj.sum()) + 3.0 * len(f)
+    crossings_est = float(proj_sum) + 3.0 * len(f)
     ncols_total = int(shape[1] * shape[2] + shape[2] * shape[0] + shape[0] * shape[1])
     fixed_bytes = n_coarse * (4 + 1 + 1) + (ncols_total + 3) * 8 + crossings_est * 33
     if fixed_bytes + est_bricks_lo * BRICK**3 * 4 > max_bytes:
@@ -379,20 +445,27 @@ def build_fabrication_grid(
 
     _report(progress, "classify", 0.0)
     t0 = time.perf_counter()
-    bins = _Bins(tv, nvox, _bin_size(tv, nvox))
-    cls = np.empty(len(f), dtype=np.int8)
     if closed:
-        cls[:] = 2
+        # every triangle bounds the solid: no bins (one bin per axis plane, empty,
+        # for the kernels' signature) and no classification, nor a copy of tv
+        bins = _Bins(tv[:0], nvox, float(np.max(nvox)) + 1.0)
+        cls = np.full(len(f), 2, dtype=np.int8)
     else:
+        bins = _Bins(tv, nvox, _bin_size(tv, nvox))
+        cls = np.empty(len(f), dtype=np.int8)
         _fk.classify(tv, tv, _CLASSIFY_EPS, *bins.args(), cls)
     # Triangles that cross another piece: split adaptively (4 pieces at a time,
     # only where still mixed) down to ~2 voxels, keeping the pieces that are
     # not buried; on the last mixed pieces the check is per voxel (pass 2).
-    parts = [tv[cls == 2]]
-    parts_cls = [np.full(len(parts[0]), 2, dtype=np.int8)]
-    used = [np.nonzero(cls == 2)[0]]
-    cur = tv[cls == 1]
-    cur_src = np.nonzero(cls == 1)[0]
+    if closed:
+        parts, parts_cls, used = [tv], [cls], [np.arange(len(f))]
+        cur = cur_src = tv[:0]
+    else:
+        parts = [tv[cls == 2]]
+        parts_cls = [np.full(len(parts[0]), 2, dtype=np.int8)]
+        used = [np.nonzero(cls == 2)[0]]
+        cur = tv[cls == 1]
+        cur_src = np.nonzero(cls == 1)[0]
     while len(cur):
         edge = np.linalg.norm(cur - cur[:, [1, 2, 0]], axis=2).max(axis=1)
         small = edge <= _PIECE_VOXELS
@@ -407,9 +480,9 @@ def build_fabrication_grid(
         parts_cls.append(np.full(int((c == 2).sum()), 2, dtype=np.int8))
         used.append(cur_src[c == 2])
         cur, cur_src = cur[c == 1], cur_src[c == 1]
-    tvd = np.ascontiguousarray(np.concatenate(parts))
-    clsd = np.concatenate(parts_cls)
-    n_used = int(len(np.unique(np.concatenate(used))))
+    tvd = np.ascontiguousarray(np.concatenate(parts)) if len(parts) > 1 else parts[0]
+    clsd = np.concatenate(parts_cls) if len(parts_cls) > 1 else parts_cls[0]
+    n_used = int(len(np.unique(np.concatenate(used)))) if len(used) > 1 else len(used[0])
     del parts, parts_cls, used, cur, cur_src
     kept = np.arange(len(tvd), dtype=np.int64)
     bins_bytes = bins.nbytes + tvd.nbytes
@@ -443,6 +516,18 @@ def build_fabrication_grid(
     assert grid.index.shape == tuple(int(x) for x in nbr)
     coords = np.argwhere(mark).astype(np.int32)
     del mark
+    n_full = len(coords)
+    if closed and full_band_boxes is not None:
+        # bricks meeting a full-band box first, so that each set is a slice
+        boxes = np.asarray(full_band_boxes, dtype=np.float64).reshape(-1, 2, 3)
+        blo = coords.astype(np.float64) * BRICK * voxel + lo
+        bhi = blo + (BRICK - 1) * voxel
+        full = np.zeros(len(coords), dtype=bool)
+        for b in boxes:
+            full |= ((bhi >= b[0]) & (blo <= b[1])).all(axis=1)
+        coords = np.concatenate([coords[full], coords[~full]])
+        n_full = int(full.sum())
+        del blo, bhi, full
     grid.coords = np.ascontiguousarray(coords)
     grid.index[coords[:, 0], coords[:, 1], coords[:, 2]] = np.arange(len(coords), dtype=np.int32)
     toff = np.zeros(len(kept) + 1, dtype=np.int64)
@@ -460,9 +545,13 @@ def build_fabrication_grid(
     _report(progress, "distance", 0.0)
     t0 = time.perf_counter()
     grid.bricks = np.empty((len(coords), BRICK, BRICK, BRICK), dtype=np.float32)
-    if len(coords):
-        _fk.rasterise(grid.bricks, grid.coords, boff, btri, tvd, band_voxels, voxel,
-                      clsd, _CLASSIFY_EPS, tv, *bins.args())
+    if n_full:
+        _fk.rasterise(grid.bricks[:n_full], grid.coords[:n_full], boff[:n_full + 1], btri, tvd,
+                      band_voxels, voxel, clsd, _CLASSIFY_EPS, tv, *bins.args())
+    if n_full < len(coords):
+        near = min(band_voxels, _SPECK_VOXELS + 0.5)
+        _fk.rasterise(grid.bricks[n_full:], grid.coords[n_full:], boff[n_full:], btri, tvd,
+                      near, voxel, clsd, _CLASSIFY_EPS, tv, *bins.args())
     del boff, btri, bins, tvd, clsd
     timings["distance"] = time.perf_counter() - t0
     _report(progress, "distance", 1.0)

@@ -42,17 +42,14 @@ def _check_mesh_path(path) -> Path:
 
 
 def _weld_exact(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Merge bit-identical float32 positions: (unique vertices, index of each input row)."""
+    """Merge bit-identical float32 positions: (unique vertices in order of first
+    appearance, index of each input row); a hash table, not a sort of every corner."""
+    from ._closed_kernels import weld_bits
+
     bits = np.ascontiguousarray(v, dtype=np.float32).view(np.uint32).reshape(-1, 3)
-    xy = (bits[:, 0].astype(np.uint64) << np.uint64(32)) | bits[:, 1].astype(np.uint64)
-    z = bits[:, 2]
-    order = np.lexsort((z, xy))
-    xs, zs = xy[order], z[order]
-    new = np.ones(len(order), dtype=bool)
-    new[1:] = (xs[1:] != xs[:-1]) | (zs[1:] != zs[:-1])
-    inv = np.empty(len(order), dtype=np.int64)
-    inv[order] = np.cumsum(new) - 1
-    return v[order[new]].astype(np.float64), inv
+    inv = np.empty(len(bits), dtype=np.int64)
+    first = weld_bits(bits, inv)
+    return v[first].astype(np.float64), inv
 
 
 def _read_binary_stl(p: Path):
@@ -166,6 +163,17 @@ class _FileHull:
         return self._bumps
 
 
+def _motion_box(hull: "_FileHull", voxel: float) -> np.ndarray:
+    """(lo, hi) corners (mm) holding the block that the joint's motion check reads
+    (motion.JointParts: half-width min(reach, 1.25 r_max) + 4 voxels, padded by 3 voxels),
+    with a margin of 4 more voxels."""
+    r_max = float(hull.location.r_max)
+    reach = float(getattr(hull.joint, "motion_radius", 1.25 * r_max))
+    half = min(reach, 1.25 * r_max) + 4 * voxel + 7 * voxel
+    c = hull.location.center
+    return np.array([c - half, c + half])
+
+
 def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress=None) -> dict:
     """Re-run the print checks on ``mesh_path`` with the joints of ``report_path`` (module docstring).
 
@@ -193,9 +201,11 @@ def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress
         raise SettingsError(f"--voxel must be > 0 and below d = {d:g} mm, got {voxel:g}")
     # a print mesh has no buried faces (its shells never overlap): no classification of its
     # triangles; a hole in one (reported below) still leaves the six-ray sign of the rest
+    # distances are read only around the joints (the motion checks' blocks, motion.JointParts);
+    # elsewhere only signs (parts, specks) matter
     fab = build_fabrication_grid(mesh.vertices, mesh.faces, voxel=voxel,
                                  band_voxels=float(s.get("band_voxels", 3.0)), progress=progress,
-                                 closed=True)
+                                 closed=True, full_band_boxes=[_motion_box(h, voxel) for h in hulls])
     grid = fab.grid
     comps = components(grid)
     seconds["voxelise"] = time.perf_counter() - t0 - sum(seconds.values())
