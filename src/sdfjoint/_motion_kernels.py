@@ -128,9 +128,10 @@ def pose_depths(pf, lo, vox, band, pts, depth, center, rots, shifts):
 
 
 @nb.njit(cache=True, parallel=True)
-def block_bodies(index, tile, local, offset, tile_node, node_body, lo, shape):
-    """The print's body (``Components`` labels, -1 outside) of every voxel of a box, int32."""
-    out = np.empty((shape[0], shape[1], shape[2]), dtype=np.int32)
+def block_bodies(index, tile, local, offset, tile_node, node_body, lo, out):
+    """The print's body (``Components`` labels, -1 outside) of every voxel of the box ``out``
+    (its corner voxel at ``lo``; int16 or int32, the caller's choice)."""
+    shape = out.shape
     for i in nb.prange(shape[0]):
         for j in range(shape[1]):
             for k in range(shape[2]):

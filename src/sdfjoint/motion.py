@@ -107,8 +107,12 @@ class _Block:
         self.lo = lo
         self.vals = grid.dense(tuple(lo), tuple(hi - lo))
         g = comps.grid
-        self.body = _mk.block_bodies(g.index, g.tile, comps.local, comps.offset, comps.tile_node,
-                                     comps.node_body, lo, hi - lo)
+        # int16 labels where the print has fewer than 32767 bodies: the box is the largest
+        # thing the checks hold (a 150 mm character's head joint at 0.1 mm: ~57 M voxels)
+        small = len(comps.node_body) == 0 or int(comps.node_body.max()) < np.iinfo(np.int16).max
+        self.body = np.empty(tuple(int(x) for x in hi - lo), dtype=np.int16 if small else np.int32)
+        _mk.block_bodies(g.index, g.tile, comps.local, comps.offset, comps.tile_node,
+                         comps.node_body, lo, self.body)
         self.vox = vox
         self._grown = None
 
