@@ -532,15 +532,9 @@ def print_checks_lines(pc: dict | None) -> list[str]:
             rng += f" (overlap {m['worst_inside_overlap']:.2f} vox in range"
             rng += (f", {m['least_beyond_overlap']:.2f} beyond)"
                     if isinstance(m.get("least_beyond_overlap"), (int, float)) else ")")
-        elif isinstance(m.get("sweep_min_gap_mm"), (int, float)):
-            rng += f" (gap {m['sweep_min_gap_mm']:.3f} mm over the sweep)"
         cap = "ok" if j["capture_ok"] else "FAILED"
         if isinstance(m.get("least_capture_overlap"), (int, float)):
             cap += f" (overlap {m['least_capture_overlap']:.2f} vox when pulled)"
-        elif m.get("free_travel_mm"):
-            free = [v for v in m["free_travel_mm"].values() if v is not None]
-            cap += (f" (free travel <= {max(free):.2f} mm)" if len(free) == len(m["free_travel_mm"])
-                    else " (slides out)")
         lines.append(f"  {j['child'][:22]:<22} {'ok    ' if j['ok'] else 'FAILED'} gap {gap}, "
                      f"range {rng}, capture {cap}")
     lines += [f"  error: {f}" for f in pc.get("failed", [])]
