@@ -293,3 +293,50 @@ def test_verify_rechecks_a_hinge_with_its_own_range(carved, tmp_path, capsys):
     capsys.readouterr()
     assert main(["verify", str(out), "--report", str(wide), "-q"]) == 1
     assert "range sweep failed" in capsys.readouterr().err
+
+
+def test_closed_clean_keeps_the_same_triangles_as_the_general_clean():
+    """The hash-table clean of the closed path: same soup v[f] as clean_triangles
+    (welds, -0.0 == 0.0, non-finite, degenerate and same-cycle duplicates dropped)."""
+    from sdfjoint.fabrication import _clean_closed, clean_triangles
+
+    rng = np.random.default_rng(7)
+    for trial in range(20):
+        nv = int(rng.integers(4, 50))
+        v = rng.integers(-2, 3, (nv, 3)).astype(np.float64)
+        v[0], v[1] = [-0.0, 0.0, -0.0], [0.0, 0.0, 0.0]
+        if trial % 4 == 0:
+            v[2, 1] = np.nan
+        f = rng.integers(0, nv, (int(rng.integers(5, 150)), 3))
+        f = np.concatenate([f, f[:8], f[:4, [1, 2, 0]], f[:4, [2, 1, 0]]])
+        va, fa = clean_triangles(v, f)
+        vb, fb = _clean_closed(v, f)
+        assert len(va) == len(vb) and len(fa) == len(fb)
+        assert np.array_equal(va[fa], vb[fb])
+
+
+def test_closed_grid_full_band_only_in_boxes_keeps_signs_and_box_values():
+    """closed=True with full_band_boxes: the same bricks and signs everywhere, the
+    same values in bricks meeting a box, and the same values below 1.5 voxels elsewhere."""
+    import trimesh
+
+    from sdfjoint.fabrication import build_fabrication_grid
+
+    outer = trimesh.creation.icosphere(subdivisions=3, radius=3.0)
+    inner = trimesh.creation.icosphere(subdivisions=3, radius=1.5)  # a cavity: inward faces
+    v = np.concatenate([outer.vertices, inner.vertices + [0.2, 0, 0]])
+    f = np.concatenate([outer.faces, inner.faces[:, ::-1] + len(outer.vertices)])
+    box = np.array([[[0.5, -4, -4], [4, 4, 4]]])
+    a = build_fabrication_grid(v, f, voxel=VOXEL, closed=True).grid
+    b = build_fabrication_grid(v, f, voxel=VOXEL, closed=True, full_band_boxes=box).grid
+    assert np.array_equal(np.sort(a.coords.view("i4,i4,i4"), axis=0), np.sort(b.coords.view("i4,i4,i4"), axis=0))
+    slot = b.index[tuple(a.coords.T)]
+    va, vb = a.bricks, b.bricks[slot]
+    assert np.array_equal(va < 0, vb < 0)
+    blo = a.origin + a.coords * 8 * VOXEL
+    meets = ((blo + 7 * VOXEL >= box[0, 0]) & (blo <= box[0, 1])).all(axis=1)
+    assert meets.any() and (~meets).any()
+    assert np.array_equal(va[meets], vb[meets])
+    near = np.abs(va[~meets]) < 1.5 * VOXEL
+    assert np.array_equal(va[~meets][near], vb[~meets][near])
+    assert (np.abs(vb[~meets]) <= 1.5 * VOXEL + 1e-6).all() and (np.abs(va[~meets]) > 1.6 * VOXEL).any()

@@ -101,3 +101,80 @@ def weld_bits(bits, inv):
                 break
             h = (h + np.uint64(1)) & mask
     return first[:m].copy()
+
+
+@nb.njit(cache=True)
+def weld_values(v, inv):
+    """Weld rows of ``v`` (N, 3) float64 with equal values (-0.0 == 0.0; no NaN).
+
+    ``inv[i]``: welded index of row i, in order of first appearance. Returns the
+    first row of each welded vertex.
+    """
+    n = v.shape[0]
+    size = 1
+    while size < 2 * n:
+        size *= 2
+    mask = np.uint64(size - 1)
+    table = np.full(size, -1, dtype=np.int64)
+    first = np.empty(n, dtype=np.int64)
+    key3 = np.empty(3, dtype=np.float64)
+    m = 0
+    for i in range(n):
+        x = v[i, 0] + 0.0
+        y = v[i, 1] + 0.0
+        z = v[i, 2] + 0.0
+        key3[0] = x
+        key3[1] = y
+        key3[2] = z
+        kb = key3.view(np.uint64)
+        h = _mix(kb[0] ^ _mix(kb[1] ^ _mix(kb[2]))) & mask
+        while True:
+            j = table[h]
+            if j < 0:
+                table[h] = m
+                first[m] = i
+                inv[i] = m
+                m += 1
+                break
+            c = first[j]
+            if v[c, 0] == x and v[c, 1] == y and v[c, 2] == z:
+                inv[i] = j
+                break
+            h = (h + np.uint64(1)) & mask
+    return first[:m].copy()
+
+
+@nb.njit(cache=True)
+def first_of_cycles(f):
+    """Triangles (M, 3) int64 that are the first with their three vertices in
+    the same cyclic order (a duplicate of opposite orientation is another key)."""
+    n = f.shape[0]
+    size = 1
+    while size < 2 * n:
+        size *= 2
+    mask = np.uint64(size - 1)
+    table = np.full(size, -1, dtype=np.int64)
+    keep = np.zeros(n, dtype=np.bool_)
+    cf = np.empty((n, 3), dtype=np.int64)
+    for i in range(n):
+        a = f[i, 0]
+        b = f[i, 1]
+        c = f[i, 2]
+        if b < a and b <= c:
+            a, b, c = b, c, a
+        elif c < a and c < b:
+            a, b, c = c, a, b
+        cf[i, 0] = a
+        cf[i, 1] = b
+        cf[i, 2] = c
+        h = _mix(np.uint64(a) ^ _mix(np.uint64(b) ^ _mix(np.uint64(c)))) & mask
+        while True:
+            j = table[h]
+            if j < 0:
+                table[h] = i
+                keep[i] = True
+                break
+            if cf[j, 0] == a and cf[j, 1] == b and cf[j, 2] == c:
+                break
+            h = (h + np.uint64(1)) & mask
+    return keep

@@ -182,11 +182,11 @@ def clean_triangles(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray
 
 
 def _clean_closed(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`clean_triangles` with sorts of columns instead of ``np.unique(axis=0)``.
+    """:func:`clean_triangles` with hash tables instead of ``np.unique(axis=0)``.
 
-    Same welded vertices (same order: rows sorted lexicographically) and the
-    same kept triangles (same order), several times faster on millions of
-    triangles.
+    The same welded vertices (in order of first use instead of sorted) and the
+    same kept triangles in the same order, so the same triangle soup ``v[f]``;
+    several times faster on millions of triangles.
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces)
@@ -204,33 +204,17 @@ def _clean_closed(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, 
     used = np.zeros(len(v), dtype=bool)
     used[f.ravel()] = True
     used = np.nonzero(used)[0]
-    vs = v[used]
-    order = np.lexsort((vs[:, 2], vs[:, 1], vs[:, 0]))
-    so = vs[order]
-    new = np.ones(len(order), dtype=bool)
-    new[1:] = (so[1:] != so[:-1]).any(axis=1)
-    vu = so[new]
-    inv = np.empty(len(order), dtype=np.int64)
-    inv[order] = np.cumsum(new) - 1
-    del vs, so, new, order
+    inv = np.empty(len(used), dtype=np.int64)
+    first = _ck.weld_values(np.ascontiguousarray(v[used]), inv)
+    vu = v[used[first]]
     remap = np.empty(len(v), dtype=np.int64)
     remap[used] = inv
     f = remap[f]
-    del remap, inv, used
+    del remap, inv, used, first
     keep = np.empty(len(f), dtype=np.bool_)
     _ck.nondegenerate(vu, f, keep)
     f = f[keep]
-    del keep
-    r = np.argmin(f, axis=1)
-    idx = (r[:, None] + np.arange(3)[None, :]) % 3
-    fc = np.take_along_axis(f, idx, axis=1)
-    del r, idx
-    order = np.lexsort((fc[:, 2], fc[:, 1], fc[:, 0]))  # stable: first of a group is the first
-    so = fc[order]
-    new = np.ones(len(order), dtype=bool)
-    new[1:] = (so[1:] != so[:-1]).any(axis=1)
-    first = order[new]
-    return vu, f[np.sort(first)]
+    return vu, f[_ck.first_of_cycles(f)]
 
 
 # --------------------------------------------------------------------------- #
@@ -421,7 +405,9 @@ def build_fabrication_grid(
             f"at voxel {voxel:g} mm; use a coarser --voxel"
         )
     band = band_voxels * voxel
-    tv = np.ascontiguousarray((v[f] - lo) / voxel)
+    tv = v[f]  # (F, 3, 3), in place: no second and third copy of it
+    tv -= lo
+    tv /= voxel
     timings["clean"] = time.perf_counter() - t0
     _report(progress, "clean", 1.0)
 
@@ -554,6 +540,8 @@ def build_fabrication_grid(
                       near, voxel, clsd, _CLASSIFY_EPS, tv, *bins.args())
     del boff, btri, bins, tvd, clsd
     timings["distance"] = time.perf_counter() - t0
+    if n_full < len(coords):
+        log.info("fabrication grid: full band in %d of %d bricks", n_full, len(coords))
     _report(progress, "distance", 1.0)
 
     # ----------------------------------------------------------------- sign
