@@ -389,7 +389,9 @@ def build_fabrication_grid(
     n_in = int(faces.shape[0])
     if len(f) == 0:
         raise InputError("the mesh has no usable (finite, non-degenerate) triangle")
-    vf = v[np.unique(f)]
+    vf = np.zeros(len(v), dtype=bool)
+    vf[f.ravel()] = True  # the used vertices (a mask: np.unique sorts 3 F indices)
+    vf = v[vf]
     vmin = vf.min(axis=0)
     vmax = vf.max(axis=0)
     del vf

@@ -6,7 +6,10 @@ report, with nothing of the carve kept in memory:
 1. the mesh is read (STL or 3MF; vertices welded by position) and
    re-voxelised at the carve's voxel with
    :func:`sdfjoint.fabrication.build_fabrication_grid` (the six-ray winding
-   number of §3.1 keeps a ball inside its socket's cavity a body of its own);
+   number of §3.1 keeps a ball inside its socket's cavity a body of its own;
+   ``closed=True``: no classification of buried faces; distances out to the
+   full band only in the boxes the motion checks read, elsewhere out to 1.5
+   voxels, which leaves every sign, and so the parts, unchanged);
 2. its connected bodies (:func:`sdfjoint.topology.components`) label the
    mesh's surfaces into parts (cavity walls join the body they bound), which
    must be as many as the report expects;
@@ -78,7 +81,7 @@ def _read_binary_stl(p: Path):
 def read_print_mesh(path):
     """The print mesh of an STL or 3MF file (mm), vertices welded by position.
 
-    Binary STL is read directly (numpy; 9.6M triangles in about 9 s), ASCII
+    Binary STL is read directly (numpy and a hash-table weld; 9.7M triangles in about 5 s), ASCII
     STL and 3MF through trimesh.
     """
     import trimesh
