@@ -410,6 +410,8 @@ def build_fabrication_grid(
     tv = v[f]  # (F, 3, 3), in place: no second and third copy of it
     tv -= lo
     tv /= voxel
+    n_clean = int(len(f))
+    del v, f  # the soup tv is all that follows needs
     timings["clean"] = time.perf_counter() - t0
     _report(progress, "clean", 1.0)
 
@@ -422,7 +424,7 @@ def build_fabrication_grid(
         area_vox, proj_sum = float(np.linalg.norm(proj, axis=1).sum()), float(proj.sum())
         del proj
     est_bricks_lo = area_vox / (BRICK * BRICK)
-    crossings_est = float(proj_sum) + 3.0 * len(f)
+    crossings_est = float(proj_sum) + 3.0 * n_clean
     ncols_total = int(shape[1] * shape[2] + shape[2] * shape[0] + shape[0] * shape[1])
     fixed_bytes = n_coarse * (4 + 1 + 1) + (ncols_total + 3) * 8 + crossings_est * 33
     if fixed_bytes + est_bricks_lo * BRICK**3 * 4 > max_bytes:
@@ -437,16 +439,16 @@ def build_fabrication_grid(
         # every triangle bounds the solid: no bins (one bin per axis plane, empty,
         # for the kernels' signature) and no classification, nor a copy of tv
         bins = _Bins(tv[:0], nvox, float(np.max(nvox)) + 1.0)
-        cls = np.full(len(f), 2, dtype=np.int8)
+        cls = np.full(n_clean, 2, dtype=np.int8)
     else:
         bins = _Bins(tv, nvox, _bin_size(tv, nvox))
-        cls = np.empty(len(f), dtype=np.int8)
+        cls = np.empty(n_clean, dtype=np.int8)
         _fk.classify(tv, tv, _CLASSIFY_EPS, *bins.args(), cls)
     # Triangles that cross another piece: split adaptively (4 pieces at a time,
     # only where still mixed) down to ~2 voxels, keeping the pieces that are
     # not buried; on the last mixed pieces the check is per voxel (pass 2).
     if closed:
-        parts, parts_cls, used = [tv], [cls], [np.arange(len(f))]
+        parts, parts_cls, used = [tv], [cls], [None]
         cur = cur_src = tv[:0]
     else:
         parts = [tv[cls == 2]]
@@ -470,7 +472,8 @@ def build_fabrication_grid(
         cur, cur_src = cur[c == 1], cur_src[c == 1]
     tvd = np.ascontiguousarray(np.concatenate(parts)) if len(parts) > 1 else parts[0]
     clsd = np.concatenate(parts_cls) if len(parts_cls) > 1 else parts_cls[0]
-    n_used = int(len(np.unique(np.concatenate(used)))) if len(used) > 1 else len(used[0])
+    n_used = int(len(np.unique(np.concatenate(used)))) if len(used) > 1 \
+        else (n_clean if used[0] is None else len(used[0]))
     del parts, parts_cls, used, cur, cur_src
     kept = np.arange(len(tvd), dtype=np.int64)
     bins_bytes = bins.nbytes + tvd.nbytes
@@ -611,7 +614,7 @@ def build_fabrication_grid(
 
     log.info(
         "fabrication grid: %d bricks, %.1f MB, %d/%d faces used, %d ties, %d specks; %s",
-        grid.n_bricks, grid.nbytes / 1e6, n_used, len(f), n_ties + n_tile_ties, n_specks,
+        grid.n_bricks, grid.nbytes / 1e6, n_used, n_clean, n_ties + n_tile_ties, n_specks,
         ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()),
     )
     return FabricationGrid(
@@ -621,7 +624,7 @@ def build_fabrication_grid(
         seconds=time.perf_counter() - t_start,
         n_faces_used=n_used,
         n_faces_input=n_in,
-        n_faces_clean=int(len(f)),
+        n_faces_clean=int(n_clean),
         estimated_bytes=estimated,
         n_pairs=n_pairs,
         n_crossings=n_cross,
