@@ -208,7 +208,7 @@ def test_manifold_kernels_find_pinched_vertices_and_open_edges():
     tet2 = np.array([[3, 5, 6], [3, 4, 5], [3, 6, 4], [4, 6, 5]])
     for faces, pinched, open_faces in ((tet, 0, 0), (np.vstack([tet, tet2]), 1, 0), (tet[:3], 0, 3)):
         faces = faces.astype(np.int64)
-        off, vf = _fk.vertex_faces(faces, len(v))
+        off, vf = _fk.vertex_faces_csr(faces, len(v))
         bv = np.zeros(len(v), bool)
         bf = np.zeros(len(faces), bool)
         _ak.nonmanifold_vertices(faces, off, vf, bv)

@@ -78,23 +78,3 @@ def nonmanifold_vertices(faces, off, vf, bad):
             g = found
 
 
-@nb.njit(cache=True)
-def vertex_faces(faces, nv):
-    """CSR of the faces around each vertex (``vf`` int32): faces of v are ``vf[off[v]:off[v+1]]``.
-
-    Counted and filled in one pass each, with no int64 copy of the face table.
-    """
-    off = np.zeros(nv + 1, dtype=np.int64)
-    for q in range(faces.shape[0]):
-        for c in range(3):
-            off[faces[q, c] + 1] += 1
-    for v in range(nv):
-        off[v + 1] += off[v]
-    pos = off[:-1].copy()
-    vf = np.empty(off[nv], dtype=np.int32)
-    for q in range(faces.shape[0]):
-        for c in range(3):
-            v = faces[q, c]
-            vf[pos[v]] = q
-            pos[v] += 1
-    return off, vf

@@ -1032,25 +1032,6 @@ def signed_volume(verts, faces):
     return acc / 6.0
 
 
-@nb.njit(cache=True)
-def vertex_faces(faces, nv):
-    """CSR of the faces around each vertex: faces of v are ``vf[off[v]:off[v+1]]``."""
-    off = np.zeros(nv + 1, dtype=np.int64)
-    for q in range(faces.shape[0]):
-        for c in range(3):
-            off[faces[q, c] + 1] += 1
-    for v in range(nv):
-        off[v + 1] += off[v]
-    pos = off[:-1].copy()
-    vf = np.empty(off[nv], dtype=np.int64)
-    for q in range(faces.shape[0]):
-        for c in range(3):
-            v = faces[q, c]
-            vf[pos[v]] = q
-            pos[v] += 1
-    return off, vf
-
-
 @nb.njit(cache=True, inline="always")
 def _has_directed(faces, g, a, b):
     """Does face g traverse the directed edge a -> b?"""
@@ -1137,13 +1118,20 @@ def _fill_vertex_faces(faces, off, vf):
 
 def vertex_faces_csr(faces, nv):
     """CSR of the faces around each vertex (``vf`` int32 where the faces fit): faces of v are
-    ``vf[off[v]:off[v+1]]``; the counts come from numpy's bincount, the fill from numba."""
+    ``vf[off[v]:off[v+1]]``; counted and filled in numba, with no int64 copy of the faces."""
     off = np.zeros(nv + 1, dtype=np.int64)
-    if len(faces):
-        np.cumsum(np.bincount(faces.ravel(), minlength=nv), out=off[1:])
+    _count_vertex_faces(faces, off)
+    np.cumsum(off, out=off)
     vf = np.empty(int(off[nv]), dtype=np.int32 if len(faces) < 2**31 - 1 else np.int64)
     _fill_vertex_faces(faces, off, vf)
     return off, vf
+
+
+@nb.njit(cache=True)
+def _count_vertex_faces(faces, off):
+    for q in range(faces.shape[0]):
+        for c in range(3):
+            off[faces[q, c] + 1] += 1
 
 
 @nb.njit(cache=True, inline="always")

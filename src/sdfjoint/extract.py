@@ -104,7 +104,9 @@ class PrintMesh:
         # not cached: the faces around a range of vertices at a time (a big mesh's whole
         # table would take 12 bytes a face), each directed edge checked at its tail
         nv = len(self.vertices)
-        deg = np.bincount(self.faces.ravel(), minlength=nv)
+        deg = np.zeros(nv + 1, dtype=np.int64)
+        _fk._count_vertex_faces(self.faces, deg)  # no int64 copy of the faces, as bincount makes
+        deg = deg[1:]
         chunks = max(1, -(-3 * len(self.faces) // (1 << 25)))
         step = -(-nv // chunks)
         for v0 in range(0, nv, step):

@@ -174,10 +174,7 @@ def mesh_defects(mesh) -> tuple[np.ndarray, np.ndarray]:
     from . import _fab_kernels as _fk
 
     faces = mesh.faces
-    if len(faces) < 2**31 - 1:  # int32 face ids, counted without an int64 copy of the faces
-        off, vf = _ak.vertex_faces(faces, len(mesh.vertices))
-    else:
-        off, vf = _fk.vertex_faces_csr(faces, len(mesh.vertices))
+    off, vf = _fk.vertex_faces_csr(faces, len(mesh.vertices))
     bad_face = np.zeros(len(faces), dtype=np.bool_)
     _ak.face_edge_defects(faces, off, vf, bad_face)
     bad_vert = np.zeros(len(mesh.vertices), dtype=np.bool_)
