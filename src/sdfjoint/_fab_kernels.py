@@ -1041,30 +1041,6 @@ def _has_directed(faces, g, a, b):
     return False
 
 
-@nb.njit(cache=True, parallel=True)
-def directed_edge_defects(faces, off, vf):
-    """Number of directed edges that are not matched by exactly one reversed
-    edge of another face, or that another face also traverses the same way."""
-    bad = 0
-    for q in nb.prange(faces.shape[0]):
-        for c in range(3):
-            a = faces[q, c]
-            b = faces[q, (c + 1) % 3]
-            n_rev = 0
-            n_same = 0
-            for k in range(off[a], off[a + 1]):
-                g = vf[k]
-                if g == q:
-                    continue
-                if _has_directed(faces, g, b, a):
-                    n_rev += 1
-                if _has_directed(faces, g, a, b):
-                    n_same += 1
-            if n_rev != 1 or n_same != 0:
-                bad += 1
-    return bad
-
-
 @nb.njit(cache=True, inline="always")
 def _find(parent, x):
     while parent[x] != x:

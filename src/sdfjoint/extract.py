@@ -100,7 +100,7 @@ class PrintMesh:
         cache = self.__dict__.get("_vf_cache")
         if cache is not None and cache[0] is self.faces:
             off, vf = cache[1]
-            return int(_fk.directed_edge_defects(self.faces, off, vf)) == 0
+            return int(_fk.star_edge_defects(self.faces, 0, len(self.vertices), off, vf)) == 0
         # not cached: the faces around a range of vertices at a time (a big mesh's whole
         # table would take 12 bytes a face), each directed edge checked at its tail
         nv = len(self.vertices)
