@@ -96,73 +96,6 @@ def _node(index, tile, local, offset, tile_node, i, j, k):
     return offset[s] + lab
 
 
-@nb.njit(cache=True, inline="always")
-def _join_face(index, tile, local, offset, tile_node, parent, s, me_lab_i, me_lab_j, me_lab_k,
-               gi, gj, gk):
-    lab = local[s, me_lab_i, me_lab_j, me_lab_k]
-    if lab < 0:
-        return
-    o = _node(index, tile, local, offset, tile_node, gi, gj, gk)
-    if o >= 0:
-        _union(parent, offset[s] + lab, o)
-
-
-@nb.njit(cache=True)
-def global_union(index, tile, local, offset, tile_node, coords, parent):
-    """Join local components across brick faces and with inside tiles.
-
-    Each brick joins its +x/+y/+z faces to whatever lies beyond (brick or
-    tile); its -x/-y/-z faces only where a tile lies beyond (brick-brick faces
-    are joined from the lower brick), so every face is visited once.
-    """
-    nb0, nb1, nb2 = index.shape
-    for s in range(coords.shape[0]):
-        a = coords[s, 0]
-        b = coords[s, 1]
-        c = coords[s, 2]
-        a0 = a * B
-        b0 = b * B
-        c0 = c * B
-        for axis in range(3):
-            for side in range(2):
-                na = a + (1 if (axis == 0 and side == 1) else (-1 if (axis == 0 and side == 0) else 0))
-                nbb = b + (1 if (axis == 1 and side == 1) else (-1 if (axis == 1 and side == 0) else 0))
-                nc = c + (1 if (axis == 2 and side == 1) else (-1 if (axis == 2 and side == 0) else 0))
-                if na < 0 or nbb < 0 or nc < 0 or na >= nb0 or nbb >= nb1 or nc >= nb2:
-                    continue
-                if index[na, nbb, nc] < 0:
-                    if tile_node[na, nbb, nc] < 0:
-                        continue  # outside tile beyond this face
-                elif side == 0:
-                    continue  # brick beyond a lower face: joined from that brick
-                fixed = B - 1 if side == 1 else 0
-                step = 1 if side == 1 else -1
-                for u in range(B):
-                    for v in range(B):
-                        if axis == 0:
-                            _join_face(index, tile, local, offset, tile_node, parent, s, fixed, u, v,
-                                       a0 + fixed + step, b0 + u, c0 + v)
-                        elif axis == 1:
-                            _join_face(index, tile, local, offset, tile_node, parent, s, u, fixed, v,
-                                       a0 + u, b0 + fixed + step, c0 + v)
-                        else:
-                            _join_face(index, tile, local, offset, tile_node, parent, s, u, v, fixed,
-                                       a0 + u, b0 + v, c0 + fixed + step)
-    # inside tiles with inside tiles
-    for a in range(nb0):
-        for b in range(nb1):
-            for c in range(nb2):
-                t = tile_node[a, b, c]
-                if t < 0:
-                    continue
-                if a + 1 < nb0 and tile_node[a + 1, b, c] >= 0:
-                    _union(parent, t, tile_node[a + 1, b, c])
-                if b + 1 < nb1 and tile_node[a, b + 1, c] >= 0:
-                    _union(parent, t, tile_node[a, b + 1, c])
-                if c + 1 < nb2 and tile_node[a, b, c + 1] >= 0:
-                    _union(parent, t, tile_node[a, b, c + 1])
-
-
 @nb.njit(cache=True)
 def roots(parent, out):
     for x in range(parent.shape[0]):
@@ -308,8 +241,9 @@ def union_pairs_and_tiles(pairs, tile_node, parent):
 
 
 def global_union_parallel(index, tile, local, offset, tile_node, coords, parent):
-    """:func:`global_union`, with the brick faces scanned in parallel (pairs of nodes to
-    join, repeats dropped) and only the unions themselves serial."""
+    """Join the brick-local labels into bodies: across every brick face (scanned in
+    parallel as pairs of nodes to join, repeats dropped) and between neighbouring inside
+    tiles; only the unions themselves are serial."""
     counts = np.zeros(len(coords), dtype=np.int64)
     if len(coords):
         face_pair_counts(index, tile, local, offset, tile_node, coords, counts)
