@@ -988,36 +988,6 @@ def resolve_tile_ties(index, tile, cells, tie, tie_next):
 # print mesh clean-up (extract)
 # --------------------------------------------------------------------------- #
 @nb.njit(cache=True, parallel=True)
-def face_ok_and_hash(verts, faces, ok, h):
-    """Per face: ``ok`` unless two corners coincide or its area is exactly 0;
-    ``h`` a 64-bit hash of its sorted vertex indices (duplicate candidates)."""
-    for q in nb.prange(faces.shape[0]):
-        a = faces[q, 0]
-        b = faces[q, 1]
-        c = faces[q, 2]
-        good = a != b and b != c and c != a
-        if good:
-            e1x = verts[b, 0] - verts[a, 0]
-            e1y = verts[b, 1] - verts[a, 1]
-            e1z = verts[b, 2] - verts[a, 2]
-            e2x = verts[c, 0] - verts[a, 0]
-            e2y = verts[c, 1] - verts[a, 1]
-            e2z = verts[c, 2] - verts[a, 2]
-            nx = e1y * e2z - e1z * e2y
-            ny = e1z * e2x - e1x * e2z
-            nz = e1x * e2y - e1y * e2x
-            good = nx != 0.0 or ny != 0.0 or nz != 0.0
-        ok[q] = good
-        lo = min(a, min(b, c))
-        hi = max(a, max(b, c))
-        mid = a + b + c - lo - hi
-        x = np.uint64(lo) * np.uint64(0x9E3779B97F4A7C15)
-        x ^= np.uint64(mid) * np.uint64(0xC2B2AE3D27D4EB4F) + (x >> np.uint64(29))
-        x ^= np.uint64(hi) * np.uint64(0x165667B19E3779F9) + (x >> np.uint64(31))
-        h[q] = x
-
-
-@nb.njit(cache=True, parallel=True)
 def signed_volume(verts, faces):
     """Sum over faces of det(v0, v1, v2) / 6 (divergence theorem)."""
     acc = 0.0
