@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from sdfjoint.carve import JointHull, carve, joints_collide
+from sdfjoint.carve import JointHull, carve, carve_in_place, joints_collide, outside_input, uncarve
 from sdfjoint.grid import SparseGrid
 from sdfjoint.joints import optimize_ball_socket
 from sdfjoint.locate import JointLocation
@@ -61,6 +61,41 @@ def test_two_joints_make_three_parts(cylinder):
     grid, _ = cylinder
     out = carve(grid, [hull_at(grid, 6.0), hull_at(grid, 18.0)])
     assert solid_labels(out)[1] == 3
+
+
+def test_carve_in_place_matches_the_copy_and_undoes_exactly(cylinder):
+    grid, _ = cylinder
+    hulls = [hull_at(grid, 6.0), hull_at(grid, 18.0)]
+    before = grid.dense((0, 0, 0), grid.shape)
+    ref = carve(grid, hulls)
+    work = grid.copy()
+    k0 = work.n_bricks
+    undo = carve_in_place(work, hulls)
+    assert len(undo.coords) and not undo.existed.all()  # the hulls reach into inside tiles too
+    assert np.array_equal(work.dense((0, 0, 0), work.shape), ref.dense((0, 0, 0), ref.shape))
+    # how far the print sticks out of the input: the full comparison against the
+    # input grid and the one rebuilt from the undo record agree
+    full = work.max_of_at_surface(grid)
+    assert outside_input(work, undo) == pytest.approx(max(full, 0.0), abs=1e-6)
+    assert full < VOX
+    uncarve(work, undo)
+    assert np.array_equal(work.dense((0, 0, 0), work.shape), before)
+    assert work.n_bricks <= k0  # the carve's new bricks became tiles again
+    assert np.array_equal(work.tile[work.index < 0], grid.tile[work.index < 0])
+
+
+def test_new_bricks_take_spare_slots_without_moving_the_pool():
+    g = SparseGrid.empty(np.zeros(3), np.full(3, 10.0), 0.5, 1.0)
+    g.activate(np.array([[0, 0, 0]]))
+    g.reserve(10)
+    ptr = g.bricks.ctypes.data
+    g.bricks[0] = -0.25
+    slots = g.activate(np.array([[1, 0, 0], [0, 1, 0], [0, 0, 0]]))
+    assert g.bricks.ctypes.data == ptr and g.n_bricks == 3
+    assert slots.tolist()[2] == 0 and (g.bricks[0] == np.float32(-0.25)).all()
+    assert (g.bricks[slots[:2]] == np.float32(1.0)).all()  # filled from their (outside) tiles
+    g.activate(np.argwhere(g.index < 0)[:20])  # beyond the spare slots: the pool grows
+    assert g.n_bricks == 23 and (g.bricks[0] == np.float32(-0.25)).all()
 
 
 def test_collisions_between_close_joints(cylinder):

@@ -69,16 +69,18 @@ def fill_dense(index, tile, bricks, band, lo, out):
 
 
 @nb.njit(cache=True, parallel=True)
-def max_at_crossings(index, tile, bricks, band, coords, f_index, f_tile, f_bricks, f_band,
+def max_at_crossings(index, tile, bricks, band, coords, slots, f_index, f_tile, f_bricks, f_band,
                      origin_shift, out):
     """Largest value of grid F at the zero crossings of grid G along lattice edges.
 
     The crossings are where marching cubes puts its vertices (linear
     interpolation along each edge whose ends differ in sign); G's arrays come
     first, F's second (same voxel size; F's voxel (i, j, k) is G's voxel
-    (i, j, k) + origin_shift). ``out[s]`` receives the maximum over brick s.
+    (i, j, k) + origin_shift). ``out[q]`` receives the maximum over G's brick
+    ``slots[q]``.
     """
-    for s in nb.prange(coords.shape[0]):
+    for q in nb.prange(slots.shape[0]):
+        s = slots[q]
         best = -np.inf
         a0 = coords[s, 0] * B
         b0 = coords[s, 1] * B
@@ -115,7 +117,7 @@ def max_at_crossings(index, tile, bricks, band, coords, f_index, f_tile, f_brick
                         fv = f0 + t * (f1 - f0)
                         if fv > best:
                             best = fv
-        out[s] = best
+        out[q] = best
 
 
 @nb.njit(cache=True, parallel=True)

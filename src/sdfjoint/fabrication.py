@@ -535,7 +535,7 @@ def build_fabrication_grid(
     # --------------------------------------------------------------- pass 2
     _report(progress, "distance", 0.0)
     t0 = time.perf_counter()
-    grid.bricks = np.empty((len(coords), BRICK, BRICK, BRICK), dtype=np.float32)
+    grid.new_bricks(len(coords))  # spare slots for the carve's new bricks (untouched: free)
     if n_full:
         _fk.rasterise(grid.bricks[:n_full], grid.coords[:n_full], boff[:n_full + 1], btri, tvd,
                       band_voxels, voxel, clsd, _CLASSIFY_EPS, tv, *bins.args())

@@ -16,7 +16,7 @@ Conventions (everywhere in sdfjoint):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -46,6 +46,10 @@ class SparseGrid:
         Values of the allocated bricks.
     coords : (K, 3) int32 ndarray
         Brick coordinates of each slot.
+
+    ``bricks`` may be the first K slots of a larger, mostly untouched buffer
+    (:meth:`reserve`): new bricks then take the spare slots instead of copying
+    the pool (the untouched pages of ``np.empty`` cost no memory).
     """
 
     voxel: float
@@ -55,6 +59,7 @@ class SparseGrid:
     tile: np.ndarray
     bricks: np.ndarray
     coords: np.ndarray
+    _buf: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -124,6 +129,37 @@ class SparseGrid:
         return self.origin + self.voxel * (self.coords.astype(np.float64) * BRICK)
 
     # ------------------------------------------------------------ allocation
+    def _spare(self) -> int:
+        """Slots free after ``bricks`` in its buffer (0 unless ``bricks`` is its prefix)."""
+        b = self._buf
+        if b is None:
+            return 0
+        if self.n_bricks and (self.bricks.ctypes.data != b.ctypes.data
+                              or not self.bricks.flags.c_contiguous):
+            return 0
+        return len(b) - self.n_bricks
+
+    def reserve(self, extra: int) -> None:
+        """Make room for ``extra`` more bricks without a copy per later allocation.
+
+        Grows the buffer by at least a quarter when it must grow (one copy of
+        the pool), so repeated allocations cost amortised O(1) each.
+        """
+        K = self.n_bricks
+        if self._spare() >= extra:
+            return
+        cap = max(K + int(extra), int(1.25 * K) + 64)
+        buf = np.empty((cap,) + (BRICK, BRICK, BRICK), dtype=np.float32)
+        buf[:K] = self.bricks
+        self._buf = buf
+        self.bricks = buf[:K]
+
+    def new_bricks(self, n: int) -> np.ndarray:
+        """An uninitialised pool of ``n`` bricks with a quarter spare, ``bricks`` set to it."""
+        self._buf = np.empty((int(1.25 * n) + 64, BRICK, BRICK, BRICK), dtype=np.float32)
+        self.bricks = self._buf[:n]
+        return self.bricks
+
     def activate(self, brick_coords: np.ndarray) -> np.ndarray:
         """Allocate bricks at the given coarse coordinates (those not yet allocated).
 
@@ -141,8 +177,9 @@ class SparseGrid:
         if len(new):
             k0 = self.n_bricks
             fill = (self.tile[new[:, 0], new[:, 1], new[:, 2]].astype(np.float32) * np.float32(self.band))
-            added = np.broadcast_to(fill[:, None, None, None], (len(new), BRICK, BRICK, BRICK))
-            self.bricks = np.concatenate([self.bricks, added.astype(np.float32)], axis=0)
+            self.reserve(len(new))
+            self.bricks = self._buf[:k0 + len(new)]
+            self.bricks[k0:] = fill[:, None, None, None]
             self.coords = np.concatenate([self.coords, new.astype(np.int32)], axis=0)
             self.index[new[:, 0], new[:, 1], new[:, 2]] = np.arange(k0, k0 + len(new), dtype=np.int32)
         return self.index[bc[:, 0], bc[:, 1], bc[:, 2]].astype(np.int64)
@@ -216,24 +253,28 @@ class SparseGrid:
                       np.asarray(lo, dtype=np.int64), out)
         return out
 
-    def max_of_at_surface(self, other: "SparseGrid") -> float:
+    def max_of_at_surface(self, other: "SparseGrid", slots: np.ndarray | None = None) -> float:
         """Largest value of ``other`` on this grid's zero level set (at its edge crossings).
 
         With ``other`` the fabrication grid F and ``self`` the carved grid, this
         says how far the print's surface sticks out of the input (mm): the
         vertices marching cubes will place are exactly these crossings.
+        ``slots``: only the crossings of these bricks (and their edges into
+        neighbouring tiles); None: all bricks.
         """
         if self.voxel != other.voxel:
             raise ValueError(f"grids differ in voxel size ({self.voxel} vs {other.voxel} mm); resample first")
         shift = np.round((self.origin - other.origin) / self.voxel).astype(np.int64)
         if not np.allclose(other.origin + shift * self.voxel, self.origin):
             raise ValueError("grids are not on the same lattice; resample first")
-        if self.n_bricks == 0:
+        slots = (np.arange(self.n_bricks, dtype=np.int64) if slots is None
+                 else np.asarray(slots, dtype=np.int64))
+        if len(slots) == 0:
             return float("-inf")
-        out = np.empty(self.n_bricks)
+        out = np.empty(len(slots))
         _k.max_at_crossings(self.index, self.tile, self.bricks, np.float32(self.band),
-                            self.coords.astype(np.int64), other.index, other.tile, other.bricks,
-                            np.float32(other.band), shift, out)
+                            self.coords.astype(np.int64), slots, other.index, other.tile,
+                            other.bricks, np.float32(other.band), shift, out)
         return float(out.max())
 
     def world_to_voxel(self, points: np.ndarray) -> np.ndarray:

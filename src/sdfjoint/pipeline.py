@@ -159,7 +159,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     with ``keep_grid`` also the carved grid (otherwise its bricks are freed once
     meshed). Nothing is written to disk here.
     """
-    from .carve import JointHull, ZoneError, carve
+    from .carve import JointHull, ZoneError, carve_in_place, outside_input as carve_outside, uncarve
     from .extract import extract_mesh
     from .fabrication import build_fabrication_grid
     from .joints import design_joint
@@ -243,9 +243,18 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
             else:
                 accepted.append(h)
         accepted.sort(key=lambda h: -h.joint.min_area)
+    # the carve works on the fabrication grid itself (no copy of its pool): what it
+    # needs of the input later is the undo record and the bodies' labels
+    fab_grid_report = {"bricks": grid.n_bricks, "dense_equivalent_mb": round(grid.dense_nbytes() / 2**20, 2),
+                       "lattice": list(grid.shape), "fabrication_memory_mb": round(grid.nbytes / 2**20, 2)}
+    fab_comp = fab_comp.detached()
+    undo = None
     for _round in range(len(accepted) + 1):
         with timer.stage("carve"):
-            carved = carve(grid, accepted)
+            if undo is not None:
+                uncarve(grid, undo)
+            undo = carve_in_place(grid, accepted)
+            carved = grid
             carved_parts = components(carved)
             ok_mask = separated_joints(carved_parts, accepted)
         if all(ok_mask):
@@ -271,10 +280,8 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     del fab_comp
     # how far the print's surface gets out of the input, measured where marching
     # cubes will put its vertices; then the fabrication grid is no longer needed
-    outside_input = carved.max_of_at_surface(grid)
-    fab_grid_report = {"bricks": grid.n_bricks, "dense_equivalent_mb": round(grid.dense_nbytes() / 2**20, 2),
-                       "lattice": list(grid.shape), "fabrication_memory_mb": round(grid.nbytes / 2**20, 2)}
-    del grid, fab, changed  # (changed: the same fabrication grid, or the one floating pieces changed)
+    outside_input = carve_outside(carved, undo)
+    del grid, fab, changed, undo  # (changed: the same fabrication grid, or the one floating pieces changed)
     # range sweep and capture need the carved grid's values (audit.py); they run before
     # meshing so that their dense blocks never share memory with the print mesh
     with timer.stage("motion"):
@@ -286,6 +293,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     report_grid = {"bricks_carved": carved.n_bricks, "memory_mb": round(carved.nbytes / 2**20, 2)}
     if not keep_grid:  # part lookups below need the carved grid's index, not its values
         carved.bricks = np.empty((0,) + carved.bricks.shape[1:], dtype=np.float32)  # not a view: frees them
+        carved._buf = None
     with timer.stage("verify"):
         face_part, part_fab, n_shells = split_parts(out, carved_parts, fab_of_body)
         # gaps (overall and per pair) and edge/vertex defects, measured once for both reports

@@ -36,6 +36,14 @@ class Components:
     count: int
     voxels: np.ndarray
 
+    def detached(self) -> "Components":
+        """The same labels on a snapshot of the grid's layout (no values): the grid may change after."""
+        g = self.grid
+        snap = SparseGrid(g.voxel, g.origin.copy(), g.band, g.index.copy(), g.tile.copy(),
+                          np.zeros((0,) + g.bricks.shape[1:], dtype=g.bricks.dtype), g.coords.copy())
+        return Components(snap, self.local, self.offset, self.tile_node, self.node_body, self.count,
+                          self.voxels)
+
     def body_of_surface_points(self, points: np.ndarray) -> np.ndarray:
         """Body of the inside corners of the voxel cell holding each point (mesh vertices), -1 if none."""
         g = self.grid
