@@ -293,38 +293,118 @@ def _brick_range(grid: SparseGrid, lo: np.ndarray, hi: np.ndarray):
     return a, b
 
 
-def carve(grid: SparseGrid, hulls: list[JointHull]) -> SparseGrid:
-    """Carve every hull out of a copy of ``grid``: F ← max(F, −H) (§5.3).
+@dataclass
+class CarveUndo:
+    """What :func:`carve_in_place` changed: enough to restore the grid, or to compare with it.
+
+    ``coords`` are the bricks the hulls touched (brick coordinates); those that
+    were bricks before (``existed``) had the values ``saved`` (in the order of
+    ``coords[existed]``), the others were tiles; ``tile`` is the tile signs
+    before the carve. Every other brick of the grid still holds the input's values.
+    """
+
+    coords: np.ndarray
+    existed: np.ndarray
+    saved: np.ndarray
+    tile: np.ndarray
+
+
+def _hull_bricks(grid: SparseGrid, hull: JointHull) -> tuple[np.ndarray, np.ndarray]:
+    """The hull's parameter row and the bricks its surface crosses or that lie inside it."""
+    half_diag = 0.5 * math.sqrt(3.0) * BRICK * grid.voxel
+    prm = hull.params()
+    a, b = _brick_range(grid, *hull.aabb(margin=grid.band + grid.voxel))
+    ii, jj, kk = np.meshgrid(*(np.arange(a[t], b[t] + 1) for t in range(3)), indexing="ij")
+    bc = np.stack([ii.ravel(), jj.ravel(), kk.ravel()], axis=1)
+    centres = grid.origin + grid.voxel * (bc * BRICK + 0.5 * (BRICK - 1))
+    hv = np.empty(len(bc))
+    _k.hull_sdf_points(prm, hull.zone.sdf, np.ascontiguousarray(centres), hv)
+    slot = grid.index[bc[:, 0], bc[:, 1], bc[:, 2]]
+    tile = grid.tile[bc[:, 0], bc[:, 1], bc[:, 2]]
+    # bricks the hull's surface crosses or that lie inside it; outside tiles stay outside
+    sel = (hv <= grid.band + half_diag) & ~((slot < 0) & (tile > 0))
+    return prm, bc[sel]
+
+
+def carve_in_place(grid: SparseGrid, hulls: list[JointHull]) -> CarveUndo:
+    """Carve every hull out of ``grid`` itself: F ← max(F, −H) (§5.3); returns the undo record.
 
     The bricks that any hull's surface crosses, or that lie inside a hull, are
-    allocated once (from their tiles), every hull's kernel runs on its bricks,
-    and bricks left uniform at ±band become tiles again.
+    saved, allocated once (from their tiles, in the grid's spare slots: no copy
+    of the pool), every hull's kernel runs on its bricks, and bricks left
+    uniform at ±band become tiles again.
     """
-    half_diag = 0.5 * math.sqrt(3.0) * BRICK * grid.voxel
-    work = []
-    for hull in hulls:
-        prm = hull.params()
-        a, b = _brick_range(grid, *hull.aabb(margin=grid.band + grid.voxel))
-        ii, jj, kk = np.meshgrid(*(np.arange(a[t], b[t] + 1) for t in range(3)), indexing="ij")
-        bc = np.stack([ii.ravel(), jj.ravel(), kk.ravel()], axis=1)
-        centres = grid.origin + grid.voxel * (bc * BRICK + 0.5 * (BRICK - 1))
-        hv = np.empty(len(bc))
-        _k.hull_sdf_points(prm, hull.zone.sdf, np.ascontiguousarray(centres), hv)
-        slot = grid.index[bc[:, 0], bc[:, 1], bc[:, 2]]
-        tile = grid.tile[bc[:, 0], bc[:, 1], bc[:, 2]]
-        # bricks the hull's surface crosses or that lie inside it; outside tiles stay outside
-        sel = (hv <= grid.band + half_diag) & ~((slot < 0) & (tile > 0))
-        work.append((hull, prm, bc[sel]))
-    out = grid.copy_with(np.concatenate([w[2] for w in work]) if work else np.zeros((0, 3)))
-    for hull, prm, wb in work:
+    work = [_hull_bricks(grid, h) for h in hulls]
+    allc = (np.unique(np.concatenate([w[1] for w in work]), axis=0) if work
+            else np.zeros((0, 3), dtype=np.int64))
+    slot0 = grid.index[allc[:, 0], allc[:, 1], allc[:, 2]]
+    existed = slot0 >= 0
+    undo = CarveUndo(allc, existed, grid.bricks[slot0[existed]], grid.tile.copy())
+    grid.activate(allc)
+    for hull, (prm, wb) in zip(hulls, work):
         if not len(wb):
             continue
-        slots = out.index[wb[:, 0], wb[:, 1], wb[:, 2]].astype(np.int64)
-        lo_world = out.origin + out.voxel * (wb * BRICK).astype(np.float64)
-        _k.carve_bricks(out.bricks, slots, np.ascontiguousarray(lo_world),
-                        out.voxel, np.float32(out.band), prm, hull.zone.sdf)
-    out.compact()
+        slots = grid.index[wb[:, 0], wb[:, 1], wb[:, 2]].astype(np.int64)
+        lo_world = grid.origin + grid.voxel * (wb * BRICK).astype(np.float64)
+        _k.carve_bricks(grid.bricks, slots, np.ascontiguousarray(lo_world),
+                        grid.voxel, np.float32(grid.band), prm, hull.zone.sdf)
+    grid.compact()
+    return undo
+
+
+def uncarve(grid: SparseGrid, undo: CarveUndo) -> None:
+    """Put back what :func:`carve_in_place` changed (the grid reads as before it)."""
+    c = undo.coords
+    if not len(c):
+        return
+    slots = grid.activate(c)
+    grid.bricks[slots[undo.existed]] = undo.saved
+    grid.tile[...] = undo.tile
+    t = ~undo.existed
+    grid.bricks[slots[t]] = (undo.tile[c[t, 0], c[t, 1], c[t, 2]].astype(np.float32)
+                             * np.float32(grid.band))[:, None, None, None]
+    grid.compact()
+
+
+def carve(grid: SparseGrid, hulls: list[JointHull]) -> SparseGrid:
+    """Carve every hull out of a copy of ``grid`` (:func:`carve_in_place` on the copy)."""
+    out = grid.copy()
+    carve_in_place(out, hulls)
     return out
+
+
+def outside_input(carved: SparseGrid, undo: CarveUndo) -> float:
+    """How far the carved surface sticks out of the input (mm; <= 0: not at all).
+
+    :meth:`SparseGrid.max_of_at_surface` against the input as it was, but only
+    around the bricks the carve touched: every other brick still holds the
+    input's own values, so its crossings lie on the input's surface (F = 0).
+    The input there is rebuilt from ``undo`` and the untouched neighbours.
+    """
+    if not len(undo.coords):
+        return 0.0
+    from scipy import ndimage as _nd
+
+    touched = np.zeros(carved.index.shape, dtype=bool)
+    c = undo.coords
+    touched[c[:, 0], c[:, 1], c[:, 2]] = True
+    ring1 = _nd.binary_dilation(touched, structure=np.ones((3, 3, 3), bool))
+    ring2 = _nd.binary_dilation(ring1, structure=np.ones((3, 3, 3), bool))
+    # the input on ring2: saved values where it was a brick, its tile where it was
+    # one, the carved grid's (unchanged) values elsewhere
+    before = SparseGrid(carved.voxel, carved.origin.copy(), carved.band,
+                        np.full(carved.index.shape, -1, dtype=np.int32), undo.tile,
+                        np.zeros((0, BRICK, BRICK, BRICK), np.float32), np.zeros((0, 3), np.int32))
+    keep_c = np.argwhere(ring2 & ~touched & (carved.index >= 0))
+    saved_c = c[undo.existed]
+    allc = np.concatenate([saved_c, keep_c]).astype(np.int32)
+    before.coords = allc
+    before.bricks = np.concatenate(
+        [undo.saved, carved.bricks[carved.index[keep_c[:, 0], keep_c[:, 1], keep_c[:, 2]]]])
+    before.index[allc[:, 0], allc[:, 1], allc[:, 2]] = np.arange(len(allc), dtype=np.int32)
+    cc = carved.coords
+    slots = np.flatnonzero(ring1[cc[:, 0], cc[:, 1], cc[:, 2]])
+    return max(0.0, carved.max_of_at_surface(before, slots))
 
 
 def overlap_box(a: JointHull, b: JointHull, inflate: float) -> tuple[np.ndarray, np.ndarray] | None:
