@@ -2,7 +2,9 @@
 
 For each model and voxel size, in a fresh subprocess (so peak memory is per run):
 
-* ``sdfjoint``: seconds per stage of ``run_carve`` and the process's peak RSS;
+* ``sdfjoint``: seconds per stage of ``run_carve`` and the process's peak RSS (the
+  libraries are imported before the clock starts, as the floor's pyopenvdb is, and
+  their import time is reported apart as ``imports_s``);
 * the floor: pyopenvdb ``createLevelSetFromPolygons`` (3-voxel half width) plus
   ``convertToPolygons`` on the same mesh (after loading and welding) at the
   same voxel size.
@@ -33,6 +35,13 @@ def clearance_for(voxel: float) -> float:
     return 0.3 if voxel <= 0.15 else round(2.4 * voxel, 3)
 
 
+#: every module run_carve imports on its way (timed apart, as the floor's import of pyopenvdb is)
+STAGE_MODULES = ("sdfjoint.load", "sdfjoint.segment", "sdfjoint.fabrication", "sdfjoint.floating",
+                 "sdfjoint.topology", "sdfjoint.scale_axis", "sdfjoint.locate", "sdfjoint.joints",
+                 "sdfjoint.hinge", "sdfjoint.carve", "sdfjoint.collisions", "sdfjoint.motion",
+                 "sdfjoint.audit", "sdfjoint.extract", "sdfjoint.verify", "sdfjoint._meshquery")
+
+
 def _peak_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
@@ -60,15 +69,24 @@ def one(model: str, voxel: float, height: float, what: str) -> dict:
         return {"what": what, "seconds": {"level set": t_ls, "polygons": t_mesh,
                                           "total": t_ls + t_mesh},
                 "active_voxels": int(g.activeVoxelCount()), "peak_mb": _peak_mb()}
+    t = time.perf_counter()
+    import importlib
+
     from sdfjoint.pipeline import CarveSettings, PrinterSettings, run_carve
 
+    # the libraries the stages import lazily (numpy, scipy, numba, ...), imported
+    # before the clock starts as the floor's pyopenvdb is; numba's loading of its
+    # cached kernels happens at their first call and is timed
+    for mod in STAGE_MODULES:
+        importlib.import_module(mod)
+    t_import = time.perf_counter() - t
     t = time.perf_counter()
     res = run_carve(model, CarveSettings(height=height, voxel=voxel,
                                          printer=PrinterSettings(clearance=clearance_for(voxel))))
     total = time.perf_counter() - t
     sec = dict(res.report["seconds"])
     sec["total"] = total
-    return {"what": what, "seconds": sec, "peak_mb": _peak_mb(),
+    return {"what": what, "seconds": sec, "imports_s": round(t_import, 3), "peak_mb": _peak_mb(),
             "bricks": res.report["grid"]["bricks_carved"], "parts": res.report["output"]["parts"],
             "joints": res.report["output"]["accepted_joints"], "clearance": clearance_for(voxel),
             "checks_ok": bool(res.report["output"]["parts_match"] and res.report["output"]["gap_ok"]
