@@ -69,6 +69,7 @@ def test_single_body_has_no_pieces():
     for mode in ("keep", "drop", "attach"):
         out, pieces = handle_floating(g, mode=mode, strut_radius=1.0)
         assert pieces == []
+        assert out is g  # nothing to change: no copy of the pool
         assert components(out).count == 1
 
 

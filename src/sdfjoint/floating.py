@@ -269,8 +269,9 @@ def handle_floating(grid: SparseGrid, *, mode: str = "keep", strut_radius: float
     Returns
     -------
     (grid, pieces)
-        The resulting grid (``grid`` itself for ``"keep"``, otherwise a new
-        grid) and one :class:`FloatingPiece` per piece, by body index.
+        The resulting grid (``grid`` itself for ``"keep"`` or when there is
+        no floating piece, otherwise a new grid) and one
+        :class:`FloatingPiece` per piece, by body index.
     """
     if mode not in MODES:
         raise SettingsError(f"floating pieces: mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -280,8 +281,8 @@ def handle_floating(grid: SparseGrid, *, mode: str = "keep", strut_radius: float
         raise SettingsError(f"floating pieces: max gap must be >= 0 mm, got {max_gap}")
     if comps is None:
         comps = components(grid)
-    if comps.count <= 1:
-        return (grid if mode == "keep" else grid.copy()), []
+    if comps.count <= 1:  # nothing floats: no copy of the pool, no relabelling by the caller
+        return grid, []
 
     P, V, Bd = _surface_voxels(grid, comps)
     order = np.argsort(Bd, kind="stable")
