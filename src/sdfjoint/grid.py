@@ -154,9 +154,13 @@ class SparseGrid:
         self._buf = buf
         self.bricks = buf[:K]
 
-    def new_bricks(self, n: int) -> np.ndarray:
-        """An uninitialised pool of ``n`` bricks with a quarter spare, ``bricks`` set to it."""
-        self._buf = np.empty((int(1.25 * n) + 64, BRICK, BRICK, BRICK), dtype=np.float32)
+    def new_bricks(self, n: int, spare: float = 0.5) -> np.ndarray:
+        """An uninitialised pool of ``n`` bricks and ``spare * n`` free slots; ``bricks`` set to it.
+
+        (The carve of a joint-rich character allocates about 30 % more bricks
+        than its fabrication grid has; free slots cost address space only.)
+        """
+        self._buf = np.empty((int((1.0 + spare) * n) + 64, BRICK, BRICK, BRICK), dtype=np.float32)
         self.bricks = self._buf[:n]
         return self.bricks
 
