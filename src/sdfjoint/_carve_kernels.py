@@ -102,13 +102,37 @@ def hull_sdf_point(prm, zone, x, y, z):
 
     The type's own hull H, then the friction bumps (generic, :func:`bumps_sdf`).
     """
-    if prm[TYPE] == TYPE_HINGE:
-        hs = _hk.hinge_hull_sdf_point(prm, zone, x, y, z)
-    else:
-        hs = ball_hull_sdf_point(prm, zone, x, y, z)
+    hs = type_hull_sdf_point(prm, zone, x, y, z)
     if prm[NBUMP] > 0.5:
         hs = bumps_sdf(prm, hs, x, y, z)
     return hs
+
+
+@nb.njit(cache=True, inline="always")
+def type_hull_sdf_point(prm, zone, x, y, z):
+    """The joint type's own hull H (no friction bumps), negative inside."""
+    if prm[TYPE] == TYPE_HINGE:
+        return _hk.hinge_hull_sdf_point(prm, zone, x, y, z)
+    return ball_hull_sdf_point(prm, zone, x, y, z)
+
+
+@nb.njit(cache=True, inline="always")
+def bumps_reach(prm, x, y, z, margin):
+    """True when some friction bump's dimple comes within ``margin`` of (x, y, z).
+
+    Farther than that from every dimple B(b_i, r_b + d), :func:`bumps_sdf`
+    changes the hull only where it is beyond ±margin anyway (its dimple and
+    bump terms then both exceed margin), so a value clamped to the band
+    ``margin`` is the same without them.
+    """
+    reach = prm[RBUMP] + prm[D] + margin
+    for i in range(int(prm[NBUMP] + 0.5)):
+        ex = x - prm[BUMP0 + 3 * i]
+        ey = y - prm[BUMP0 + 3 * i + 1]
+        ez = z - prm[BUMP0 + 3 * i + 2]
+        if ex * ex + ey * ey + ez * ez <= reach * reach:
+            return True
+    return False
 
 
 @nb.njit(cache=True, inline="always")
@@ -303,16 +327,28 @@ def joint_volume_sdf_points(prm, zone, pts, out):
 
 @nb.njit(cache=True, parallel=True)
 def carve_bricks(bricks, slots, lo_world, voxel, band, prm, zone):
-    """bricks[s] = max(bricks[s], -hull) voxel by voxel, clamped to [-band, band]."""
+    """bricks[s] = max(bricks[s], -hull) voxel by voxel, clamped to [-band, band].
+
+    Bricks farther than the band from every friction bump's dimple skip the
+    bumps (:func:`bumps_reach`: the clamped result is the same).
+    """
+    half_diag = 0.5 * math.sqrt(3.0) * (B - 1) * voxel
     for q in nb.prange(slots.shape[0]):
         s = slots[q]
+        cx = lo_world[q, 0] + 0.5 * (B - 1) * voxel
+        cy = lo_world[q, 1] + 0.5 * (B - 1) * voxel
+        cz = lo_world[q, 2] + 0.5 * (B - 1) * voxel
+        with_bumps = prm[NBUMP] > 0.5 and bumps_reach(prm, cx, cy, cz, band + half_diag)
         for i in range(B):
             x = lo_world[q, 0] + i * voxel
             for j in range(B):
                 y = lo_world[q, 1] + j * voxel
                 for k in range(B):
                     zc = lo_world[q, 2] + k * voxel
-                    v = -hull_sdf_point(prm, zone, x, y, zc)
+                    if with_bumps:
+                        v = -hull_sdf_point(prm, zone, x, y, zc)
+                    else:
+                        v = -type_hull_sdf_point(prm, zone, x, y, zc)
                     if v > band:
                         v = band
                     if v > bricks[s, i, j, k]:
