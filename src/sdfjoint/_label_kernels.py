@@ -41,12 +41,30 @@ def _union(parent, a, b):
 
 @nb.njit(cache=True, parallel=True)
 def local_labels(bricks, level, out, counts):
-    """out[s] = local component (0..n-1) of each inside voxel of brick s, -1 outside."""
+    """out[s] = local component (0..n-1) of each inside voxel of brick s, -1 outside.
+
+    Bricks wholly inside or wholly outside (about half of a fabrication grid's)
+    are one component or none, without the union-find.
+    """
     for s in nb.prange(bricks.shape[0]):
+        br = bricks[s]
+        n_in = 0
+        for i in range(B):
+            for j in range(B):
+                for k in range(B):
+                    if br[i, j, k] < level:
+                        n_in += 1
+        if n_in == 0 or n_in == B3:
+            fill = -1 if n_in == 0 else 0
+            for i in range(B):
+                for j in range(B):
+                    for k in range(B):
+                        out[s, i, j, k] = fill
+            counts[s] = 0 if n_in == 0 else 1
+            continue
         parent = np.empty(B3, dtype=np.int32)
         for q in range(B3):
             parent[q] = q
-        br = bricks[s]
         for i in range(B):
             for j in range(B):
                 for k in range(B):
