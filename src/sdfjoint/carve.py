@@ -37,8 +37,8 @@ import numpy as np
 
 from . import _carve_kernels as _k
 from . import _grid_kernels as _gk
+from . import _zone_kernels as _zk
 from .grid import BRICK, SparseGrid
-from scipy import ndimage
 
 from .joints import BallSocket
 from .locate import JointLocation, plane_basis
@@ -250,36 +250,29 @@ def build_zone(grid: SparseGrid, loc: JointLocation, joint: BallSocket, *,
     step = max(grid.voxel, 2 * half / samples)
     m = int(math.ceil(half / step))
     ax = np.arange(-m, m + 1) * step
+    rho = np.hypot(ax[:, None], ax[None, :])  # distance from the axis of lattice column (i, j)
+    c = np.ascontiguousarray(loc.center, dtype=np.float64)
     for _ in range(3):
         z_top = joint.zone_z_top(radius + 2 * step) + grid.voxel
         K = max(2, int(math.ceil((z_top - z_lo) / step)) + 1)
         dz = (z_top - z_lo) / (K - 1)
         zs = z_lo + dz * np.arange(K)
-        Z, A, Bb = np.meshgrid(zs, ax, ax, indexing="ij")
-        pts = (loc.center + Z[..., None] * n + A[..., None] * u + Bb[..., None] * v).reshape(-1, 3)
-        inside = (grid.sample(pts) < 0).reshape(Z.shape)
-        rho = np.hypot(A, Bb)
-        inside &= rho <= reach
-        lab, _ = ndimage.label(inside)
         k0 = int(np.argmin(np.abs(zs)))
-        lc = int(lab[k0, m, m])
-        if lc == 0:
+        # the 6-connected piece of {F < 0, rho <= reach} holding the centre (flood fill)
+        comp, status, rho_top = _zk.zone_piece(grid.index, grid.tile, grid.bricks, np.float32(grid.band),
+                                               grid.origin, grid.voxel, c, n, u, v, zs, ax, rho, reach,
+                                               reach - 1.5 * step, k0, m)
+        if status == _zk.PIECE_CENTRE_OUTSIDE:
             raise ZoneError("the joint centre is not inside the solid")
-        comp = lab == lc
-        if (comp & (rho > reach - 1.5 * step)).any():
+        if status == _zk.PIECE_TOO_WIDE:
             raise ZoneError(f"the body reaches beyond {reach:.1f} mm of the joint centre within the "
                             "joint's slab, so a local cut cannot separate the links")
-        rho_max = float(rho[comp].max()) + step
+        rho_max = float(rho_top) + step
         if rho_max <= radius + 2 * step:
             break
         radius = rho_max
-    mask = ndimage.binary_dilation(comp, structure=np.array([[[0, 0, 0], [0, 0, 0], [0, 0, 0]],
-                                                             [[0, 1, 0], [1, 1, 1], [0, 1, 0]],
-                                                             [[0, 0, 0], [0, 0, 0], [0, 0, 0]]],
-                                                            dtype=bool), iterations=2)
-    samp = (dz, step, step)
-    sd = (ndimage.distance_transform_edt(~mask, sampling=samp)
-          - ndimage.distance_transform_edt(mask, sampling=samp))
+    # grown by two lattice steps within each cross-section, then its exact signed distance
+    sd = _zk.signed_edt(_zk.dilate_in_plane(comp), (dz, step, step))
     return Zone(u, v, float(ax[0]), float(ax[0]), float(z_lo), float(step), float(dz),
                 np.ascontiguousarray(sd, dtype=np.float64), float(rho_max), float(z_lo), float(z_top))
 

@@ -1,0 +1,304 @@
+"""numba kernels behind :func:`sdfjoint.carve.build_zone` (private).
+
+A joint's *zone* (§5.3, :mod:`sdfjoint.carve`) is the piece of the body around
+the joint that its cut goes through, as a signed distance stack in the joint
+frame. Building it takes three steps, each one kernel here:
+
+* :func:`zone_piece` — the 6-connected piece of ``{F < 0} ∩ {ρ <= reach}`` on
+  the zone's lattice that contains the joint centre, found by a flood fill
+  from the centre that samples the fabrication grid F only where the fill
+  goes (trilinear, exactly as ``_grid_kernels.sample_trilinear``), and stops
+  at the first sample of the piece that lies too far from the axis;
+* :func:`dilate_in_plane` — that piece grown by two lattice steps within each
+  cross-section (L1 ball of radius 2, as two iterations of the 2D cross);
+* :func:`signed_edt` — its exact signed Euclidean distance transform on the
+  anisotropic lattice (negative inside), by the separable algorithm of
+  Felzenszwalb & Huttenlocher, "Distance Transforms of Sampled Functions"
+  (Theory of Computing 8, 2012): a two-sweep 1D scan along the first axis,
+  then the lower envelope of parabolas along the other two, in parallel over
+  rows and planes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from ._grid_kernels import B, voxel_value
+
+#: piece search outcomes (``zone_piece``'s status)
+PIECE_OK = 0
+PIECE_CENTRE_OUTSIDE = 1
+PIECE_TOO_WIDE = 2
+
+_INF = 1e300
+
+
+@nb.njit(cache=True, inline="always")
+def _inside(index, tile, bricks, band, origin, voxel, x, y, z):
+    """F(x, y, z) < 0 with F trilinear in the voxel centres (``sample_trilinear``'s arithmetic).
+
+    When the 2×2×2 stencil lies in one tile, F there is ``tile · band`` times
+    weights summing to one, so its sign is the tile's and the lookups are skipped.
+    """
+    fx = (x - origin[0]) / voxel
+    fy = (y - origin[1]) / voxel
+    fz = (z - origin[2]) / voxel
+    i0 = int(np.floor(fx))
+    j0 = int(np.floor(fy))
+    k0 = int(np.floor(fz))
+    if i0 >= 0 and j0 >= 0 and k0 >= 0:
+        a = i0 // B
+        b = j0 // B
+        c = k0 // B
+        if (a < index.shape[0] and b < index.shape[1] and c < index.shape[2]
+                and i0 - a * B < B - 1 and j0 - b * B < B - 1 and k0 - c * B < B - 1
+                and index[a, b, c] < 0):
+            return tile[a, b, c] < 0
+    tx = fx - i0
+    ty = fy - j0
+    tz = fz - k0
+    acc = 0.0
+    for di in range(2):
+        wx = tx if di == 1 else 1.0 - tx
+        for dj in range(2):
+            wy = ty if dj == 1 else 1.0 - ty
+            for dk in range(2):
+                wz = tz if dk == 1 else 1.0 - tz
+                acc += wx * wy * wz * voxel_value(index, tile, bricks, band, i0 + di, j0 + dj, k0 + dk)
+    return acc < 0
+
+
+@nb.njit(cache=True)
+def zone_piece(index, tile, bricks, band, origin, voxel, c, n, u, v, zs, ax, rho, reach, far, k0, m):
+    """The piece of the body around the joint on the zone lattice (module docstring).
+
+    Lattice point (k, i, j) is ``c + zs[k] n + ax[i] u + ax[j] v`` (world mm);
+    ``rho[i, j]`` its distance from the axis. A point belongs to the piece when
+    F < 0 there, ``rho <= reach`` and it is 6-connected to (k0, m, m) through
+    such points. The fill stops as soon as a point of the piece has
+    ``rho > far``.
+
+    Returns
+    -------
+    piece : (K, M, M) bool ndarray
+    status : int
+        PIECE_OK, PIECE_CENTRE_OUTSIDE or PIECE_TOO_WIDE.
+    rho_max : float
+        Largest ``rho`` over the piece (mm).
+    """
+    K = zs.shape[0]
+    M = ax.shape[0]
+    # 0 not yet looked at, 1 not in the piece, 2 in the piece
+    state = np.zeros((K, M, M), dtype=np.uint8)
+    queue = np.empty(K * M * M, dtype=np.int32)
+    rho_max = 0.0
+    x = c[0] + zs[k0] * n[0] + ax[m] * u[0] + ax[m] * v[0]
+    y = c[1] + zs[k0] * n[1] + ax[m] * u[1] + ax[m] * v[1]
+    z = c[2] + zs[k0] * n[2] + ax[m] * u[2] + ax[m] * v[2]
+    if not (rho[m, m] <= reach and _inside(index, tile, bricks, band, origin, voxel, x, y, z)):
+        return state == 2, PIECE_CENTRE_OUTSIDE, rho_max
+    state[k0, m, m] = 2
+    if rho[m, m] > far:
+        return state == 2, PIECE_TOO_WIDE, rho[m, m]
+    rho_max = rho[m, m]
+    queue[0] = (k0 * M + m) * M + m
+    tail = 1
+    while tail > 0:  # depth first: a piece that is too wide is found sooner
+        tail -= 1
+        q = queue[tail]
+        k = q // (M * M)
+        i = (q // M) % M
+        j = q % M
+        for e in range(6):
+            kk = k
+            ii = i
+            jj = j
+            if e == 0:
+                kk -= 1
+            elif e == 1:
+                kk += 1
+            elif e == 2:
+                ii -= 1
+            elif e == 3:
+                ii += 1
+            elif e == 4:
+                jj -= 1
+            else:
+                jj += 1
+            if kk < 0 or kk >= K or ii < 0 or ii >= M or jj < 0 or jj >= M:
+                continue
+            if state[kk, ii, jj] != 0:
+                continue
+            r = rho[ii, jj]
+            ok = r <= reach
+            if ok:
+                x = c[0] + zs[kk] * n[0] + ax[ii] * u[0] + ax[jj] * v[0]
+                y = c[1] + zs[kk] * n[1] + ax[ii] * u[1] + ax[jj] * v[1]
+                z = c[2] + zs[kk] * n[2] + ax[ii] * u[2] + ax[jj] * v[2]
+                ok = _inside(index, tile, bricks, band, origin, voxel, x, y, z)
+            if not ok:
+                state[kk, ii, jj] = 1
+                continue
+            state[kk, ii, jj] = 2
+            if r > far:
+                return state == 2, PIECE_TOO_WIDE, max(rho_max, r)
+            rho_max = max(rho_max, r)
+            queue[tail] = (kk * M + ii) * M + jj
+            tail += 1
+    return state == 2, PIECE_OK, rho_max
+
+
+@nb.njit(cache=True, parallel=True)
+def dilate_in_plane(piece):
+    """``piece`` grown by L1 distance 2 within each slice ``[k]`` (two 2D cross dilations)."""
+    K, M0, M1 = piece.shape
+    out = np.zeros_like(piece)
+    for k in nb.prange(K):
+        for i in range(M0):
+            for j in range(M1):
+                if not piece[k, i, j]:
+                    continue
+                for di in range(-2, 3):
+                    ii = i + di
+                    if ii < 0 or ii >= M0:
+                        continue
+                    w = 2 - abs(di)
+                    for jj in range(max(0, j - w), min(M1, j + w + 1)):
+                        out[k, ii, jj] = True
+    return out
+
+
+@nb.njit(cache=True, inline="always")
+def _envelope(f, n, w2, v, zb, out):
+    """out[q] = min_p f[p] + w2 (q − p)² (Felzenszwalb–Huttenlocher); f ≥ _INF means no feature."""
+    k = -1
+    for q in range(n):
+        fq = f[q]
+        if fq >= _INF:
+            continue
+        if k < 0:
+            k = 0
+            v[0] = q
+            zb[0] = -_INF
+            zb[1] = _INF
+            continue
+        while True:
+            p = v[k]
+            s = ((fq + w2 * q * q) - (f[p] + w2 * p * p)) / (2.0 * w2 * (q - p))
+            if s <= zb[k]:
+                k -= 1
+            else:
+                break
+        k += 1
+        v[k] = q
+        zb[k] = s
+        zb[k + 1] = _INF
+    if k < 0:
+        for q in range(n):
+            out[q] = _INF
+        return
+    k = 0
+    for q in range(n):
+        while zb[k + 1] < q:
+            k += 1
+        p = v[k]
+        out[q] = w2 * (q - p) * (q - p) + f[p]
+
+
+@nb.njit(cache=True, parallel=True)
+def _sq_edt(feature, want, s0, s1, s2):
+    """Squared distance (mm²) from every lattice point to the nearest point where
+    ``feature == want``, spacing (s0, s1, s2); _INF where there is none.
+
+    Axis 0 by two sweeps (rows of planes, in parallel over i), then axes 2 and 1
+    by lower envelopes within each plane k (in parallel over k), so that every
+    pass reads memory that is contiguous or within one plane.
+    """
+    K, M0, M1 = feature.shape
+    g = np.empty((K, M0, M1))
+    for i in nb.prange(M0):
+        last = np.full(M1, -1, dtype=np.int64)
+        for k in range(K):
+            for j in range(M1):
+                if feature[k, i, j] == want:
+                    last[j] = k
+                g[k, i, j] = _INF if last[j] < 0 else k - last[j]
+        last[:] = -1
+        for k in range(K - 1, -1, -1):
+            for j in range(M1):
+                if feature[k, i, j] == want:
+                    last[j] = k
+                dd = g[k, i, j]
+                if last[j] >= 0 and last[j] - k < dd:
+                    dd = last[j] - k
+                g[k, i, j] = _INF if dd >= _INF else (dd * s0) * (dd * s0)
+    w2 = s2 * s2
+    w1 = s1 * s1
+    L = max(M0, M1)
+    for k in nb.prange(K):
+        f = np.empty(L)
+        o = np.empty(L)
+        vv = np.empty(L, dtype=np.int64)
+        zb = np.empty(L + 1)
+        for i in range(M0):
+            for j in range(M1):
+                f[j] = g[k, i, j]
+            _envelope(f, M1, w2, vv, zb, o)
+            for j in range(M1):
+                g[k, i, j] = o[j]
+        for j in range(M1):
+            for i in range(M0):
+                f[i] = g[k, i, j]
+            _envelope(f, M0, w1, vv, zb, o)
+            for i in range(M0):
+                g[k, i, j] = o[i]
+    return g
+
+
+@nb.njit(cache=True, parallel=True)
+def _combine(mask, dout, din, lo, out):
+    K, M0, M1 = mask.shape
+    for k in nb.prange(K):
+        for i in range(M0):
+            for j in range(M1):
+                if mask[k, i, j]:
+                    out[k, i, j] = -math.sqrt(din[k - lo[0], i - lo[1], j - lo[2]])
+                else:
+                    out[k, i, j] = math.sqrt(dout[k, i, j])
+
+
+def signed_edt(mask: np.ndarray, sampling: tuple[float, float, float]) -> np.ndarray:
+    """Exact signed Euclidean distance (mm) of a boolean stack, negative inside.
+
+    Equals ``edt(~mask) − edt(mask)`` with ``scipy.ndimage.distance_transform_edt``
+    and the same ``sampling``: outside, the distance to the nearest point of
+    the mask; inside, minus the distance to the nearest point outside it. The
+    inside part is computed only on the mask's bounding box grown by one point,
+    which holds every inside point's nearest outside point (the box's faces
+    lie outside the mask). ``mask`` must hold points of both kinds.
+
+    Parameters
+    ----------
+    mask : (K, M0, M1) bool ndarray
+    sampling : (3,) float
+        Lattice spacing along each axis (mm).
+    """
+    mask = np.ascontiguousarray(mask, dtype=np.bool_)
+    s0, s1, s2 = (float(s) for s in sampling)
+    idx = np.nonzero(mask.any(axis=(1, 2)))[0], np.nonzero(mask.any(axis=(0, 2)))[0], \
+        np.nonzero(mask.any(axis=(0, 1)))[0]
+    if any(len(a) == 0 for a in idx):
+        raise ValueError("signed_edt needs a non-empty mask")
+    lo = np.array([max(int(a[0]) - 1, 0) for a in idx], dtype=np.int64)
+    hi = np.array([min(int(a[-1]) + 2, s) for a, s in zip(idx, mask.shape)], dtype=np.int64)
+    sub = np.ascontiguousarray(mask[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]])
+    if sub.all():
+        raise ValueError("signed_edt needs points outside the mask")
+    dout = _sq_edt(mask, True, s0, s1, s2)
+    din = _sq_edt(sub, False, s0, s1, s2)
+    out = np.empty(mask.shape)
+    _combine(mask, dout, din, lo, out)
+    return out

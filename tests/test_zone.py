@@ -1,0 +1,274 @@
+"""The joint's zone (§5.3, carve.build_zone) and its numba kernels against scipy references.
+
+``reference_build_zone`` is the zone as it was built before the kernels of
+``sdfjoint._zone_kernels``: the fabrication grid sampled on the whole lattice,
+the piece found by ``scipy.ndimage.label``, grown by ``binary_dilation`` and
+turned into a signed distance by two ``distance_transform_edt``. The kernels
+must give the same zone: the same lattice, the same piece (so the same
+signs), distances equal to rounding.
+"""
+
+import math
+import os
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+import sdfjoint._zone_kernels as zk
+from sdfjoint.carve import ZONE_LOOP_FACTOR, JointHull, Zone, ZoneError, build_zone
+from sdfjoint.grid import BRICK, SparseGrid
+from sdfjoint.joints import design_joint
+from sdfjoint.locate import JointLocation, plane_basis
+from sdfjoint.settings import JointSpec
+
+VOX = 0.15
+D = 0.3
+MODELS = "/work/shared/models"
+
+
+def reference_build_zone(grid, loc, joint, *, samples=128):
+    """build_zone with scipy.ndimage on the whole lattice (the implementation the kernels replace)."""
+    n = loc.normal / np.linalg.norm(loc.normal)
+    u, v = plane_basis(n)
+    d = joint.d
+    z_lo = joint.zone_z_lo() - grid.voxel
+    pad = grid.band + 0.5 * math.sqrt(3.0) * BRICK * grid.voxel + 2 * grid.voxel
+    r_in = joint.zone_radius() if hasattr(joint, "zone_radius") else -joint.zone_z_lo()
+    reach = max(ZONE_LOOP_FACTOR * loc.loop_radius, r_in + d) + 2 * grid.voxel
+    radius = min(reach, max(loc.section_radius, r_in + d))
+    half = reach + pad
+    step = max(grid.voxel, 2 * half / samples)
+    m = int(math.ceil(half / step))
+    ax = np.arange(-m, m + 1) * step
+    for _ in range(3):
+        z_top = joint.zone_z_top(radius + 2 * step) + grid.voxel
+        K = max(2, int(math.ceil((z_top - z_lo) / step)) + 1)
+        dz = (z_top - z_lo) / (K - 1)
+        zs = z_lo + dz * np.arange(K)
+        Z, A, Bb = np.meshgrid(zs, ax, ax, indexing="ij")
+        pts = (loc.center + Z[..., None] * n + A[..., None] * u + Bb[..., None] * v).reshape(-1, 3)
+        inside = (grid.sample(pts) < 0).reshape(Z.shape)
+        rho = np.hypot(A, Bb)
+        inside &= rho <= reach
+        lab, _ = ndimage.label(inside)
+        k0 = int(np.argmin(np.abs(zs)))
+        lc = int(lab[k0, m, m])
+        if lc == 0:
+            raise ZoneError("the joint centre is not inside the solid")
+        comp = lab == lc
+        if (comp & (rho > reach - 1.5 * step)).any():
+            raise ZoneError(f"the body reaches beyond {reach:.1f} mm of the joint centre within the "
+                            "joint's slab, so a local cut cannot separate the links")
+        rho_max = float(rho[comp].max()) + step
+        if rho_max <= radius + 2 * step:
+            break
+        radius = rho_max
+    cross = np.zeros((3, 3, 3), dtype=bool)
+    cross[1] = [[0, 1, 0], [1, 1, 1], [0, 1, 0]]
+    mask = ndimage.binary_dilation(comp, structure=cross, iterations=2)
+    samp = (dz, step, step)
+    sd = (ndimage.distance_transform_edt(~mask, sampling=samp)
+          - ndimage.distance_transform_edt(mask, sampling=samp))
+    return Zone(u, v, float(ax[0]), float(ax[0]), float(z_lo), float(step), float(dz),
+                np.ascontiguousarray(sd, dtype=np.float64), float(rho_max), float(z_lo), float(z_top))
+
+
+def assert_same_zone(got: Zone, ref: Zone):
+    for f in ("a0", "b0", "z0", "step", "dz", "radius", "z_lo", "z_top"):
+        assert getattr(got, f) == getattr(ref, f), f
+    assert np.array_equal(got.u, ref.u) and np.array_equal(got.v, ref.v)
+    assert got.sdf.shape == ref.sdf.shape
+    assert np.array_equal(got.sdf < 0, ref.sdf < 0) and np.array_equal(got.sdf > 0, ref.sdf > 0)
+    assert np.abs(got.sdf - ref.sdf).max() < 1e-9
+
+
+def outcome(f, *args):
+    try:
+        return f(*args)
+    except ZoneError as exc:
+        return str(exc)
+
+
+# ------------------------------------------------------------------ analytic bodies
+def _from_sdf(f, lo, hi):
+    axes = [np.arange(lo[t], hi[t] + 1e-9, VOX) for t in range(3)]
+    X, Y, Z = np.meshgrid(*axes, indexing="ij")
+    return SparseGrid.from_dense(f(X, Y, Z), (axes[0][0], axes[1][0], axes[2][0]), VOX, 3 * VOX)
+
+
+def _capsule_z(X, Y, Z, r, z0, z1, cx=0.0, cy=0.0):
+    return np.hypot(np.hypot(X - cx, Y - cy), Z - np.clip(Z, z0, z1)) - r
+
+
+@pytest.fixture(scope="module")
+def bodies():
+    """A capsule limb (radius 4), the same limb beside a wide plate in its slab, and an elbow."""
+    limb = _from_sdf(lambda X, Y, Z: _capsule_z(X, Y, Z, 4.0, 0.0, 30.0), (-6, -6, -6), (6, 6, 36))
+    plate = _from_sdf(lambda X, Y, Z: np.minimum(
+        _capsule_z(X, Y, Z, 3.0, 0.0, 30.0),
+        np.maximum.reduce([np.abs(X - 9.0) - 6.0, np.abs(Y) - 6.0, np.abs(Z - 15.0) - 1.0])),
+        (-5, -8, -5), (17, 8, 35))
+    # two capsules meeting at (0, 0, 15): up along z, then off along x
+    elbow = _from_sdf(lambda X, Y, Z: np.minimum(
+        _capsule_z(X, Y, Z, 3.5, 0.0, 15.0),
+        np.hypot(np.hypot(Y, Z - 15.0), X - np.clip(X, 0.0, 15.0)) - 3.0), (-5, -5, -5), (20, 5, 20))
+    return {"limb": limb, "plate": plate, "elbow": elbow}
+
+
+def _loc(c, n, r_max, section, loop):
+    return JointLocation(0, np.asarray(c, dtype=np.float64), np.asarray(n, dtype=np.float64), r_max=r_max,
+                         section_radius=section, loop_radius=loop)
+
+
+CASES = {
+    # body, centre, normal, r_max, section radius, loop radius, joint type
+    "straight": ("limb", (0, 0, 15), (0, 0, 1), 3.9, 4.3, 4.0, "ball"),
+    "tilted": ("limb", (0.2, -0.1, 12), (0.25, -0.15, 1), 3.6, 4.6, 4.3, "ball"),
+    # a joint smaller than the limb and a cross-section said too small: the zone grows
+    "grows": ("limb", (0, 0, 15), (0, 0, 1), 2.2, 1.0, 4.0, "ball"),
+    "hinge": ("limb", (0, 0, 15), (0, 0, 1), 3.9, 4.3, 4.0, "hinge"),
+    "elbow": ("elbow", (8.5, 0, 15), (1, 0.15, 0.1), 2.9, 3.4, 3.1, "ball"),
+    # errors: the plate reaches out of the slab's reach; a centre outside the body
+    "too wide": ("plate", (0, 0, 15), (0, 0, 1), 2.9, 3.3, 3.0, "ball"),
+    "outside": ("limb", (5.5, 0, 15), (0, 0, 1), 2.0, 3.0, 3.0, "ball"),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_zone_matches_the_labelling_reference(bodies, case, monkeypatch):
+    body, c, n, r_max, section, loop, kind = CASES[case]
+    grid = bodies[body]
+    j = design_joint(JointSpec(type=kind), r_max, D, a_min=0.0)
+    assert j.feasible
+    loc = _loc(c, n, r_max, section, loop)
+    calls = []
+    piece = zk.zone_piece
+    monkeypatch.setattr(zk, "zone_piece", lambda *a: calls.append(1) or piece(*a))
+    got, ref = outcome(build_zone, grid, loc, j), outcome(reference_build_zone, grid, loc, j)
+    if case == "too wide":
+        assert isinstance(ref, str) and "reaches beyond" in ref
+    elif case == "outside":
+        assert isinstance(ref, str) and "not inside" in ref
+    else:
+        assert isinstance(ref, Zone)
+    if isinstance(ref, str):
+        assert got == ref
+        return
+    assert_same_zone(got, ref)
+    if case == "grows":  # the case exercises the zone's second pass
+        assert len(calls) >= 2
+    # the zone is a real cut: the centre is inside it, the far corners of the stack outside
+    K, M, _ = got.sdf.shape
+    assert got.sdf[int(np.argmin(np.abs(got.z0 + got.dz * np.arange(K)))), M // 2, M // 2] < 0
+    assert (got.sdf[:, 0, 0] > 0).all()
+
+
+def test_hull_from_the_new_zone_carves_like_the_reference(bodies):
+    """The hull's signed distance (what carve and the collision test read) is unchanged."""
+    grid = bodies["limb"]
+    j = design_joint(JointSpec(), 3.6, D, a_min=0.0)
+    loc = _loc((0.2, -0.1, 12), (0.25, -0.15, 1), 3.6, 4.6, 4.3)
+    new = JointHull(loc, j, build_zone(grid, loc, j))
+    old = JointHull(loc, j, reference_build_zone(grid, loc, j))
+    rng = np.random.default_rng(3)
+    pts = loc.center + rng.uniform(-7, 7, (20000, 3))
+    assert np.abs(new.sdf(pts) - old.sdf(pts)).max() < 1e-9
+    assert np.abs(new.volume_sdf(pts) - old.volume_sdf(pts)).max() < 1e-9
+
+
+# ------------------------------------------------------------------ kernels
+def _blobs(shape, seed, level):
+    rng = np.random.default_rng(seed)
+    return ndimage.gaussian_filter(rng.standard_normal(shape), 2.0) > level
+
+
+@pytest.mark.parametrize("shape,sampling,seed,level", [
+    ((7, 30, 25), (0.7, 0.5, 0.5), 0, 0.15),
+    ((20, 41, 41), (1.0, 1.0, 1.0), 1, 0.2),
+    ((33, 17, 29), (0.3, 0.9, 0.6), 2, -0.1),  # mostly inside, touching every face
+    ((2, 12, 12), (0.5, 0.5, 0.5), 3, 0.0),
+])
+def test_signed_edt_matches_scipy(shape, sampling, seed, level):
+    mask = _blobs(shape, seed, level)
+    assert mask.any() and not mask.all()
+    ref = (ndimage.distance_transform_edt(~mask, sampling=sampling)
+           - ndimage.distance_transform_edt(mask, sampling=sampling))
+    got = zk.signed_edt(mask, sampling)
+    assert np.array_equal(got < 0, mask)
+    assert np.abs(got - ref).max() < 1e-9
+
+
+def test_signed_edt_of_one_point_is_the_distance_to_it():
+    mask = np.zeros((9, 11, 13), dtype=bool)
+    mask[4, 3, 8] = True
+    s = (0.7, 0.4, 0.3)
+    k, i, j = np.meshgrid(*(np.arange(n) for n in mask.shape), indexing="ij")
+    ref = np.sqrt(((k - 4) * s[0]) ** 2 + ((i - 3) * s[1]) ** 2 + ((j - 8) * s[2]) ** 2)
+    ref[4, 3, 8] = -min(s)
+    assert np.abs(zk.signed_edt(mask, s) - ref).max() < 1e-12
+
+
+def test_signed_edt_needs_both_kinds_of_points():
+    with pytest.raises(ValueError, match="non-empty"):
+        zk.signed_edt(np.zeros((3, 4, 5), dtype=bool), (1.0, 1.0, 1.0))
+    with pytest.raises(ValueError, match="outside"):
+        zk.signed_edt(np.ones((3, 4, 5), dtype=bool), (1.0, 1.0, 1.0))
+
+
+def test_dilate_in_plane_is_two_cross_dilations():
+    mask = _blobs((6, 40, 35), 4, 0.6)
+    cross = np.zeros((3, 3, 3), dtype=bool)
+    cross[1] = [[0, 1, 0], [1, 1, 1], [0, 1, 0]]
+    assert np.array_equal(zk.dilate_in_plane(mask), ndimage.binary_dilation(mask, cross, iterations=2))
+
+
+def test_inside_test_is_the_sign_of_the_trilinear_sample(bodies):
+    """zone_piece's sampling: exactly grid.sample(p) < 0, near bricks, in tiles and off the grid."""
+    grid = bodies["elbow"]
+    rng = np.random.default_rng(5)
+    lo, hi = grid.origin - 1.0, grid.origin + np.array(grid.shape) * grid.voxel + 1.0
+    pts = rng.uniform(lo, hi, (3000, 3))
+    # points on the lattice's brick boundaries, where the stencil spans two bricks
+    edge = grid.origin + grid.voxel * (BRICK * rng.integers(0, 3, (1000, 3)) + BRICK - 1 + rng.random((1000, 3)))
+    pts = np.concatenate([pts, edge])
+    ref = grid.sample(pts) < 0
+    got = np.array([zk._inside(grid.index, grid.tile, grid.bricks, np.float32(grid.band), grid.origin,
+                               grid.voxel, *p) for p in pts])
+    assert ref.any() and not ref.all()
+    assert np.array_equal(got, ref)
+
+
+# ------------------------------------------------------------------ a real model
+@pytest.mark.skipif(not os.path.isdir(MODELS), reason="real models not available")
+def test_fox_zones_match_the_reference():
+    """Every located joint of the Fox (coarse voxels): the same zones and the same ZoneErrors."""
+    path = os.path.join(MODELS, "Fox.glb")
+    if not os.path.exists(path):
+        pytest.skip("Fox.glb not available")
+    from sdfjoint.fabrication import build_fabrication_grid
+    from sdfjoint.load import load_skinned
+    from sdfjoint.locate import locate_joints
+    from sdfjoint._meshquery import MeshQuery
+    from sdfjoint.locate import exposed_faces
+    from sdfjoint.segment import segment
+
+    mesh = load_skinned(path, height=150.0)
+    seg = segment(mesh)
+    grid = build_fabrication_grid(mesh.vertices, mesh.faces, voxel=0.5, band_voxels=3.0).grid
+    locs = locate_joints(seg, grid, MeshQuery(mesh.vertices, exposed_faces(mesh.vertices, mesh.faces, grid)))
+    zones = errors = 0
+    for loc in locs:
+        if not loc.ok:
+            continue
+        j = design_joint(JointSpec(), loc.r_max, 1.2, a_min=0.0)
+        if not j.feasible:
+            continue
+        got, ref = outcome(build_zone, grid, loc, j), outcome(reference_build_zone, grid, loc, j)
+        if isinstance(ref, str):
+            assert got == ref
+            errors += 1
+        else:
+            assert_same_zone(got, ref)
+            zones += 1
+    assert zones >= 3 and errors >= 1
