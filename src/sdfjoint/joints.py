@@ -78,6 +78,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import minimize
 
+from . import _socket_kernels as _sk
 from .errors import SettingsError
 
 #: Default opening range β of the paper's "default joints" (a few degrees).
@@ -89,6 +90,10 @@ BUMP_DEPTH = 1.5
 #: Samples over θ of the opening's boundary for the elliptical areas.
 N_THETA = 360
 _N_ALPHA = 721
+#: the γ table that tells _socket_kernels a range is constant
+_CONSTANT_TABLE = np.zeros((1, 1))
+#: gradient of the epigraph objective −t (exactly what finite differences give)
+_DT = np.array([0.0, 0.0, -1.0])
 
 
 class Opening:
@@ -615,12 +620,14 @@ def optimize_ball_socket(r_max: float, d: float, *, beta: float = math.radians(D
     if not (r_max > d):
         j.reason = f"infeasible: r_max = {r_max:.3f} mm is not larger than d = {d:.3f} mm"
         return j
-    n = 32
-    us = (np.arange(n) + 0.5) / n
-    U, V = np.meshgrid(us, us, indexing="ij")
-    M, _, _ = _min_area_uv(U, V, r_max, d, op)
-    i, k = np.unravel_index(int(np.argmax(M)), M.shape)
-    best = (float(M[i, k]), float(us[i]), float(us[k]))
+    # the areas at one point in numba (_socket_kernels follows ball_socket_areas)
+    if op.is_constant:
+        tab, dalpha = _CONSTANT_TABLE, 1.0
+    else:
+        alphas, tab = op._table
+        dalpha = float(alphas[1] - alphas[0])
+    fix = (float(r_max), float(d), float(op.phi_max), tab, dalpha)
+    best = tuple(float(x) for x in _sk.grid_search(32, *fix))
     if best[0] <= 0:
         j.reason = (f"infeasible: no socket radius r and lip height h satisfy the constraints "
                     f"for r_max = {r_max:.3f} mm, d = {d:.3f} mm, range {op!r}")
@@ -628,25 +635,24 @@ def optimize_ball_socket(r_max: float, d: float, *, beta: float = math.radians(D
     scale = best[0]
 
     def min_at(x):
-        m, _, _ = _min_area_uv(np.clip(x[0], 0, 1), np.clip(x[1], 0, 1), r_max, d, op)
-        return float(m)
+        return float(_sk.min_area_uv(float(x[0]), float(x[1]), *fix))
 
     def cons(x):
-        a, _, _ = _areas_uv(np.clip(x[0], 0, 1), np.clip(x[1], 0, 1), r_max, d, op)
-        return np.nan_to_num(np.array([float(ai) for ai in a]), nan=0.0) / scale - x[2]
+        r, h = _sk.uv_to_rh(min(max(float(x[0]), 0.0), 1.0), min(max(float(x[1]), 0.0), 1.0), r_max, d)
+        return np.nan_to_num(np.array(_sk.areas(r, h, *fix)), nan=0.0) / scale - x[2]
 
     cands = [best]
-    res = minimize(lambda x: -x[2], x0=[best[1], best[2], 1.0], method="SLSQP",
+    res = minimize(lambda x: -x[2], x0=[best[1], best[2], 1.0], method="SLSQP", jac=lambda x: _DT,
                    bounds=[(1e-6, 1 - 1e-6), (1e-6, 1 - 1e-6), (0, None)],
                    constraints=[{"type": "ineq", "fun": cons}],
                    options={"ftol": 1e-12, "maxiter": 200})
     if res.x is not None:
         cands.append((min_at(res.x), float(res.x[0]), float(res.x[1])))
     x0 = max(cands)[1:]
-    res = minimize(lambda x: -min_at(x), x0=list(x0), method="Nelder-Mead",
-                   options={"xatol": 1e-10, "fatol": 1e-12 * scale, "maxiter": 600,
-                            "initial_simplex": [x0, (x0[0] + 0.02, x0[1]), (x0[0], x0[1] + 0.02)]})
-    cands.append((min_at(res.x), float(np.clip(res.x[0], 0, 1)), float(np.clip(res.x[1], 0, 1))))
+    # Nelder-Mead (scipy's, in numba) from the simplex x0, x0 + 0.02 e_u, x0 + 0.02 e_v
+    sim = np.array([x0, (x0[0] + 0.02, x0[1]), (x0[0], x0[1] + 0.02)], dtype=np.float64)
+    xu, xv, _ = _sk.nelder_mead(sim, *fix, 1e-10, 1e-12 * scale, 600)
+    cands.append((min_at((xu, xv)), float(np.clip(xu, 0, 1)), float(np.clip(xv, 0, 1))))
     _, u, v = max(cands)
     r, h = _uv_to_rh(np.array(u), np.array(v), r_max, d)
     j.r, j.h = float(r), float(h)

@@ -1,0 +1,78 @@
+"""The ball-and-socket optimiser's numba kernels (_socket_kernels) against their numpy/scipy references."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+import sdfjoint._socket_kernels as sk
+from sdfjoint.joints import _CONSTANT_TABLE, Opening, _min_area_uv, ball_socket_areas, optimize_ball_socket
+
+RANGES = {"constant": Opening.constant(math.radians(5)), "wide": Opening.constant(math.radians(40)),
+          "ellipse": Opening(math.radians(15), math.radians(35)),
+          "past 90°": Opening(math.radians(20), math.radians(70))}
+
+
+def _fixed(op, r_max, d):
+    if op.is_constant:
+        return (r_max, d, op.phi_max, _CONSTANT_TABLE, 1.0)
+    alphas, tab = op._table
+    return (r_max, d, op.phi_max, tab, float(alphas[1] - alphas[0]))
+
+
+@pytest.mark.parametrize("name", list(RANGES))
+def test_areas_match_the_vectorised_definition(name):
+    op = RANGES[name]
+    r_max, d = 6.0, 0.4
+    rng = np.random.default_rng(0)
+    r = rng.uniform(0.2, 6.5, 3000)
+    h = rng.uniform(0.0, 6.0, 3000)
+    ref = np.stack(ball_socket_areas(r, h, r_max, d, op.phi_max, opening=op), axis=1)
+    got = np.array([sk.areas(a, b, *_fixed(op, r_max, d)) for a, b in zip(r, h)])
+    ok = ~np.isnan(ref[:, 0])
+    assert ok.sum() > 200 and (~ok).sum() > 200
+    assert np.isnan(got[~ok]).all()
+    assert np.allclose(got[ok], ref[ok], rtol=1e-10, atol=1e-10)
+    # the min on the unit square, with its 0 where infeasible
+    u, v = rng.random(500), rng.random(500)
+    mref, _, _ = _min_area_uv(u, v, r_max, d, op)
+    mgot = np.array([sk.min_area_uv(a, b, *_fixed(op, r_max, d)) for a, b in zip(u, v)])
+    assert np.allclose(mgot, mref, rtol=1e-10, atol=1e-10)
+
+
+@pytest.mark.parametrize("name", list(RANGES))
+def test_nelder_mead_walks_scipys_simplex(name):
+    op = RANGES[name]
+    fix = _fixed(op, 5.0, 0.3)
+    _, u, v = sk.grid_search(32, *fix)
+    sim = np.array([(u, v), (u + 0.02, v), (u, v + 0.02)])
+    scale = sk.min_area_uv(u, v, *fix)
+    ref = minimize(lambda x: -sk.min_area_uv(x[0], x[1], *fix), x0=[u, v], method="Nelder-Mead",
+                   options={"xatol": 1e-10, "fatol": 1e-12 * scale, "maxiter": 600, "initial_simplex": sim})
+    xu, xv, nfev = sk.nelder_mead(sim, *fix, 1e-10, 1e-12 * scale, 600)
+    assert nfev == ref.nfev
+    assert (xu, xv) == (ref.x[0], ref.x[1])
+    assert -sk.min_area_uv(xu, xv, *fix) == ref.fun
+    assert ref.fun < -scale  # the polish does improve on the grid
+
+
+def test_grid_search_is_the_first_maximum_of_the_grid():
+    op = RANGES["constant"]
+    n = 32
+    us = (np.arange(n) + 0.5) / n
+    U, V = np.meshgrid(us, us, indexing="ij")
+    M, _, _ = _min_area_uv(U, V, 5.0, 0.3, op)
+    i, k = np.unravel_index(int(np.argmax(M)), M.shape)
+    best, u, v = sk.grid_search(n, *_fixed(op, 5.0, 0.3))
+    assert (u, v) == (us[i], us[k])
+    assert best == pytest.approx(M[i, k], rel=1e-12)
+
+
+def test_optimiser_areas_are_those_of_the_returned_parameters():
+    for name, op in RANGES.items():
+        kw = dict(beta=op.phi_a) if op.is_constant else dict(phi_a=op.phi_a, phi_b=op.phi_b)
+        j = optimize_ball_socket(7.0, 0.3, a_min=0.0, **kw)
+        assert j.feasible, name
+        ref = ball_socket_areas(j.r, j.h, 7.0, 0.3, op.phi_max, opening=op)
+        assert np.allclose(j.areas, [float(a) for a in ref], rtol=1e-12), name
