@@ -207,6 +207,10 @@ def _read_document(path: Path) -> _Document:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
+            # animations are not read (the rest pose is): decoding their hundreds of
+            # accessors' dataclasses is most of pygltflib's time on animated characters
+            if "animations" in raw:
+                text = json.dumps({k: v for k, v in raw.items() if k != "animations"})
             gltf = pygltflib.GLTF2.from_json(text)
     except Exception as exc:  # pygltflib raises whatever its decoder hits
         raise InputError(f"{name} is not a valid glTF 2.0 file ({type(exc).__name__}: {exc})") from None
