@@ -210,3 +210,28 @@ def test_bump_kernel_matches_its_csg(cylinder):
     ref = np.maximum(np.minimum(hs, dim), -bump)
     assert np.allclose(h.sdf(pts), ref, atol=1e-9)
     assert (ref != hs).sum() > 500  # the bumps do change the hull
+
+
+def test_max_of_at_surface_equals_the_dense_edge_scan():
+    # G: a sphere, F: a slightly offset, smaller sphere; both sparse with tiles
+    x = np.arange(0, 40) * 0.25
+    X, Y, Z = np.meshgrid(x, x, x, indexing="ij")
+    g_d = np.sqrt((X - 5) ** 2 + (Y - 5) ** 2 + (Z - 5) ** 2) - 3.1
+    f_d = np.sqrt((X - 5.3) ** 2 + (Y - 4.9) ** 2 + (Z - 5) ** 2) - 2.9
+    g = SparseGrid.from_dense(g_d, (0, 0, 0), 0.25, 0.75)
+    f = SparseGrid.from_dense(f_d, (0, 0, 0), 0.25, 0.75)
+    G = g.dense((0, 0, 0), g.shape)
+    F = f.dense((0, 0, 0), f.shape)
+    best = -np.inf
+    for ax in range(3):
+        a = [slice(None)] * 3
+        b = [slice(None)] * 3
+        a[ax] = slice(0, -1)
+        b[ax] = slice(1, None)
+        v0, v1 = G[tuple(a)], G[tuple(b)]
+        m = (v0 < 0) != (v1 < 0)
+        t = v0[m] / (v0[m] - v1[m])
+        fv = F[tuple(a)][m] + t * (F[tuple(b)][m] - F[tuple(a)][m])
+        best = max(best, float(fv.max()))
+    assert g.max_of_at_surface(f) == pytest.approx(best, abs=1e-5)
+    assert best > 0.1  # the offset sphere pokes out: a real maximum, not the trivial 0

@@ -77,8 +77,10 @@ def max_at_crossings(index, tile, bricks, band, coords, slots, f_index, f_tile, 
     interpolation along each edge whose ends differ in sign); G's arrays come
     first, F's second (same voxel size; F's voxel (i, j, k) is G's voxel
     (i, j, k) + origin_shift). ``out[q]`` receives the maximum over G's brick
-    ``slots[q]``.
+    ``slots[q]``: its voxels' edges towards +x, +y, +z, and towards −x, −y, −z
+    where the neighbour is a tile (an edge into a brick is that brick's own).
     """
+    nb0, nb1, nb2 = index.shape
     for q in nb.prange(slots.shape[0]):
         s = slots[q]
         best = -np.inf
@@ -92,9 +94,18 @@ def max_at_crossings(index, tile, bricks, band, coords, slots, f_index, f_tile, 
                     gj = b0 + j
                     gk = c0 + k
                     v0 = bricks[s, i, j, k]
-                    for e in range(6):  # all six edges: those into tiles are nobody else's
+                    for e in range(6):
                         axis = e // 2
                         sg = 1 if e % 2 == 0 else -1
+                        if sg < 0:  # only across the brick's lower faces, into tiles
+                            la = i if axis == 0 else (j if axis == 1 else k)
+                            if la != 0:
+                                continue
+                            ta = coords[s, 0] - (1 if axis == 0 else 0)
+                            tb = coords[s, 1] - (1 if axis == 1 else 0)
+                            tc = coords[s, 2] - (1 if axis == 2 else 0)
+                            if 0 <= ta < nb0 and 0 <= tb < nb1 and 0 <= tc < nb2 and index[ta, tb, tc] >= 0:
+                                continue
                         ni = gi + (sg if axis == 0 else 0)
                         nj = gj + (sg if axis == 1 else 0)
                         nk = gk + (sg if axis == 2 else 0)
