@@ -112,6 +112,49 @@ def test_coarse_to_fine_collision_test_agrees_with_the_lattice_test(finger):
         assert hulls_collide(finger, h, bent, inflate=D / 2) == joints_collide(finger, h, bent, inflate=D / 2) == hit
 
 
+def _lattice_hit(grid, a, b, inflate):
+    """hulls_collide's criterion by brute force: every lattice point lo + i·step in the boxes'
+    intersection, both volumes below inflate + tol and the nearest voxel below tol."""
+    from sdfjoint.carve import overlap_box
+
+    box = overlap_box(a, b, inflate)
+    if box is None:
+        return False
+    lo, hi = box
+    step = 2 * grid.voxel
+    tol = 0.5 * math.sqrt(3.0) * step
+    axes = [lo[t] + step * np.arange(int(np.floor((hi[t] - lo[t]) / step + 1e-9)) + 1) for t in range(3)]
+    pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    near = (a.volume_sdf(pts) < inflate + tol) & (b.volume_sdf(pts) < inflate + tol)
+    ijk = np.round((pts[near] - grid.origin) / grid.voxel).astype(np.int64)
+    if not len(ijk):
+        return False
+    k0 = ijk.min(axis=0)
+    vals = grid.dense(tuple(k0), tuple(ijk.max(axis=0) - k0 + 1))
+    return bool((vals[tuple((ijk - k0).T)] < tol).any())
+
+
+def test_depth_first_walk_agrees_with_the_lattice_near_contact(finger):
+    """Close to touching (the walk's pruning and early exit decide on few lattice points),
+    tilted joints included: the walk decides as the brute-force lattice does, either way.
+
+    (carve.joints_collide's lattice runs up to one step past the boxes' intersection, so
+    it can see hits there that are only its tolerance: at gap 0.25 with the tilt it does.)"""
+    a = hull_at(finger, 10.0, 4.0)
+    seen = set()
+    for gap in (-0.25, -0.1, -0.05, 0.0, 0.05, 0.1, 0.25):
+        for tilt in (0.0, 0.2):
+            n = np.array([0.0, tilt, 1.0])
+            b = JointHull.build(finger, JointLocation(1, np.array([0.0, 0.0, 10.0 + 4.0 + 3.9 + D + gap]), n,
+                                                      r_max=3.9, section_radius=4.3, loop_radius=4.0),
+                                design_joint(SPEC, 3.9, D, a_min=A_MIN))
+            ref = _lattice_hit(finger, a, b, D / 2)
+            assert hulls_collide(finger, a, b, inflate=D / 2) == ref, (gap, tilt)
+            assert hulls_collide(finger, b, a, inflate=D / 2) == ref, (gap, tilt)
+            seen.add(ref)
+    assert seen == {True, False}
+
+
 def test_two_knuckles_one_shrink_resolves(finger):
     hulls = [hull_at(finger, 10.0, 4.0), hull_at(finger, 10.0 + 4.0 + 3.9 + D - 0.1, 3.9)]
     assert joints_collide(finger, *hulls, inflate=D / 2)

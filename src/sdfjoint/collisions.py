@@ -530,8 +530,10 @@ def hulls_collide(grid, a, b, *, inflate: float) -> bool:
     evaluated coarse to fine: a cell of radius ρ is refined only while both
     distances at its centre are below ``inflate + tol + 1.5 ρ`` and the grid's
     below ``tol + 1.5 ρ + voxel·√3`` (the distances are Lipschitz, so no cell
-    holding a hit is pruned), and the test stops at the first hit. The cost thus
-    grows with the volume near both hulls' surfaces instead of the boxes'.
+    holding a hit is pruned). The cells are walked depth first (in parallel over
+    the coarsest ones) and the walk stops at the first hit, so the cost grows with
+    the volume near both hulls' surfaces instead of the boxes', and an overlap is
+    found without refining all of it.
     """
     from .carve import overlap_box
 
@@ -548,26 +550,21 @@ def hulls_collide(grid, a, b, *, inflate: float) -> bool:
     n0 = np.maximum(np.ceil((hi - lo + step) / size).astype(np.int64), 1)
     ijk = np.stack(np.meshgrid(*(np.arange(m) for m in n0), indexing="ij"), axis=-1).reshape(-1, 3)
     # cell centres chosen so that level 0 centres are lo + i * step
-    pts = lo - 0.5 * step + (ijk + 0.5) * size
-    pa, pb = a.params(), b.params()
-    kids = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=np.float64)
+    roots = np.ascontiguousarray(lo - 0.5 * step + (ijk + 0.5) * size)
     hv = 0.5 * math.sqrt(3.0) * grid.voxel
-    while True:
-        if level == 0:
-            inside = ((pts >= lo - 1e-9) & (pts <= hi + 1e-9)).all(axis=1)
-            pts = np.ascontiguousarray(pts[inside])
-            keep = _prune(grid.index, grid.tile, grid.bricks, np.float32(grid.band), grid.origin,
-                          grid.voxel, pts, pa, a.zone.sdf, pb, b.zone.sdf, thr, tol)
-            return bool(keep.any())
+    # per level l: the thresholds of a cell of size step * 2**l, and its children's offset
+    thr_l = np.empty(level + 1)
+    ftol_l = np.empty(level + 1)
+    off_l = np.zeros(level + 1)
+    thr_l[0], ftol_l[0] = thr, tol
+    for lv in range(level, 0, -1):
         rho = _LIPSCHITZ * 0.5 * math.sqrt(3.0) * size
-        keep = _prune(grid.index, grid.tile, grid.bricks, np.float32(grid.band), grid.origin, grid.voxel,
-                      np.ascontiguousarray(pts), pa, a.zone.sdf, pb, b.zone.sdf, thr + rho, tol + rho + 2 * hv)
-        pts = pts[keep]
-        if not len(pts):
-            return False
+        thr_l[lv], ftol_l[lv] = thr + rho, tol + rho + 2 * hv
         size /= 2
-        level -= 1
-        pts = (pts[:, None, :] + 0.5 * size * kids[None]).reshape(-1, 3)
+        off_l[lv] = 0.5 * size
+    return bool(_collide_walk(grid.index, grid.tile, grid.bricks, np.float32(grid.band), grid.origin,
+                              grid.voxel, roots, level, thr_l, ftol_l, off_l, lo - 1e-9, hi + 1e-9,
+                              a.params(), a.zone.sdf, b.params(), b.zone.sdf))
 
 
 import numba as _nb  # noqa: E402
@@ -576,17 +573,52 @@ from . import _carve_kernels as _ck  # noqa: E402
 from . import _grid_kernels as _gk  # noqa: E402
 
 
+@_nb.njit(cache=True, inline="always")
+def _cell_hit(index, tile, bricks, band, origin, voxel, x, y, z, pa, za, pb, zb, thr, ftol):
+    """Both joint volumes below ``thr`` and the grid's nearest voxel below ``ftol`` at (x, y, z)."""
+    if _ck.joint_volume_sdf_point(pa, za, x, y, z) >= thr:
+        return False
+    if _ck.joint_volume_sdf_point(pb, zb, x, y, z) >= thr:
+        return False
+    f = _gk.voxel_value(index, tile, bricks, band, int(round((x - origin[0]) / voxel)),
+                        int(round((y - origin[1]) / voxel)), int(round((z - origin[2]) / voxel)))
+    return f < ftol
+
+
 @_nb.njit(cache=True, parallel=True)
-def _prune(index, tile, bricks, band, origin, voxel, pts, pa, za, pb, zb, thr, ftol):
-    """Points where both joint volumes are below ``thr`` and the grid's nearest voxel below ``ftol``."""
-    out = np.zeros(pts.shape[0], dtype=np.bool_)
-    for p in _nb.prange(pts.shape[0]):
-        x, y, z = pts[p, 0], pts[p, 1], pts[p, 2]
-        if _ck.joint_volume_sdf_point(pa, za, x, y, z) >= thr:
+def _collide_walk(index, tile, bricks, band, origin, voxel, roots, level, thr_l, ftol_l, off_l, blo, bhi,
+                  pa, za, pb, zb):
+    """Depth-first coarse-to-fine search for a hit of :func:`hulls_collide` from cells ``roots``
+    of level ``level``; a level-0 cell counts only inside the box [blo, bhi]."""
+    found = np.zeros(1, dtype=np.int64)
+    for r in _nb.prange(roots.shape[0]):
+        if found[0]:
             continue
-        if _ck.joint_volume_sdf_point(pb, zb, x, y, z) >= thr:
-            continue
-        f = _gk.voxel_value(index, tile, bricks, band, int(round((x - origin[0]) / voxel)),
-                            int(round((y - origin[1]) / voxel)), int(round((z - origin[2]) / voxel)))
-        out[p] = f < ftol
-    return out
+        cap = 8 * (level + 1)
+        sx = np.empty(cap)
+        sy = np.empty(cap)
+        sz = np.empty(cap)
+        sl = np.empty(cap, dtype=np.int64)
+        sx[0], sy[0], sz[0], sl[0] = roots[r, 0], roots[r, 1], roots[r, 2], level
+        sp = 1
+        while sp > 0 and not found[0]:
+            sp -= 1
+            x, y, z, lv = sx[sp], sy[sp], sz[sp], sl[sp]
+            if lv == 0:
+                if (x < blo[0] or y < blo[1] or z < blo[2] or x > bhi[0] or y > bhi[1] or z > bhi[2]):
+                    continue
+                if _cell_hit(index, tile, bricks, band, origin, voxel, x, y, z, pa, za, pb, zb,
+                             thr_l[0], ftol_l[0]):
+                    found[0] = 1
+                continue
+            if not _cell_hit(index, tile, bricks, band, origin, voxel, x, y, z, pa, za, pb, zb,
+                             thr_l[lv], ftol_l[lv]):
+                continue
+            h = off_l[lv]
+            for q in range(8):
+                sx[sp] = x + h * (1.0 if q & 4 else -1.0)
+                sy[sp] = y + h * (1.0 if q & 2 else -1.0)
+                sz[sp] = z + h * (1.0 if q & 1 else -1.0)
+                sl[sp] = lv - 1
+                sp += 1
+    return found[0] > 0
