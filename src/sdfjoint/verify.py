@@ -51,13 +51,15 @@ def min_gaps_labelled(mesh, face_part: np.ndarray, part_ids, *, within: float, c
     ``within`` plus one triangle's size are measured, against that part's
     triangles in the cells around them (MC vertices lie within a voxel of each
     other, so the vertex-face distance is the surface distance to well within a
-    voxel). No part is copied; one distance tree per larger part.
+    voxel). No part is copied; one two-level grid of triangles per larger part,
+    searched by every vertex only within the best distance of its pair so far
+    (:mod:`sdfjoint._gap_kernels`). Distances up to ``within`` (inclusive) count.
     Returns (inf, None) when no two parts are that close. ``pair_gaps``, when
     given, receives the smallest distance of every pair ``(a, b)``, a < b, that
     comes within ``within`` (the per-joint gap of :mod:`sdfjoint.audit`).
     """
     from . import _fab_kernels as _fk
-    from ._meshquery import MeshQuery
+    from . import _gap_kernels as _gk
 
     part_ids = [int(p) for p in part_ids]
     if len(part_ids) < 2:
@@ -73,71 +75,117 @@ def min_gaps_labelled(mesh, face_part: np.ndarray, part_ids, *, within: float, c
                     best, pair = g, pr
         return best, pair
     V, F = mesh.vertices, mesh.faces
+    if not len(F):
+        return float("inf"), None
     face_part = np.asarray(face_part)
     vpart = np.full(len(V), -1, dtype=np.int32)
-    _fk.vertex_part(F, face_part, vpart)
-    nfaces = np.bincount(face_part[face_part >= 0], minlength=max(part_ids) + 1)
-    bit_of = np.zeros(max(int(vpart.max()), max(part_ids)) + 2, dtype=np.int64)
-    bigger_of = np.zeros_like(bit_of)
-    for n, p in enumerate(part_ids):
-        bit_of[p] = np.int64(1) << n
-    for p in part_ids:  # measured from the smaller part (fewer faces; ties by id) to the larger
-        bigger_of[p] = sum(int(bit_of[b]) for b in part_ids if (nfaces[b], b) > (nfaces[p], p))
-    emax = float(_fk.max_edge_length(V, F)) if len(F) else 0.0
-    lo = V.min(axis=0) - cell
-    span = V.max(axis=0) - lo + cell
+    emax = float(_gk.vertex_part_and_edge(V, F, face_part, vpart))  # parallel: checked below
+    nfaces = _gk.part_face_counts(face_part, max(part_ids) + 1)
+    box = _gk.bounds(V)
+    lo = box[0] - cell
+    span = box[1] - lo + cell
     while np.prod(np.ceil(span / cell) + 1) > 2**25:  # at most 256 MB of masks
         cell *= 1.5
     shape = tuple(int(x) for x in np.ceil(span / cell) + 1)
     inv = 1.0 / cell
     r = int(np.floor((within + emax) / cell)) + 1
-    mask = np.zeros(shape, dtype=np.int64)
-    _fk.part_cell_masks(V, vpart, bit_of, lo, inv, mask)
-    cand = np.empty(len(V), dtype=np.int64)
-    _fk.gap_candidates(V, vpart, bit_of, bigger_of, lo, inv, mask, r, cand)
-    del mask
-    if not cand.any():
+    for serial in (False, True):
+        if serial:  # parts sharing a vertex: the part of its last face, as the serial rule has it
+            vpart[:] = -1
+            _fk.vertex_part(F, face_part, vpart)
+        bit_of = np.zeros(max(int(vpart.max()), max(part_ids)) + 2, dtype=np.int64)
+        bigger_of = np.zeros_like(bit_of)
+        slot_of = np.full(len(bit_of), -1, dtype=np.int64)
+        for n, p in enumerate(part_ids):
+            bit_of[p] = np.int64(1) << n
+            slot_of[p] = n
+        for p in part_ids:  # measured from the smaller part (fewer faces; ties by id) to the larger
+            bigger_of[p] = sum(int(bit_of[b]) for b in part_ids if (nfaces[b], b) > (nfaces[p], p))
+        mask = np.zeros(shape, dtype=np.int64)
+        _gk.part_cell_masks_racy(V, vpart, bit_of, lo, inv, mask)
+        cand = np.empty(len(V), dtype=np.int64)
+        dil = _gk.dilate_masks(mask, r)
+        if _gk.gap_candidates(V, vpart, bit_of, bigger_of, lo, inv, mask, dil, cand):
+            _fk.part_cell_masks(V, vpart, bit_of, lo, inv, mask)  # a lost concurrent update: redo
+            dil = _gk.dilate_masks(mask, r)
+            _gk.gap_candidates(V, vpart, bit_of, bigger_of, lo, inv, mask, dil, cand)
+        del mask, dil
+        cand_v = np.flatnonzero(cand)
+        cand_m = cand[cand_v]
+        del cand
+        want = np.zeros(shape, dtype=np.int64)
+        _gk.spread_candidates(V, cand_v, cand_m, lo, inv, r, want)
+        sel_faces = np.empty(len(F), dtype=np.bool_)
+        conflicts = _gk.faces_wanted(V, F, face_part, vpart, bit_of, lo, inv, want, sel_faces)
+        del want
+        if not conflicts:
+            break
+    if not len(cand_v):
         return float("inf"), None
-    want = np.zeros(shape, dtype=np.int64)
-    _fk.spread_candidates(V, cand, lo, inv, r, want)
-    sel_faces = np.empty(len(F), dtype=np.bool_)
-    _fk.faces_wanted(V, F, face_part, bit_of, lo, inv, want, sel_faces)
-    del want
-    cand_v = np.flatnonzero(cand)
-    cand_m = cand[cand_v]
-    del cand
+    sel_faces = np.flatnonzero(sel_faces)
+    sel_part = face_part[sel_faces]
+    within2 = float(within) ** 2
+    sub = max(1, min(8, int(round(cell / (1.5 * max(emax, 1e-12))))))  # sub-cells of about 1.5 edges
+    nsl = len(part_ids)
     best, pair = float("inf"), None
     for b in part_ids:
         bb = int(bit_of[b])
-        sel = cand_v[(cand_m & bb) != 0]
-        if not len(sel):
+        on = (cand_m & bb) != 0
+        if not on.any():
             continue
-        fb = F[sel_faces & (face_part == b)]
+        fb = sel_faces[sel_part == b]
         if not len(fb):
             continue
-        dist = MeshQuery(V, fb).closest(V[sel], max_distance=within)[0]
+        pts = cand_v[on]
+        slot = slot_of[vpart[pts]]
+        grid = _gk.build_cells(V, F, fb, lo, inv, shape, sub)
+        d2, vv = _pair_search(V, pts, slot, nsl, within2, lo, inv, shape, grid, emax)
+        found = np.flatnonzero(vv >= 0)
+        if not len(found):
+            continue
         if pair_gaps is not None:
-            _merge_pair_gaps(pair_gaps, vpart[sel], dist, b)
-        k = int(np.argmin(dist))
-        if dist[k] < best:
-            a = int(vpart[sel[k]])
-            best, pair = float(dist[k]), (min(a, b), max(a, b))
+            for s in found.tolist():
+                a = part_ids[s]
+                key = (min(a, b), max(a, b))
+                g = float(np.sqrt(d2[s]))
+                if g < pair_gaps.get(key, float("inf")):
+                    pair_gaps[key] = g
+        k = min(found.tolist(), key=lambda s: (np.sqrt(d2[s]), vv[s]))  # lowest vertex of the least
+        g = float(np.sqrt(d2[k]))
+        if g < best:
+            a = part_ids[k]
+            best, pair = g, (min(a, b), max(a, b))
     return best, pair
 
 
-def _merge_pair_gaps(pair_gaps: dict, part_a: np.ndarray, dist: np.ndarray, b: int) -> None:
-    """Fold the distances of vertices of parts ``part_a`` to part ``b`` into ``pair_gaps``."""
-    ok = np.isfinite(dist)
-    if not ok.any():
-        return
-    a, dd = part_a[ok].astype(np.int64), dist[ok]
-    order = np.lexsort((dd, a))
-    a, dd = a[order], dd[order]
-    first = np.r_[True, a[1:] != a[:-1]]
-    for pa, g in zip(a[first].tolist(), dd[first].tolist()):
-        key = (min(pa, b), max(pa, b))
-        if g < pair_gaps.get(key, float("inf")):
-            pair_gaps[key] = float(g)
+def _pair_search(V, pts, slot, nsl, within2, lo, inv, shape, grid, emax):
+    """Per slot: least squared distance (<= within2) of its vertices ``pts`` to ``grid``, lowest vertex.
+
+    A sample of every 16th vertex first bounds each slot, then all vertices
+    are searched within that bound (``vv[s] = -1``: none within).
+    """
+    from . import _gap_kernels as _gk
+
+    cmap, cbox, cs_off, s_start, sbox, tri = grid
+    shape_a = np.asarray(shape, dtype=np.int64)
+    bound = np.full(nsl, within2)
+    for stride in ((16, 1) if len(pts) >= 4096 else (1,)):
+        nch = int(max(1, min(1024, len(pts) // (64 * stride))))
+        d2 = np.empty((nch, nsl))
+        vv = np.empty((nch, nsl), dtype=np.int64)
+        _gk.pair_query(V, pts, slot, bound, stride, nch, lo, inv, shape_a, cmap, cbox, cs_off, s_start, sbox,
+                       tri, emax, d2, vv)
+        bound = np.minimum(bound, d2.min(axis=0))
+    # lexicographic (d2, vertex) over the chunks of the last pass
+    out_d2 = np.full(nsl, np.inf)
+    out_v = np.full(nsl, -1, dtype=np.int64)
+    for s in range(nsl):
+        ok = vv[:, s] >= 0
+        if ok.any():
+            m = d2[ok, s].min()
+            out_d2[s] = m
+            out_v[s] = vv[ok, s][d2[ok, s] == m].min()
+    return out_d2, out_v
 
 
 def part_gaps(mesh, face_part: np.ndarray, part_fab_body: np.ndarray | None, *, d: float,
