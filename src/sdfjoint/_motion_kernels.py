@@ -35,19 +35,55 @@ def part_field(vals, part, which, far, vox, radius, other=-2, other_above=0.0):
     keep = (q2 <= (radius + 0.5) ** 2) & (q2 > 0)
     off = np.ascontiguousarray(off[keep], dtype=np.int64)
     dist = (np.sqrt(q2[keep]) * vox).astype(np.float32)
-    pf = np.full(vals.shape, far, dtype=np.float32)
+    pf = np.empty(vals.shape, dtype=np.float32)
+    # cells of CELL^3 voxels holding a voxel not of the part: a voxel on the block's face
+    # with none of them within r has nothing to scatter to
+    other_cells = _other_cells(part, np.int32(which), pf, np.float32(far))
     # slabs of 2r + 1 along x: no two slabs of one parity write the same voxel
     w = 2 * r + 1
     n_slab = (vals.shape[0] + w - 1) // w
     gmin = np.full(n_slab, np.inf)
     for parity in (0, 1):
         _scatter(vals, part, np.int32(which), off, dist, pf, w, parity, n_slab,
-                 np.int32(other), np.float32(other_above), gmin)
+                 np.int32(other), np.float32(other_above), gmin, other_cells, r)
     return pf, float(gmin.min()) if n_slab else float("inf")
 
 
+_CELL = 4
+
+
 @nb.njit(cache=True, parallel=True)
-def _scatter(vals, part, which, off, dist, pf, w, parity, n_slab, other, other_above, gmin):
+def _other_cells(part, which, pf, far):
+    """Fill ``pf`` with ``far``; per cell of _CELL^3 voxels, whether it holds a voxel not of ``which``."""
+    nx, ny, nz = part.shape
+    cx = (nx + _CELL - 1) // _CELL
+    cy = (ny + _CELL - 1) // _CELL
+    cz = (nz + _CELL - 1) // _CELL
+    out = np.zeros((cx, cy, cz), dtype=np.bool_)
+    for ci in nb.prange(cx):
+        for i in range(ci * _CELL, min(ci * _CELL + _CELL, nx)):
+            for j in range(ny):
+                for k in range(nz):
+                    pf[i, j, k] = far
+                    if part[i, j, k] != which:
+                        out[ci, j // _CELL, k // _CELL] = True
+    return out
+
+
+@nb.njit(cache=True)
+def _any_other_near(cells, i, j, k, r):
+    """Whether a cell within r voxels (a box) of voxel (i, j, k) holds a voxel not of the part."""
+    cx, cy, cz = cells.shape
+    for a in range(max(0, (i - r) // _CELL), min(cx - 1, (i + r) // _CELL) + 1):
+        for b in range(max(0, (j - r) // _CELL), min(cy - 1, (j + r) // _CELL) + 1):
+            for c in range(max(0, (k - r) // _CELL), min(cz - 1, (k + r) // _CELL) + 1):
+                if cells[a, b, c]:
+                    return True
+    return False
+
+
+@nb.njit(cache=True, parallel=True)
+def _scatter(vals, part, which, off, dist, pf, w, parity, n_slab, other, other_above, gmin, cells, r):
     nx, ny, nz = vals.shape
     for s in nb.prange((n_slab - parity + 1) // 2):
         i_lo = (2 * s + parity) * w
@@ -58,11 +94,17 @@ def _scatter(vals, part, which, off, dist, pf, w, parity, n_slab, other, other_a
                         continue
                     v = vals[i, j, k]
                     pf[i, j, k] = v
-                    if not (i == 0 or part[i - 1, j, k] != which or i == nx - 1 or part[i + 1, j, k] != which
-                            or j == 0 or part[i, j - 1, k] != which or j == ny - 1
-                            or part[i, j + 1, k] != which or k == 0 or part[i, j, k - 1] != which
-                            or k == nz - 1 or part[i, j, k + 1] != which):
-                        continue
+                    if not (part[i - 1, j, k] != which if i > 0 else False) and not (
+                            part[i + 1, j, k] != which if i < nx - 1 else False) and not (
+                            part[i, j - 1, k] != which if j > 0 else False) and not (
+                            part[i, j + 1, k] != which if j < ny - 1 else False) and not (
+                            part[i, j, k - 1] != which if k > 0 else False) and not (
+                            part[i, j, k + 1] != which if k < nz - 1 else False):
+                        # no 6-neighbour of another part: a boundary voxel only on the block's face
+                        if not (i == 0 or i == nx - 1 or j == 0 or j == ny - 1 or k == 0 or k == nz - 1):
+                            continue
+                        if not _any_other_near(cells, i, j, k, r):
+                            continue
                     for q in range(off.shape[0]):
                         ii = i + off[q, 0]
                         jj = j + off[q, 1]
@@ -137,4 +179,179 @@ def block_bodies(index, tile, local, offset, tile_node, node_body, lo, out):
             for k in range(shape[2]):
                 node = _lk._node(index, tile, local, offset, tile_node, lo[0] + i, lo[1] + j, lo[2] + k)
                 out[i, j, k] = node_body[node] if node >= 0 else -1
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def floor_table(pf, cvox, axis, vox, diag, bw, n_rho, n_z, r_scan, far, n_chunk):
+    """Per bin of (ρ, z) (voxels; ρ = |v − c|, z = (v − c)·axis + r_scan, bins ``bw`` wide):
+    ``T[0] = min (F(v) + φ(ρ) · vox)`` and ``T[1] = min F(v)`` (mm) over the voxels v in it.
+
+    c is at fractional voxel coordinates ``cvox``; voxels past ``r_scan`` are
+    left out. φ(ρ) = ρ − diag² / ρ (ρ >= diag), −ρ (ρ < diag), where diag
+    bounds the distance from a point x of a cell to the cell's corners v: then
+    u·(v − c) >= φ(|v − c|) for the unit u along x − c (see
+    :func:`pose_depths_bounded`). ``n_chunk`` slabs along x fill a table each.
+    """
+    nx, ny, nz = pf.shape
+    n_chunk = max(1, min(n_chunk, nx))
+    # voxels at ``far`` (the field's cap: most of the box) are not visited; every bin starts at
+    # what one of them would give there (far + φ(ρ) vox is smallest at the bin's inner radius)
+    part = np.empty((n_chunk, 2, n_rho, n_z))
+    for b in range(n_rho):
+        rho = b * bw
+        phi = rho - diag * diag / rho if rho >= diag else -rho
+        part[:, 0, b, :] = far + phi * vox
+        part[:, 1, b, :] = far
+    r2 = r_scan * r_scan
+    for t in nb.prange(n_chunk):
+        for i in range(t * nx // n_chunk, (t + 1) * nx // n_chunk):
+            dx = i - cvox[0]
+            for j in range(ny):
+                dy = j - cvox[1]
+                q = r2 - dx * dx - dy * dy
+                if q < 0:
+                    continue
+                s = math.sqrt(q)
+                k0 = max(0, int(math.floor(cvox[2] - s)))
+                k1 = min(nz - 1, int(math.ceil(cvox[2] + s)))
+                for k in range(k0, k1 + 1):
+                    f = pf[i, j, k]
+                    if f >= far:
+                        continue
+                    dz = k - cvox[2]
+                    rho = math.sqrt(dx * dx + dy * dy + dz * dz)
+                    if rho > r_scan:
+                        continue
+                    b = int(rho / bw)
+                    bz = int((dx * axis[0] + dy * axis[1] + dz * axis[2] + r_scan) / bw)
+                    if b >= n_rho or bz < 0 or bz >= n_z:
+                        continue
+                    phi = rho - diag * diag / rho if rho >= diag else -rho
+                    h = f + phi * vox
+                    if h < part[t, 0, b, bz]:
+                        part[t, 0, b, bz] = h
+                    if f < part[t, 1, b, bz]:
+                        part[t, 1, b, bz] = f
+    out = part[0].copy()
+    for t in range(1, n_chunk):
+        for a in range(2):
+            for b in range(n_rho):
+                for z in range(n_z):
+                    if part[t, a, b, z] < out[a, b, z]:
+                        out[a, b, z] = part[t, a, b, z]
+    return out
+
+
+@nb.njit(cache=True, inline="always")
+def _bound(table, bw, zoff, vox, band, dep, rho, z):
+    """Upper bound (mm) of ``dep − F(x')`` over points x' at ρ' = ``rho``, z' = ``z`` (voxels)."""
+    b = int(rho / bw)
+    bz = int((z + zoff) / bw)
+    if b >= table.shape[1] or bz < 0 or bz >= table.shape[2]:
+        return np.inf
+    u = dep + rho * vox - table[0, b, bz]
+    c = dep - table[1, b, bz]
+    if c < u:
+        u = c
+    w = dep - band
+    return (u if u > w else w) + 1e-6 * vox
+
+
+@nb.njit(cache=True, parallel=True)
+def pose_depths_bounded(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zoff, axis, ub, rigid):
+    """:func:`pose_depths` with points skipped where a bound of the parent's field shows they cannot count.
+
+    ``table[:, b, bz]`` (mm) bounds the parent field below: F(x') >= table[0]
+    − ρ' vox and F(x') >= table[1] for x' in bin (b, bz) of (ρ', z' + zoff)
+    (voxels: ρ' = |x' − c|, z' = (x' − c)·axis, bins ``bw`` wide), and F(x')
+    = ``band`` past the block. A point whose bound ``δ + ρ' vox − table[0]``
+    (or ``δ − table[1]``) is at most the pose's running maximum (or 0: the
+    caller keeps ``max(·, 0)``) cannot change the result and is not read.
+    With ``rigid`` (the poses are rotations about c, ρ' = ρ), ``ub`` is the
+    per-point bound over all z first. The result is that of
+    :func:`pose_depths` wherever that is positive, and at most 0 where that is.
+    """
+    m = rots.shape[0]
+    out = np.full(m, -np.inf)
+    inv = 1.0 / vox
+    for q in nb.prange(m):
+        best = -np.inf
+        for p in range(pts.shape[0]):
+            thr = best if best > 0.0 else 0.0
+            if rigid:
+                if ub[p] <= thr:
+                    continue
+            x = pts[p, 0] - center[0]
+            y = pts[p, 1] - center[1]
+            z = pts[p, 2] - center[2]
+            # (the same expressions as pose_depths: the same point, to the last bit)
+            wx = rots[q, 0, 0] * x + rots[q, 0, 1] * y + rots[q, 0, 2] * z + center[0] + shifts[q, 0]
+            wy = rots[q, 1, 0] * x + rots[q, 1, 1] * y + rots[q, 1, 2] * z + center[1] + shifts[q, 1]
+            wz = rots[q, 2, 0] * x + rots[q, 2, 1] * y + rots[q, 2, 2] * z + center[2] + shifts[q, 2]
+            rx = (wx - center[0]) * inv
+            ry = (wy - center[1]) * inv
+            rz = (wz - center[2]) * inv
+            rho = math.sqrt(rx * rx + ry * ry + rz * rz)
+            if _bound(table, bw, zoff, vox, band, depth[p], rho,
+                      rx * axis[0] + ry * axis[1] + rz * axis[2]) <= thr:
+                continue
+            v = _trilinear(pf, (wx - lo[0]) / vox, (wy - lo[1]) / vox, (wz - lo[2]) / vox, band)
+            e = depth[p] - v
+            if e > best:
+                best = e
+        out[q] = best
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def point_bounds(table1, bw, vox, band, pts, depth, center):
+    """Per point, the bound of :func:`pose_depths_bounded` at its own ρ over every z
+    (``table1[:, b]``: the minimum of ``table[:, b, :]``); the same for every rotation about c."""
+    n = pts.shape[0]
+    out = np.empty(n)
+    inv = 1.0 / vox
+    for p in nb.prange(n):
+        x = (pts[p, 0] - center[0]) * inv
+        y = (pts[p, 1] - center[1]) * inv
+        z = (pts[p, 2] - center[2]) * inv
+        rho = math.sqrt(x * x + y * y + z * z)
+        b = int(rho / bw)
+        if b >= table1.shape[1]:
+            out[p] = np.inf
+            continue
+        u = depth[p] + rho * vox - table1[0, b]
+        c = depth[p] - table1[1, b]
+        if c < u:
+            u = c
+        w = depth[p] - band
+        out[p] = (u if u > w else w) + 1e-6 * vox
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def shell_voxels(part, vals, which, above):
+    """Indices (N, 3), in C order (as ``np.argwhere``), of the voxels of part ``which`` whose value is above ``above``."""
+    nx, ny, nz = part.shape
+    count = np.zeros(nx, dtype=np.int64)
+    for i in nb.prange(nx):
+        c = 0
+        for j in range(ny):
+            for k in range(nz):
+                if part[i, j, k] == which and vals[i, j, k] > above:
+                    c += 1
+        count[i] = c
+    start = np.zeros(nx + 1, dtype=np.int64)
+    for i in range(nx):
+        start[i + 1] = start[i] + count[i]
+    out = np.empty((start[nx], 3), dtype=np.int64)
+    for i in nb.prange(nx):
+        c = start[i]
+        for j in range(ny):
+            for k in range(nz):
+                if part[i, j, k] == which and vals[i, j, k] > above:
+                    out[c, 0] = i
+                    out[c, 1] = j
+                    out[c, 2] = k
+                    c += 1
     return out

@@ -46,6 +46,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+import numba as nb
 import numpy as np
 from scipy import ndimage
 
@@ -57,6 +58,8 @@ TOLERANCE_VOXELS = 1.0
 CAPTURE_VOXELS = 0.25
 #: the moved child points: inside the child within this many voxels of its surface
 SHELL_VOXELS = 2.5
+#: width (voxels) of the radial bins of the parent field's lower bound (JointParts._floor_table)
+_BIN = 0.5
 
 
 @dataclass
@@ -159,6 +162,9 @@ class JointParts:
         self.child = int(comps.body_of_points(hull.child_point())[0])
         self.parent = int(comps.body_of_points(hull.parent_point())[0])
         self.separated = self.child >= 0 and self.parent >= 0 and self.child != self.parent
+        self._tables = {}
+        self._sorted = {}
+        self._last_axis = None
         if not self.separated:
             return
         vox = self.vox
@@ -173,14 +179,14 @@ class JointParts:
                                             np.float32(self.far), np.float32(vox), self.far / vox,
                                             other=self.child, other_above=-SHELL_VOXELS * vox)
         self._lo = blk.world(np.zeros(3))
-        shell = (blk.body == self.child) & (blk.vals > -SHELL_VOXELS * vox)
-        ijk = np.argwhere(shell)
+        # the child's surface shell: (body == child) & (vals > −SHELL vox), as np.argwhere
+        above = np.float32(-SHELL_VOXELS * vox)  # (numpy compares the float32 values in float32)
+        ijk = _mk.shell_voxels(blk.body, blk.vals, blk.body.dtype.type(self.child), above)
         if not len(ijk):
             self._gap = float("nan")
         elif not math.isfinite(self._gap):  # farther than the field reaches
             dist = ndimage.distance_transform_edt(~self.P, sampling=self.vox)
-            self._gap = float(dist[shell].min())
-        del shell
+            self._gap = float(dist[tuple(ijk.T)].min())
         pts = blk.world(ijk)
         keep = np.linalg.norm(pts - self.c, axis=1) <= self.half - 2 * vox
         self.pts_all = pts[keep]
@@ -188,7 +194,9 @@ class JointParts:
         bumps = hull.bump_centres() if hasattr(hull, "bump_centres") else np.zeros((0, 3))
         self.on_bump = np.zeros(len(self.pts_all), dtype=bool)
         if len(bumps):
-            db = np.linalg.norm(self.pts_all[:, None, :] - bumps[None], axis=2).min(axis=1)
+            db = np.full(len(self.pts_all), np.inf)
+            for b in np.asarray(bumps, dtype=np.float64).reshape(-1, 3):  # (no (N, k, 3) array)
+                np.minimum(db, np.linalg.norm(self.pts_all - b, axis=1), out=db)
             self.on_bump = db <= hull.bump_radius + 1.5 * vox
 
     def parts_at(self, pts):
@@ -200,8 +208,59 @@ class JointParts:
             return self.pts_all, self.depth_all
         return self.pts_all[~self.on_bump], self.depth_all[~self.on_bump]
 
-    def _depths(self, rotations, shifts, include_bumps):
-        """Overlap (voxels) per pose: ``max(δ − F_parent(x'))`` over the moved shell, at least 0."""
+    def _floor_table(self, axis: np.ndarray) -> np.ndarray:
+        """Lower bounds of the parent's field per bin of (ρ, z) about c (``_mk.floor_table``).
+
+        For x' in a cell with corners v (weights w_v) and u the unit vector along
+        x' − c: F(x') + |x' − c| = Σ w_v (F(v) + u·(v − c)) >= min_v (F(v) + φ(|v − c|)),
+        and F(x') >= min_v F(v), where every corner's ρ and z = (v − c)·axis are
+        within the cell's diagonal of x''s. So with T the per-bin minima over the
+        voxels, its minimum over the bins within a diagonal (plus the bin) of
+        x''s bin bounds F(x') below (``table[0] − ρ'``, ``table[1]``). Bins of
+        ``_BIN`` voxels; -inf where the scanned sphere does not cover the window.
+        """
+        key = tuple(np.round(axis, 12))
+        if key not in self._tables:
+            vox = self.vox
+            diag = math.sqrt(3.0) + 1e-6
+            r_scan = self.half / vox + 4.0
+            n_rho = int(r_scan / _BIN) + 1
+            n_z = int(2 * r_scan / _BIN) + 1
+            cvox = np.ascontiguousarray(self.blk.coords(self.c[None]).ravel())
+            t = _mk.floor_table(self.pf, cvox, np.ascontiguousarray(axis, dtype=np.float64), vox, diag, _BIN,
+                                n_rho, n_z, r_scan, np.float32(self.far), nb.get_num_threads())
+            # bin b's window: bins floor((b bw − diag) / bw) .. floor(((b + 1) bw + diag) / bw)
+            k_lo, k_hi = math.ceil(diag / _BIN), math.floor(1 + diag / _BIN)
+            size = k_lo + k_hi + 1
+            for ax in (1, 2):
+                t = ndimage.minimum_filter1d(t, size, axis=ax, mode="constant", cval=np.inf,
+                                             origin=size // 2 - k_lo)
+            b = np.arange(n_rho)
+            t[:, (b + 1) * _BIN + diag > r_scan, :] = -np.inf
+            self._tables[key] = (np.ascontiguousarray(t), np.ascontiguousarray(t.min(axis=2)), r_scan)
+        return self._tables[key]
+
+    def _axis(self, R: np.ndarray) -> np.ndarray:
+        """A unit axis that every rotation of R keeps (a hinge's), else the joint's normal n."""
+        n = np.asarray(self.hull.frame()[1] if hasattr(self.hull, "frame") else self.hull.location.normal,
+                       dtype=np.float64)
+        n = n / np.linalg.norm(n)
+        w = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
+        big = np.linalg.norm(w, axis=1)
+        if not len(big) or big.max() < 1e-6:
+            return n
+        u = w[np.argmax(big)] / big.max()
+        if np.allclose(R @ u, u, rtol=0, atol=1e-9):
+            return u
+        return n
+
+    def _depths(self, rotations, shifts, include_bumps, *, reference: bool = False):
+        """Overlap (voxels) per pose: ``max(δ − F_parent(x'))`` over the moved shell, at least 0.
+
+        Points that a bound of the parent's field shows cannot reach the pose's
+        maximum (or 0) are not read (``_floor_table``; the same result as
+        ``reference=True``, which reads every point).
+        """
         p, dc = self._pts(include_bumps)
         R = np.ascontiguousarray(np.asarray(rotations, dtype=np.float64).reshape(-1, 3, 3))
         t = np.ascontiguousarray(np.asarray(shifts, dtype=np.float64).reshape(-1, 3))
@@ -209,8 +268,30 @@ class JointParts:
             return np.zeros(0)
         if not len(p):
             return np.zeros(len(R))
-        d = _mk.pose_depths(self.pf, self._lo, self.vox, self.far, np.ascontiguousarray(p),
-                            np.ascontiguousarray(dc), self.c, R, t)
+        if reference:
+            d = _mk.pose_depths(self.pf, self._lo, self.vox, self.far, np.ascontiguousarray(p),
+                                np.ascontiguousarray(dc), self.c, R, t)
+            return np.maximum(d, 0.0) / self.vox
+        eye = np.einsum("mij,mkj->mik", R, R)
+        rigid = bool((t == 0).all() and np.allclose(eye, np.eye(3), rtol=0, atol=1e-9))
+        if rigid or self._last_axis is None:
+            self._last_axis = self._axis(R) if rigid else self._axis(R[:0])
+        axis = self._last_axis
+        table, table1, r_scan = self._floor_table(axis)
+        if rigid:
+            key = (bool(include_bumps), tuple(np.round(axis, 12)))
+            if key not in self._sorted:
+                ub = _mk.point_bounds(table1, _BIN, self.vox, self.far, np.ascontiguousarray(p),
+                                      np.ascontiguousarray(dc), self.c)
+                keep = np.flatnonzero(ub > 0)
+                # deepest bounds first (a large maximum found early skips more), in scan order within
+                keep = keep[np.argsort(-np.floor(ub[keep] / self.vox), kind="stable")]
+                self._sorted[key] = (np.ascontiguousarray(p[keep]), np.ascontiguousarray(dc[keep]), ub[keep])
+            ps, ds, ub = self._sorted[key]
+        else:
+            ps, ds, ub = np.ascontiguousarray(p), np.ascontiguousarray(dc), np.zeros(0)
+        d = _mk.pose_depths_bounded(self.pf, self._lo, self.vox, self.far, ps, ds, self.c, R, t,
+                                    table, _BIN, r_scan, axis, ub, rigid)
         return np.maximum(d, 0.0) / self.vox
 
     def overlap(self, rotations, *, include_bumps: bool = False) -> np.ndarray:
