@@ -78,3 +78,164 @@ def nonmanifold_vertices(faces, off, vf, bad):
             g = found
 
 
+
+
+# --------------------------------------------------------------------------- #
+# the vertex-face table in parallel, and both defect checks in one pass over the stars
+# --------------------------------------------------------------------------- #
+@nb.njit(cache=True, parallel=True)
+def _chunk_counts(faces, nv, nch):
+    """cnt[v, ch]: corners at vertex v among the faces of chunk ch (contiguous face ranges)."""
+    n = faces.shape[0]
+    cnt = np.zeros((nv, nch), dtype=np.int32)
+    for ch in nb.prange(nch):
+        for q in range(ch * n // nch, (ch + 1) * n // nch):
+            for c in range(3):
+                cnt[faces[q, c], ch] += 1
+    return cnt
+
+
+@nb.njit(cache=True, parallel=True)
+def _chunk_offsets(cnt, off):
+    """off: CSR offsets of the vertex degrees; cnt[v, ch] becomes the exclusive prefix over chunks."""
+    nv, nch = cnt.shape
+    nb_ = max(1, min(256, nv // 16384))
+    tot = np.zeros(nb_ + 1, dtype=np.int64)
+    for b in nb.prange(nb_):
+        s = 0
+        for v in range(b * nv // nb_, (b + 1) * nv // nb_):
+            acc = 0
+            for ch in range(nch):
+                c = cnt[v, ch]
+                cnt[v, ch] = acc
+                acc += c
+            off[v + 1] = acc
+            s += acc
+        tot[b + 1] = s
+    for b in range(nb_):
+        tot[b + 1] += tot[b]
+    off[0] = 0
+    for b in nb.prange(nb_):
+        s = tot[b]
+        for v in range(b * nv // nb_, (b + 1) * nv // nb_):
+            s += off[v + 1]
+            off[v + 1] = s
+
+
+@nb.njit(cache=True, parallel=True)
+def _chunk_fill(faces, off, cnt, vf):
+    n = faces.shape[0]
+    nch = cnt.shape[1]
+    for ch in nb.prange(nch):
+        for q in range(ch * n // nch, (ch + 1) * n // nch):
+            for c in range(3):
+                v = faces[q, c]
+                vf[off[v] + cnt[v, ch]] = q
+                cnt[v, ch] += 1
+
+
+def vertex_faces_csr(faces, nv):
+    """Faces around each vertex, ``vf[off[v]:off[v+1]]`` in increasing face order (int32 ids where
+    they fit), counted and filled in parallel over contiguous face ranges: the same table as
+    :func:`sdfjoint._fab_kernels.vertex_faces_csr`."""
+    nch = int(max(1, min(nb.get_num_threads(), 4, len(faces) // 65536)))
+    cnt = _chunk_counts(faces, nv, nch)
+    off = np.empty(nv + 1, dtype=np.int64)
+    _chunk_offsets(cnt, off)
+    vf = np.empty(int(off[nv]), dtype=np.int32 if len(faces) < 2**31 - 1 else np.int64)
+    _chunk_fill(faces, off, cnt, vf)
+    return off, vf
+
+
+@nb.njit(cache=True, parallel=True)
+def _max_degree(off):
+    m = 0
+    for v in nb.prange(off.shape[0] - 1):
+        m = max(m, off[v + 1] - off[v])
+    return m
+
+
+@nb.njit(cache=True, inline="always")
+def _edge_counts(faces, vf, k0, deg, nx, pv, q, b):
+    """Faces of the star (other than q) traversing b -> a and a -> b."""
+    n_rev = 0
+    n_same = 0
+    for e in range(deg):
+        if vf[k0 + e] == q:
+            continue
+        if pv[e] == b:
+            n_rev += 1
+        if nx[e] == b:
+            n_same += 1
+    return n_rev, n_same
+
+
+@nb.njit(cache=True, parallel=True)
+def star_defects(faces, off, vf, bad_face, pinched):
+    """:func:`face_edge_defects` and faces at :func:`nonmanifold_vertices`, from each vertex's star.
+
+    Every vertex a reads its faces once: the corner after and before a in each
+    (``nx``, ``pv``); an edge a -> b of face q is matched when exactly one other
+    face of the star has b before a and none has b after a; the fan walk goes
+    from a face to the first whose ``pv`` is this one's ``nx``. Faces on a bad
+    edge get ``bad_face``, faces around a pinched vertex ``pinched``.
+    """
+    nv = off.shape[0] - 1
+    maxdeg = _max_degree(off)
+    nch = max(1, min(1024, nv // 2048))
+    for ch in nb.prange(nch):
+        nx = np.empty(maxdeg, dtype=np.int64)
+        pv = np.empty(maxdeg, dtype=np.int64)
+        for a in range(ch * nv // nch, (ch + 1) * nv // nch):
+            k0 = off[a]
+            deg = off[a + 1] - k0
+            if deg == 0:
+                continue
+            for e in range(deg):
+                g = vf[k0 + e]
+                ca = _corner(faces, g, a)
+                nx[e] = faces[g, (ca + 1) % 3]
+                pv[e] = faces[g, (ca + 2) % 3]
+            for e in range(deg):
+                q = vf[k0 + e]
+                if faces[q, 0] != faces[q, 1] and faces[q, 1] != faces[q, 2] and faces[q, 0] != faces[q, 2]:
+                    n_rev, n_same = _edge_counts(faces, vf, k0, deg, nx, pv, q, nx[e])
+                    if n_rev != 1 or n_same != 0:
+                        bad_face[q] = True
+                    continue
+                first = True  # a face with a repeated corner: each of its corners at a, once
+                for e2 in range(e):
+                    if vf[k0 + e2] == q:
+                        first = False
+                        break
+                if not first:
+                    continue
+                for c in range(3):
+                    if faces[q, c] != a:
+                        continue
+                    n_rev, n_same = _edge_counts(faces, vf, k0, deg, nx, pv, q, faces[q, (c + 1) % 3])
+                    if n_rev != 1 or n_same != 0:
+                        bad_face[q] = True
+            # the fan walk of nonmanifold_vertices
+            g = 0
+            steps = 0
+            bad = False
+            while True:
+                nxt = nx[g]
+                found = -1
+                for e in range(deg):
+                    if pv[e] == nxt:
+                        found = e
+                        break
+                steps += 1
+                if found < 0 or steps > deg:
+                    bad = True
+                    break
+                if vf[k0 + found] == vf[k0]:
+                    if steps != deg:
+                        bad = True
+                    break
+                g = found
+            if bad:
+                for e in range(deg):
+                    pinched[vf[k0 + e]] = True

@@ -216,19 +216,17 @@ def mesh_defects(mesh) -> tuple[np.ndarray, np.ndarray]:
 
     An edge a -> b of a closed, consistently oriented surface is traversed
     b -> a by exactly one other face and a -> b by none; a vertex is manifold
-    when its faces form one closed fan.
+    when its faces form one closed fan. Both from each vertex's star, in one
+    parallel pass (:func:`sdfjoint._audit_kernels.star_defects`).
     """
     from . import _audit_kernels as _ak
-    from . import _fab_kernels as _fk
 
     faces = mesh.faces
-    off, vf = _fk.vertex_faces_csr(faces, len(mesh.vertices))
+    off, vf = _ak.vertex_faces_csr(faces, len(mesh.vertices))
     bad_face = np.zeros(len(faces), dtype=np.bool_)
-    _ak.face_edge_defects(faces, off, vf, bad_face)
-    bad_vert = np.zeros(len(mesh.vertices), dtype=np.bool_)
-    _ak.nonmanifold_vertices(faces, off, vf, bad_vert)
-    del off, vf
-    return bad_face, bad_vert[faces].any(axis=1)
+    pinched = np.zeros(len(faces), dtype=np.bool_)
+    _ak.star_defects(faces, off, vf, bad_face, pinched)
+    return bad_face, pinched
 
 
 def split_parts(mesh, carved_components, fab_of_body: np.ndarray):

@@ -1,0 +1,93 @@
+"""The print's edge and vertex defects (verify.mesh_defects) against the per-face kernels and numpy."""
+
+import numpy as np
+import pytest
+from skimage.measure import marching_cubes
+
+from sdfjoint import _audit_kernels as _ak
+from sdfjoint import _fab_kernels as _fk
+from sdfjoint.extract import PrintMesh
+from sdfjoint.verify import mesh_defects
+
+
+def ball(voxel=0.25, r=1.0):
+    ax = np.arange(-r - 2 * voxel, r + 2 * voxel + voxel / 2, voxel)
+    X, Y, Z = np.meshgrid(ax, ax, ax, indexing="ij")
+    v, f, _, _ = marching_cubes(np.sqrt(X**2 + Y**2 + Z**2) - r, 0.0)
+    return v, f[:, ::-1].copy()  # outward
+
+
+def per_face_reference(v, faces):
+    """The per-face kernels (one face at a time over the serial vertex-face table)."""
+    off, vf = _fk.vertex_faces_csr(faces, len(v))
+    bf = np.zeros(len(faces), bool)
+    bv = np.zeros(len(v), bool)
+    _ak.face_edge_defects(faces, off, vf, bf)
+    _ak.nonmanifold_vertices(faces, off, vf, bv)
+    return bf, bv[faces].any(axis=1)
+
+
+def numpy_bad_edges(faces):
+    """Faces with a directed edge a -> b not matched by exactly one b -> a and no other a -> b."""
+    e = np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2).astype(np.int64)
+    key = e[:, 0] * (faces.max() + 1) + e[:, 1]
+    rkey = e[:, 1] * (faces.max() + 1) + e[:, 0]
+    uk, cnt = np.unique(key, return_counts=True)
+    count = dict(zip(uk.tolist(), cnt.tolist()))
+    bad = np.array([count.get(r, 0) != 1 or count[k] != 1 for k, r in zip(key.tolist(), rkey.tolist())])
+    return bad.reshape(-1, 3).any(axis=1)
+
+
+def variants():
+    rng = np.random.default_rng(0)
+    v, f = ball()
+    yield "closed", v, f
+    yield "holes", v, np.delete(f, rng.choice(len(f), 10, replace=False), axis=0)
+    g = f.copy()
+    g[rng.choice(len(f), 7, replace=False)] = g[rng.choice(len(f), 7, replace=False)][:, ::-1]
+    yield "flipped", v, g
+    yield "duplicated", v, np.vstack([f, f[:5]])
+    g = f.copy()
+    g[3, 1] = g[3, 0]  # a face with a repeated corner
+    g[40] = [g[40, 0], g[40, 0], g[40, 0]]
+    yield "degenerate", v, g
+    # two balls touching at one vertex: a pinch
+    w = v - v[f[0, 0]]
+    w2 = -w
+    vv = np.vstack([w, w2])
+    ff = np.vstack([f, f + len(w)])
+    ff[ff == len(w) + f[0, 0]] = f[0, 0]
+    yield "pinched", vv, ff
+    yield "soup", rng.random((60, 3)), rng.integers(0, 60, size=(200, 3))
+
+
+@pytest.mark.parametrize("name,v,f", list(variants()), ids=[x[0] for x in variants()])
+def test_star_pass_equals_the_per_face_kernels(name, v, f):
+    faces = np.ascontiguousarray(f, dtype=np.int32)
+    bad, pinched = mesh_defects(PrintMesh(v, faces))
+    rb, rp = per_face_reference(v, faces)
+    assert np.array_equal(bad, rb) and np.array_equal(pinched, rp)
+    ok = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
+    if ok.all():
+        assert np.array_equal(bad, numpy_bad_edges(faces))
+    if name == "closed":
+        assert not bad.any() and not pinched.any()
+    if name in ("holes", "flipped", "duplicated", "degenerate"):
+        assert bad.any()
+    if name == "pinched":
+        assert not bad.any() and pinched.sum() > 0
+        v0 = int(f[0, 0])
+        assert np.array_equal(pinched, (faces == v0).any(axis=1))
+
+
+def test_parallel_vertex_face_table_equals_the_serial_one():
+    rng = np.random.default_rng(1)
+    faces = rng.integers(0, 50000, size=(300000, 3)).astype(np.int32)
+    off, vf = _ak.vertex_faces_csr(faces, 50007)
+    o2, v2 = _fk.vertex_faces_csr(faces, 50007)
+    assert np.array_equal(off, o2) and np.array_equal(vf, v2) and vf.dtype == v2.dtype
+    # and the star pass over it, in many chunks, against the per-face kernels
+    v = rng.random((50007, 3))
+    bad, pinched = mesh_defects(PrintMesh(v, faces))
+    rb, rp = per_face_reference(v, faces)
+    assert np.array_equal(bad, rb) and np.array_equal(pinched, rp)
