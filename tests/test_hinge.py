@@ -391,3 +391,53 @@ def test_hull_kernel_matches_a_numpy_reference(carved):
     assert not (parent & child).any()
     clear = np.abs(s) > 1e-9
     assert ((s < 0) == ~(parent | child))[clear].all()
+
+
+# ------------------------------------------------------------------ optimiser kernels
+SWINGS = [(30.0, 0.0), (60.0, 60.0), (80.0, 10.0), (85.0, 85.0)]
+
+
+@pytest.mark.parametrize("gf,gb", SWINGS)
+def test_objective_kernel_matches_the_vectorised_objective(gf, gb):
+    """_hinge_opt_kernels.min_area_u is hinge._min_area_u (A3's plane search, its floor) at one point."""
+    from sdfjoint import _hinge_opt_kernels as ho
+    from sdfjoint.hinge import _min_area_u
+
+    r_max, d = 6.0, 0.3
+    g = (math.radians(gf), math.radians(gb))
+    u = np.random.default_rng(1).random((3, 4000))
+    u[:, :8] = [[0, 1, 0, 1, 0, 1, 0, 1], [0, 0, 1, 1, 0, 0, 1, 1], [0, 0, 0, 0, 1, 1, 1, 1]]  # corners
+    ref = _min_area_u(u, r_max, d, *g)
+    got = np.array([ho.min_area_u(a, b, c, r_max, d, *g) for a, b, c in u.T])
+    assert (ref > 0).sum() > 1000 and (ref == 0).sum() > 100
+    assert np.allclose(got, ref, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("gf,gb", SWINGS[1:3])
+def test_hinge_nelder_mead_walks_scipys_simplex(gf, gb):
+    from scipy.optimize import minimize
+
+    from sdfjoint import _hinge_opt_kernels as ho
+
+    fix = (5.0, 0.3, math.radians(gf), math.radians(gb))
+    x0 = np.array([0.4, 0.5, 0.6])
+    sim = x0 + np.vstack([np.zeros(3), np.eye(3) * 0.01])
+    ref = minimize(lambda x: ho._neg(np.asarray(x, dtype=np.float64), *fix), x0=x0, method="Nelder-Mead",
+                   options={"xatol": 1e-9, "fatol": 1e-10, "maxiter": 800, "initial_simplex": sim})
+    x, fun, nfev = ho.nelder_mead(sim, *fix, 1e-9, 1e-10, 800)
+    assert nfev == ref.nfev and fun == ref.fun
+    assert np.array_equal(x, ref.x)
+    assert fun < ho._neg(x0, *fix)
+
+
+def test_grid_kernel_is_the_first_maximum_of_the_grid():
+    from sdfjoint import _hinge_opt_kernels as ho
+    from sdfjoint.hinge import _min_area_u
+
+    fix = (5.0, 0.3, math.radians(70), math.radians(20))
+    axes = [np.linspace(0.1, 0.9, 9), np.linspace(0.0, 1.0, 11), np.linspace(0.3, 1.0, 7)]
+    M = _min_area_u(np.meshgrid(*axes, indexing="ij"), *fix)
+    idx = np.unravel_index(int(np.argmax(M)), M.shape)
+    best, *got = ho.grid_best(*axes, *fix)
+    assert tuple(got) == tuple(int(i) for i in idx)
+    assert best == pytest.approx(M[idx], rel=1e-12)

@@ -84,8 +84,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import minimize
 
+from . import _hinge_opt_kernels as _ho
 from .errors import SettingsError
 
 #: samples of z0 in [−p, 0] per level of the nested search for A3's plane, and levels
@@ -480,13 +480,13 @@ def optimize_hinge(r_max: float, d: float, *, gamma_f: float = math.radians(45.0
     hi = np.ones(3)
     best_m, best_u = 0.0, np.full(3, 0.5)
     n = 20
+    fix = (float(r_max), float(d), float(gamma_f), float(gamma_b))
     for _ in range(6):
         axes = [np.linspace(lo[i], hi[i], n) for i in range(3)]
-        U = np.meshgrid(*axes, indexing="ij")
-        M = _min_area_u(U, r_max, d, gamma_f, gamma_b)
-        idx = np.unravel_index(int(np.argmax(M)), M.shape)
-        if M[idx] > best_m:
-            best_m = float(M[idx])
+        # the grid's first maximum of _min_area_u, in numba (_hinge_opt_kernels)
+        m, *idx = _ho.grid_best(*axes, *fix)
+        if m > best_m:
+            best_m = float(m)
             best_u = np.array([axes[i][idx[i]] for i in range(3)])
         span = (hi - lo) / (n - 1) * 3
         lo = np.maximum(best_u - span, 0.0)
@@ -496,13 +496,9 @@ def optimize_hinge(r_max: float, d: float, *, gamma_f: float = math.radians(45.0
                     f"for r_max = {r_max:.3f} mm, d = {d:.3f} mm")
         return j
 
-    def neg(x):
-        return -float(_min_area_u(np.clip(x, 0.0, 1.0), r_max, d, gamma_f, gamma_b))
-
-    res = minimize(neg, x0=best_u, method="Nelder-Mead",
-                   options={"xatol": 1e-9, "fatol": 1e-10, "maxiter": 800,
-                            "initial_simplex": best_u + np.vstack([np.zeros(3), np.eye(3) * 0.01])})
-    u = np.clip(res.x, 0.0, 1.0) if -res.fun >= best_m else best_u
+    # Nelder-Mead on -_min_area_u (scipy's, in numba) from best_u + {0, 0.01 e_i}
+    x, fun, _ = _ho.nelder_mead(best_u + np.vstack([np.zeros(3), np.eye(3) * 0.01]), *fix, 1e-9, 1e-10, 800)
+    u = np.clip(x, 0.0, 1.0) if -fun >= best_m else best_u
     R, r, b = (float(v) for v in _params_uv(u, r_max, d))
     j.R, j.r, j.b = R, r, b
     areas = hinge_areas(R, r, b, r_max, d, gamma_f, gamma_b)
