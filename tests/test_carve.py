@@ -6,6 +6,7 @@ from scipy import ndimage
 
 from sdfjoint.carve import JointHull, carve, carve_in_place, joints_collide, outside_input, uncarve
 from sdfjoint.grid import SparseGrid
+from sdfjoint.topology import components
 from sdfjoint.joints import optimize_ball_socket
 from sdfjoint.locate import JointLocation
 
@@ -73,6 +74,12 @@ def test_carve_in_place_matches_the_copy_and_undoes_exactly(cylinder):
     undo = carve_in_place(work, hulls)
     assert len(undo.coords) and not undo.existed.all()  # the hulls reach into inside tiles too
     assert np.array_equal(work.dense((0, 0, 0), work.shape), ref.dense((0, 0, 0), ref.shape))
+    # the carved bodies, labelled again only in the touched bricks, are the full labelling's
+    fresh = components(work)
+    reused = components(work, reuse=(components(grid).detached(), undo.touched()))
+    assert fresh.count == reused.count == 3 and np.array_equal(fresh.voxels, reused.voxels)
+    probe = work.voxel_to_world(np.argwhere(work.dense((0, 0, 0), work.shape) < 0)[::97])
+    assert np.array_equal(fresh.body_of_points(probe), reused.body_of_points(probe))
     # how far the print sticks out of the input: the full comparison against the
     # input grid and the one rebuilt from the undo record agree
     full = work.max_of_at_surface(grid)

@@ -39,59 +39,72 @@ def _union(parent, a, b):
             parent[ra] = rb
 
 
+@nb.njit(cache=True, inline="always")
+def _label_brick(br, level, out):
+    """Local components (0..n-1) of the inside voxels of one brick into ``out``, -1 outside; n.
+
+    A brick wholly inside or wholly outside (about half of a fabrication
+    grid's) is one component or none, without the union-find.
+    """
+    n_in = 0
+    for i in range(B):
+        for j in range(B):
+            for k in range(B):
+                if br[i, j, k] < level:
+                    n_in += 1
+    if n_in == 0 or n_in == B3:
+        fill = -1 if n_in == 0 else 0
+        for i in range(B):
+            for j in range(B):
+                for k in range(B):
+                    out[i, j, k] = fill
+        return 0 if n_in == 0 else 1
+    parent = np.empty(B3, dtype=np.int32)
+    for q in range(B3):
+        parent[q] = q
+    for i in range(B):
+        for j in range(B):
+            for k in range(B):
+                if br[i, j, k] >= level:
+                    continue
+                q = (i * B + j) * B + k
+                if i + 1 < B and br[i + 1, j, k] < level:
+                    _union(parent, q, q + B * B)
+                if j + 1 < B and br[i, j + 1, k] < level:
+                    _union(parent, q, q + B)
+                if k + 1 < B and br[i, j, k + 1] < level:
+                    _union(parent, q, q + 1)
+    remap = np.full(B3, -1, dtype=np.int32)
+    n = 0
+    for i in range(B):
+        for j in range(B):
+            for k in range(B):
+                q = (i * B + j) * B + k
+                if br[i, j, k] >= level:
+                    out[i, j, k] = -1
+                    continue
+                r = _find(parent, q)
+                if remap[r] < 0:
+                    remap[r] = n
+                    n += 1
+                out[i, j, k] = remap[r]
+    return n
+
+
 @nb.njit(cache=True, parallel=True)
-def local_labels(bricks, level, out, counts):
+def local_labels(bricks, level, out, counts, src, prev_local, prev_counts):
     """out[s] = local component (0..n-1) of each inside voxel of brick s, -1 outside.
 
-    Bricks wholly inside or wholly outside (about half of a fabrication grid's)
-    are one component or none, without the union-find.
+    Where ``src[s] >= 0`` brick s holds the same values as brick ``src[s]`` of
+    an earlier labelling: its labels ``prev_local[src[s]]`` are copied.
     """
     for s in nb.prange(bricks.shape[0]):
-        br = bricks[s]
-        n_in = 0
-        for i in range(B):
-            for j in range(B):
-                for k in range(B):
-                    if br[i, j, k] < level:
-                        n_in += 1
-        if n_in == 0 or n_in == B3:
-            fill = -1 if n_in == 0 else 0
-            for i in range(B):
-                for j in range(B):
-                    for k in range(B):
-                        out[s, i, j, k] = fill
-            counts[s] = 0 if n_in == 0 else 1
-            continue
-        parent = np.empty(B3, dtype=np.int32)
-        for q in range(B3):
-            parent[q] = q
-        for i in range(B):
-            for j in range(B):
-                for k in range(B):
-                    if br[i, j, k] >= level:
-                        continue
-                    q = (i * B + j) * B + k
-                    if i + 1 < B and br[i + 1, j, k] < level:
-                        _union(parent, q, q + B * B)
-                    if j + 1 < B and br[i, j + 1, k] < level:
-                        _union(parent, q, q + B)
-                    if k + 1 < B and br[i, j, k + 1] < level:
-                        _union(parent, q, q + 1)
-        remap = np.full(B3, -1, dtype=np.int32)
-        n = 0
-        for i in range(B):
-            for j in range(B):
-                for k in range(B):
-                    q = (i * B + j) * B + k
-                    if br[i, j, k] >= level:
-                        out[s, i, j, k] = -1
-                        continue
-                    r = _find(parent, q)
-                    if remap[r] < 0:
-                        remap[r] = n
-                        n += 1
-                    out[s, i, j, k] = remap[r]
-        counts[s] = n
+        t = src[s]
+        if t >= 0:
+            out[s] = prev_local[t]
+            counts[s] = prev_counts[t]
+        else:
+            counts[s] = _label_brick(bricks[s], level, out[s])
 
 
 @nb.njit(cache=True, inline="always")

@@ -255,7 +255,8 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
                 uncarve(grid, undo)
             undo = carve_in_place(grid, accepted)
             carved = grid
-            carved_parts = components(carved)
+            # bodies: only the touched bricks are labelled again
+            carved_parts = components(carved, reuse=(fab_comp, undo.touched()))
             ok_mask = separated_joints(carved_parts, accepted)
         if all(ok_mask):
             break

@@ -90,13 +90,30 @@ class Components:
         return out
 
 
-def components(grid: SparseGrid, *, level: float = 0.0) -> Components:
-    """Label the connected bodies of ``grid``'s solid {value < level}."""
+def components(grid: SparseGrid, *, level: float = 0.0,
+               reuse: "tuple[Components, np.ndarray] | None" = None) -> Components:
+    """Label the connected bodies of ``grid``'s solid {value < level}.
+
+    ``reuse=(earlier, changed)``: ``earlier`` labels (same level) of a grid whose
+    bricks hold the same values as ``grid``'s except where the brick-lattice
+    mask ``changed`` is set (a carve's touched bricks): the other bricks' local
+    labels are copied instead of recomputed.
+    """
     K = grid.n_bricks
     local = np.empty((K,) + (grid.bricks.shape[1:]), dtype=np.int16)
     counts = np.zeros(K, dtype=np.int64)
+    src = np.full(K, -1, dtype=np.int64)
+    prev_local, prev_counts = local[:0], counts[:0]
+    if reuse is not None and K:
+        prev, changed = reuse
+        c = grid.coords
+        pi = prev.grid.index[c[:, 0], c[:, 1], c[:, 2]].astype(np.int64)
+        src = np.where(changed[c[:, 0], c[:, 1], c[:, 2]], -1, pi)
+        prev_local = prev.local
+        n_prev_local = len(prev.node_body) - int((prev.tile_node >= 0).sum())
+        prev_counts = np.diff(np.append(prev.offset, n_prev_local))
     if K:
-        _k.local_labels(grid.bricks, np.float32(level), local, counts)
+        _k.local_labels(grid.bricks, np.float32(level), local, counts, src, prev_local, prev_counts)
     offset = np.zeros(K, dtype=np.int64)
     if K:
         offset[1:] = np.cumsum(counts)[:-1]
