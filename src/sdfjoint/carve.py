@@ -301,6 +301,12 @@ class CarveUndo:
     saved: np.ndarray
     tile: np.ndarray
 
+    def touched(self) -> np.ndarray:
+        """The touched bricks as a mask over the brick lattice."""
+        m = np.zeros(self.tile.shape, dtype=bool)
+        m[self.coords[:, 0], self.coords[:, 1], self.coords[:, 2]] = True
+        return m
+
 
 def _hull_bricks(grid: SparseGrid, hull: JointHull) -> tuple[np.ndarray, np.ndarray]:
     """The hull's parameter row and the bricks its surface crosses or that lie inside it."""
@@ -378,9 +384,8 @@ def outside_input(carved: SparseGrid, undo: CarveUndo) -> float:
         return 0.0
     from scipy import ndimage as _nd
 
-    touched = np.zeros(carved.index.shape, dtype=bool)
+    touched = undo.touched()
     c = undo.coords
-    touched[c[:, 0], c[:, 1], c[:, 2]] = True
     ring1 = _nd.binary_dilation(touched, structure=np.ones((3, 3, 3), bool))
     ring2 = _nd.binary_dilation(ring1, structure=np.ones((3, 3, 3), bool))
     # the input on ring2: saved values where it was a brick, its tile where it was
