@@ -153,21 +153,45 @@ def zone_piece(index, tile, bricks, band, origin, voxel, c, n, u, v, zs, ax, rho
 
 @nb.njit(cache=True, parallel=True)
 def dilate_in_plane(piece):
-    """``piece`` grown by L1 distance 2 within each slice ``[k]`` (two 2D cross dilations)."""
+    """``piece`` grown by L1 distance 2 within each slice ``[k]`` (two 2D cross dilations).
+
+    Per slice: r1 and r2 are the rows grown by one and by two along j; row i of
+    the result is r2[i] | r1[i ± 1] | piece[i ± 2].
+    """
     K, M0, M1 = piece.shape
-    out = np.zeros_like(piece)
+    out = np.empty_like(piece)
     for k in nb.prange(K):
+        m = piece[k].view(np.uint8)
+        r1 = np.zeros((M0, M1), dtype=np.uint8)
+        r2 = np.zeros((M0, M1), dtype=np.uint8)
         for i in range(M0):
             for j in range(M1):
-                if not piece[k, i, j]:
-                    continue
-                for di in range(-2, 3):
-                    ii = i + di
-                    if ii < 0 or ii >= M0:
-                        continue
-                    w = 2 - abs(di)
-                    for jj in range(max(0, j - w), min(M1, j + w + 1)):
-                        out[k, ii, jj] = True
+                v = m[i, j]
+                if j > 0:
+                    v |= m[i, j - 1]
+                if j < M1 - 1:
+                    v |= m[i, j + 1]
+                r1[i, j] = v
+            for j in range(M1):
+                v = r1[i, j]
+                if j > 0:
+                    v |= r1[i, j - 1]
+                if j < M1 - 1:
+                    v |= r1[i, j + 1]
+                r2[i, j] = v
+        o = out[k].view(np.uint8)
+        for i in range(M0):
+            for j in range(M1):
+                v = r2[i, j]
+                if i > 0:
+                    v |= r1[i - 1, j]
+                if i < M0 - 1:
+                    v |= r1[i + 1, j]
+                if i > 1:
+                    v |= m[i - 2, j]
+                if i < M0 - 2:
+                    v |= m[i + 2, j]
+                o[i, j] = v
     return out
 
 
@@ -209,9 +233,10 @@ def _envelope(f, n, w2, v, zb, out):
 
 
 @nb.njit(cache=True, parallel=True)
-def _sq_edt(feature, want, s0, s1, s2):
+def _sq_edt(feature, want, s0, s1, s2, root):
     """Squared distance (mm²) from every lattice point to the nearest point where
-    ``feature == want``, spacing (s0, s1, s2); _INF where there is none.
+    ``feature == want``, spacing (s0, s1, s2); _INF where there is none. With
+    ``root`` the distance itself (mm).
 
     Axis 0 by two sweeps (rows of planes, in parallel over i), then axes 2 and 1
     by lower envelopes within each plane k (in parallel over k), so that every
@@ -253,21 +278,24 @@ def _sq_edt(feature, want, s0, s1, s2):
             for i in range(M0):
                 f[i] = g[k, i, j]
             _envelope(f, M0, w1, vv, zb, o)
-            for i in range(M0):
-                g[k, i, j] = o[i]
+            if root:
+                for i in range(M0):
+                    g[k, i, j] = math.sqrt(o[i])
+            else:
+                for i in range(M0):
+                    g[k, i, j] = o[i]
     return g
 
 
 @nb.njit(cache=True, parallel=True)
-def _combine(mask, dout, din, lo, out):
-    K, M0, M1 = mask.shape
+def _inside_part(mask, din, lo, out):
+    """out = −sqrt(din) on the mask (din on the box from lo)."""
+    K, M0, M1 = din.shape
     for k in nb.prange(K):
         for i in range(M0):
             for j in range(M1):
-                if mask[k, i, j]:
-                    out[k, i, j] = -math.sqrt(din[k - lo[0], i - lo[1], j - lo[2]])
-                else:
-                    out[k, i, j] = math.sqrt(dout[k, i, j])
+                if mask[k + lo[0], i + lo[1], j + lo[2]]:
+                    out[k + lo[0], i + lo[1], j + lo[2]] = -math.sqrt(din[k, i, j])
 
 
 def signed_edt(mask: np.ndarray, sampling: tuple[float, float, float]) -> np.ndarray:
@@ -297,8 +325,6 @@ def signed_edt(mask: np.ndarray, sampling: tuple[float, float, float]) -> np.nda
     sub = np.ascontiguousarray(mask[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]])
     if sub.all():
         raise ValueError("signed_edt needs points outside the mask")
-    dout = _sq_edt(mask, True, s0, s1, s2)
-    din = _sq_edt(sub, False, s0, s1, s2)
-    out = np.empty(mask.shape)
-    _combine(mask, dout, din, lo, out)
+    out = _sq_edt(mask, True, s0, s1, s2, True)  # outside: the distance to the mask
+    _inside_part(mask, _sq_edt(sub, False, s0, s1, s2, False), lo, out)
     return out
