@@ -35,6 +35,8 @@ def part_field(vals, part, which, far, vox, radius, other=-2, other_above=0.0):
     keep = (q2 <= (radius + 0.5) ** 2) & (q2 > 0)
     off = np.ascontiguousarray(off[keep], dtype=np.int64)
     dist = (np.sqrt(q2[keep]) * vox).astype(np.float32)
+    nx, ny, nz = vals.shape
+    lin = (off[:, 0] * ny + off[:, 1]) * nz + off[:, 2]  # (C order)
     pf = np.empty(vals.shape, dtype=np.float32)
     # cells of CELL^3 voxels holding a voxel not of the part: a voxel on the block's face
     # with none of them within r has nothing to scatter to
@@ -44,7 +46,7 @@ def part_field(vals, part, which, far, vox, radius, other=-2, other_above=0.0):
     n_slab = (vals.shape[0] + w - 1) // w
     gmin = np.full(n_slab, np.inf)
     for parity in (0, 1):
-        _scatter(vals, part, np.int32(which), off, dist, pf, w, parity, n_slab,
+        _scatter(vals, part, np.int32(which), off, lin, dist, pf, w, parity, n_slab,
                  np.int32(other), np.float32(other_above), gmin, other_cells, r)
     return pf, float(gmin.min()) if n_slab else float("inf")
 
@@ -82,44 +84,73 @@ def _any_other_near(cells, i, j, k, r):
     return False
 
 
+#: sources are visited in tiles of _TILE x _TILE voxels across a slab (the targets they write stay in cache)
+_TILE = 32
+
+
 @nb.njit(cache=True, parallel=True)
-def _scatter(vals, part, which, off, dist, pf, w, parity, n_slab, other, other_above, gmin, cells, r):
+def _scatter(vals, part, which, off, lin, dist, pf, w, parity, n_slab, other, other_above, gmin, cells, r):
     nx, ny, nz = vals.shape
+    n_j = (ny + _TILE - 1) // _TILE
+    n_k = (nz + _TILE - 1) // _TILE
+    part_f = part.reshape(-1)
+    pf_f = pf.reshape(-1)
+    vals_f = vals.reshape(-1)
+    nq = off.shape[0]
     for s in nb.prange((n_slab - parity + 1) // 2):
+        g = gmin[2 * s + parity]
         i_lo = (2 * s + parity) * w
-        for i in range(i_lo, min(i_lo + w, nx)):
-            for j in range(ny):
-                for k in range(nz):
-                    if part[i, j, k] != which:
-                        continue
-                    v = vals[i, j, k]
-                    pf[i, j, k] = v
-                    if not (part[i - 1, j, k] != which if i > 0 else False) and not (
-                            part[i + 1, j, k] != which if i < nx - 1 else False) and not (
-                            part[i, j - 1, k] != which if j > 0 else False) and not (
-                            part[i, j + 1, k] != which if j < ny - 1 else False) and not (
-                            part[i, j, k - 1] != which if k > 0 else False) and not (
-                            part[i, j, k + 1] != which if k < nz - 1 else False):
-                        # no 6-neighbour of another part: a boundary voxel only on the block's face
-                        if not (i == 0 or i == nx - 1 or j == 0 or j == ny - 1 or k == 0 or k == nz - 1):
-                            continue
-                        if not _any_other_near(cells, i, j, k, r):
-                            continue
-                    for q in range(off.shape[0]):
-                        ii = i + off[q, 0]
-                        jj = j + off[q, 1]
-                        kk = k + off[q, 2]
-                        if ii < 0 or ii >= nx or jj < 0 or jj >= ny or kk < 0 or kk >= nz:
-                            continue
-                        pq = part[ii, jj, kk]
-                        if pq == which:
-                            continue
-                        dq = dist[q]
-                        if pq == other and dq < gmin[2 * s + parity] and vals[ii, jj, kk] > other_above:
-                            gmin[2 * s + parity] = dq
-                        u = dq + v
-                        if u < pf[ii, jj, kk]:
-                            pf[ii, jj, kk] = u
+        for jb in range(n_j):
+            for kb in range(n_k):
+                for i in range(i_lo, min(i_lo + w, nx)):
+                    for j in range(jb * _TILE, min(jb * _TILE + _TILE, ny)):
+                        for k in range(kb * _TILE, min(kb * _TILE + _TILE, nz)):
+                            if part[i, j, k] != which:
+                                continue
+                            v = vals[i, j, k]
+                            pf[i, j, k] = v
+                            if not (part[i - 1, j, k] != which if i > 0 else False) and not (
+                                    part[i + 1, j, k] != which if i < nx - 1 else False) and not (
+                                    part[i, j - 1, k] != which if j > 0 else False) and not (
+                                    part[i, j + 1, k] != which if j < ny - 1 else False) and not (
+                                    part[i, j, k - 1] != which if k > 0 else False) and not (
+                                    part[i, j, k + 1] != which if k < nz - 1 else False):
+                                # no 6-neighbour of another part: a boundary voxel only on the block's face
+                                if not (i == 0 or i == nx - 1 or j == 0 or j == ny - 1 or k == 0 or k == nz - 1):
+                                    continue
+                                if not _any_other_near(cells, i, j, k, r):
+                                    continue
+                            if r <= i < nx - r and r <= j < ny - r and r <= k < nz - r:
+                                # every target inside the block: flat offsets, no bounds tests
+                                base = (i * ny + j) * nz + k
+                                for q in range(nq):
+                                    a = base + lin[q]
+                                    pq = part_f[a]
+                                    if pq == which:
+                                        continue
+                                    dq = dist[q]
+                                    if pq == other and dq < g and vals_f[a] > other_above:
+                                        g = dq
+                                    u = dq + v
+                                    if u < pf_f[a]:
+                                        pf_f[a] = u
+                                continue
+                            for q in range(nq):
+                                ii = i + off[q, 0]
+                                jj = j + off[q, 1]
+                                kk = k + off[q, 2]
+                                if ii < 0 or ii >= nx or jj < 0 or jj >= ny or kk < 0 or kk >= nz:
+                                    continue
+                                pq = part[ii, jj, kk]
+                                if pq == which:
+                                    continue
+                                dq = dist[q]
+                                if pq == other and dq < g and vals[ii, jj, kk] > other_above:
+                                    g = dq
+                                u = dq + v
+                                if u < pf[ii, jj, kk]:
+                                    pf[ii, jj, kk] = u
+        gmin[2 * s + parity] = g
 
 
 @nb.njit(cache=True, inline="always")
@@ -182,27 +213,30 @@ def block_bodies(index, tile, local, offset, tile_node, node_body, lo, out):
     return out
 
 
+
+
 @nb.njit(cache=True, parallel=True)
 def floor_table(pf, cvox, axis, vox, diag, bw, n_rho, n_z, r_scan, far, n_chunk):
     """Per bin of (ρ, z) (voxels; ρ = |v − c|, z = (v − c)·axis + r_scan, bins ``bw`` wide):
-    ``T[0] = min (F(v) + φ(ρ) · vox)`` and ``T[1] = min F(v)`` (mm) over the voxels v in it.
+    ``T[b, bz, 0] = min (F(v) + φ(ρ) · vox)`` and ``T[b, bz, 1] = min F(v)`` (mm) over its voxels v.
 
     c is at fractional voxel coordinates ``cvox``; voxels past ``r_scan`` are
     left out. φ(ρ) = ρ − diag² / ρ (ρ >= diag), −ρ (ρ < diag), where diag
     bounds the distance from a point x of a cell to the cell's corners v: then
     u·(v − c) >= φ(|v − c|) for the unit u along x − c (see
-    :func:`pose_depths_bounded`). ``n_chunk`` slabs along x fill a table each.
+    :func:`pose_depths_bounded`). Voxels at ``far`` (the field's cap, most of
+    the box) are not visited: every bin starts at what one of them would give
+    there (far + φ(ρ) vox is smallest at the bin's inner radius). ``n_chunk``
+    slabs along x fill a table each.
     """
     nx, ny, nz = pf.shape
     n_chunk = max(1, min(n_chunk, nx))
-    # voxels at ``far`` (the field's cap: most of the box) are not visited; every bin starts at
-    # what one of them would give there (far + φ(ρ) vox is smallest at the bin's inner radius)
-    part = np.empty((n_chunk, 2, n_rho, n_z))
+    part = np.empty((n_chunk, n_rho, n_z, 2))
     for b in range(n_rho):
         rho = b * bw
         phi = rho - diag * diag / rho if rho >= diag else -rho
-        part[:, 0, b, :] = far + phi * vox
-        part[:, 1, b, :] = far
+        part[:, b, :, 0] = far + phi * vox
+        part[:, b, :, 1] = far
     r2 = r_scan * r_scan
     for t in nb.prange(n_chunk):
         for i in range(t * nx // n_chunk, (t + 1) * nx // n_chunk):
@@ -229,17 +263,17 @@ def floor_table(pf, cvox, axis, vox, diag, bw, n_rho, n_z, r_scan, far, n_chunk)
                         continue
                     phi = rho - diag * diag / rho if rho >= diag else -rho
                     h = f + phi * vox
-                    if h < part[t, 0, b, bz]:
-                        part[t, 0, b, bz] = h
-                    if f < part[t, 1, b, bz]:
-                        part[t, 1, b, bz] = f
+                    if h < part[t, b, bz, 0]:
+                        part[t, b, bz, 0] = h
+                    if f < part[t, b, bz, 1]:
+                        part[t, b, bz, 1] = f
     out = part[0].copy()
     for t in range(1, n_chunk):
-        for a in range(2):
-            for b in range(n_rho):
-                for z in range(n_z):
-                    if part[t, a, b, z] < out[a, b, z]:
-                        out[a, b, z] = part[t, a, b, z]
+        for b in range(n_rho):
+            for z in range(n_z):
+                for a in range(2):
+                    if part[t, b, z, a] < out[b, z, a]:
+                        out[b, z, a] = part[t, b, z, a]
     return out
 
 
@@ -248,85 +282,143 @@ def _bound(table, bw, zoff, vox, band, dep, rho, z):
     """Upper bound (mm) of ``dep − F(x')`` over points x' at ρ' = ``rho``, z' = ``z`` (voxels)."""
     b = int(rho / bw)
     bz = int((z + zoff) / bw)
-    if b >= table.shape[1] or bz < 0 or bz >= table.shape[2]:
+    if b >= table.shape[0] or bz < 0 or bz >= table.shape[1]:
         return np.inf
-    u = dep + rho * vox - table[0, b, bz]
-    c = dep - table[1, b, bz]
+    u = dep + rho * vox - table[b, bz, 0]
+    c = dep - table[b, bz, 1]
     if c < u:
         u = c
     w = dep - band
     return (u if u > w else w) + 1e-6 * vox
 
 
+@nb.njit(cache=True, inline="always")
+def _moved(rots, shifts, center, q, pts, p):
+    """x' = c + R (x − c) + t of point p at pose q (the expressions of :func:`pose_depths`, to the last bit)."""
+    x = pts[p, 0] - center[0]
+    y = pts[p, 1] - center[1]
+    z = pts[p, 2] - center[2]
+    wx = rots[q, 0, 0] * x + rots[q, 0, 1] * y + rots[q, 0, 2] * z + center[0] + shifts[q, 0]
+    wy = rots[q, 1, 0] * x + rots[q, 1, 1] * y + rots[q, 1, 2] * z + center[1] + shifts[q, 1]
+    wz = rots[q, 2, 0] * x + rots[q, 2, 1] * y + rots[q, 2, 2] * z + center[2] + shifts[q, 2]
+    return wx, wy, wz
+
+
 @nb.njit(cache=True, parallel=True)
-def pose_depths_bounded(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zoff, axis, ub, rigid):
+def pose_depths_bounded(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zoff, axis, rho, ub,
+                        rigid, n_chunk):
     """:func:`pose_depths` with points skipped where a bound of the parent's field shows they cannot count.
 
-    ``table[:, b, bz]`` (mm) bounds the parent field below: F(x') >= table[0]
-    − ρ' vox and F(x') >= table[1] for x' in bin (b, bz) of (ρ', z' + zoff)
-    (voxels: ρ' = |x' − c|, z' = (x' − c)·axis, bins ``bw`` wide), and F(x')
-    = ``band`` past the block. A point whose bound ``δ + ρ' vox − table[0]``
-    (or ``δ − table[1]``) is at most the pose's running maximum (or 0: the
-    caller keeps ``max(·, 0)``) cannot change the result and is not read.
-    With ``rigid`` (the poses are rotations about c, ρ' = ρ), ``ub`` is the
-    per-point bound over all z first. The result is that of
-    :func:`pose_depths` wherever that is positive, and at most 0 where that is.
+    ``table[b, bz]`` (mm) bounds the parent field below: F(x') >= table[b, bz,
+    0] − ρ' vox and F(x') >= table[b, bz, 1] for x' in bin (b, bz) of (ρ', z'
+    + zoff) (voxels: ρ' = |x' − c|, z' = (x' − c)·axis, bins ``bw`` wide), and
+    F(x') = ``band`` past the block. A point whose bound ``δ + ρ' vox −
+    table[.., 0]`` (or ``δ − table[.., 1]``) is at most the pose's running
+    maximum (or 0: the caller keeps ``max(·, 0)``) cannot change the result
+    and is not read; points are read from the highest bound down (in
+    half-voxel levels), so that the maximum is found early. With ``rigid``
+    (the poses are rotations about c), ρ' is the point's own ``rho`` (voxels),
+    z' = (x − c)·Rᵀaxis, and ``ub`` a per-point bound over every pose, read
+    first. The result is that of :func:`pose_depths` wherever that is
+    positive, and at most 0 where that is.
     """
     m = rots.shape[0]
+    n = pts.shape[0]
     out = np.full(m, -np.inf)
+    n_chunk = max(1, min(n_chunk, m))
+    for t in nb.prange(n_chunk):
+        # the points whose bound is above 0, with their bounds (one buffer per chunk of poses)
+        idx = np.empty(n, dtype=np.int64)
+        bound = np.empty(n)
+        for q in range(t, m, n_chunk):
+            out[q] = _one_pose(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zoff, axis,
+                               rho, ub, rigid, q, idx, bound)
+    return out
+
+
+@nb.njit(cache=True)
+def _one_pose(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zoff, axis, rho, ub, rigid, q,
+              idx, bound):
+    """Pose q of :func:`pose_depths_bounded` (``idx``, ``bound``: scratch of the points' length)."""
     inv = 1.0 / vox
-    for q in nb.prange(m):
-        best = -np.inf
-        for p in range(pts.shape[0]):
-            thr = best if best > 0.0 else 0.0
-            if rigid:
-                if ub[p] <= thr:
-                    continue
-            x = pts[p, 0] - center[0]
-            y = pts[p, 1] - center[1]
-            z = pts[p, 2] - center[2]
-            # (the same expressions as pose_depths: the same point, to the last bit)
-            wx = rots[q, 0, 0] * x + rots[q, 0, 1] * y + rots[q, 0, 2] * z + center[0] + shifts[q, 0]
-            wy = rots[q, 1, 0] * x + rots[q, 1, 1] * y + rots[q, 1, 2] * z + center[1] + shifts[q, 1]
-            wz = rots[q, 2, 0] * x + rots[q, 2, 1] * y + rots[q, 2, 2] * z + center[2] + shifts[q, 2]
+    # Rᵀ axis / vox: z' of a turned point without turning it
+    ax = (rots[q, 0, 0] * axis[0] + rots[q, 1, 0] * axis[1] + rots[q, 2, 0] * axis[2]) * inv
+    ay = (rots[q, 0, 1] * axis[0] + rots[q, 1, 1] * axis[1] + rots[q, 2, 1] * axis[2]) * inv
+    az = (rots[q, 0, 2] * axis[0] + rots[q, 1, 2] * axis[1] + rots[q, 2, 2] * axis[2]) * inv
+    c = 0
+    top = -np.inf
+    for p in range(pts.shape[0]):
+        if rigid:
+            if ub[p] <= 0.0:
+                continue
+            u = _bound(table, bw, zoff, vox, band, depth[p], rho[p],
+                       (pts[p, 0] - center[0]) * ax + (pts[p, 1] - center[1]) * ay + (pts[p, 2] - center[2]) * az)
+        else:
+            wx, wy, wz = _moved(rots, shifts, center, q, pts, p)
             rx = (wx - center[0]) * inv
             ry = (wy - center[1]) * inv
             rz = (wz - center[2]) * inv
-            rho = math.sqrt(rx * rx + ry * ry + rz * rz)
-            if _bound(table, bw, zoff, vox, band, depth[p], rho,
-                      rx * axis[0] + ry * axis[1] + rz * axis[2]) <= thr:
+            u = _bound(table, bw, zoff, vox, band, depth[p], math.sqrt(rx * rx + ry * ry + rz * rz),
+                       rx * axis[0] + ry * axis[1] + rz * axis[2])
+        if u > 0.0:
+            idx[c] = p
+            bound[c] = u
+            c += 1
+            if u > top and u < np.inf:
+                top = u
+    best = -np.inf
+    hi = np.inf
+    level = 0
+    while True:
+        thr = best if best > 0.0 else 0.0
+        if hi <= thr:
+            break
+        # half-voxel levels down from the highest finite bound (unbounded points, past the table, first)
+        lo_ = top - 0.5 * vox * (level + 1) if level < 8 and top > -np.inf else -np.inf
+        for a in range(c):
+            u = bound[a]
+            if u <= thr or u <= lo_ or u > hi:
                 continue
+            p = idx[a]
+            wx, wy, wz = _moved(rots, shifts, center, q, pts, p)
             v = _trilinear(pf, (wx - lo[0]) / vox, (wy - lo[1]) / vox, (wz - lo[2]) / vox, band)
             e = depth[p] - v
             if e > best:
                 best = e
-        out[q] = best
-    return out
+                if best > thr:
+                    thr = best
+        if lo_ == -np.inf:
+            break
+        hi = lo_
+        level += 1
+    return best
 
 
 @nb.njit(cache=True, parallel=True)
 def point_bounds(table1, bw, vox, band, pts, depth, center):
-    """Per point, the bound of :func:`pose_depths_bounded` at its own ρ over every z
-    (``table1[:, b]``: the minimum of ``table[:, b, :]``); the same for every rotation about c."""
+    """Per point: ρ (voxels from c), and the bound of :func:`pose_depths_bounded` at that ρ over
+    every z (``table1[b]``: the minimum of ``table[b, :]``), the same for every rotation about c."""
     n = pts.shape[0]
     out = np.empty(n)
+    rho_out = np.empty(n)
     inv = 1.0 / vox
     for p in nb.prange(n):
         x = (pts[p, 0] - center[0]) * inv
         y = (pts[p, 1] - center[1]) * inv
         z = (pts[p, 2] - center[2]) * inv
         rho = math.sqrt(x * x + y * y + z * z)
+        rho_out[p] = rho
         b = int(rho / bw)
-        if b >= table1.shape[1]:
+        if b >= table1.shape[0]:
             out[p] = np.inf
             continue
-        u = depth[p] + rho * vox - table1[0, b]
-        c = depth[p] - table1[1, b]
+        u = depth[p] + rho * vox - table1[b, 0]
+        c = depth[p] - table1[b, 1]
         if c < u:
             u = c
         w = depth[p] - band
         out[p] = (u if u > w else w) + 1e-6 * vox
-    return out
+    return rho_out, out
 
 
 @nb.njit(cache=True, parallel=True)

@@ -164,6 +164,7 @@ class JointParts:
         self.separated = self.child >= 0 and self.parent >= 0 and self.child != self.parent
         self._tables = {}
         self._sorted = {}
+        self._pts_cache = {}
         self._last_axis = None
         if not self.separated:
             return
@@ -204,9 +205,13 @@ class JointParts:
         return self.blk.parts_at(np.asarray(pts, dtype=np.float64).reshape(-1, 3))
 
     def _pts(self, include_bumps):
-        if include_bumps:
-            return self.pts_all, self.depth_all
-        return self.pts_all[~self.on_bump], self.depth_all[~self.on_bump]
+        """The moved points and their depths (C-contiguous), with or without those on the bumps."""
+        key = bool(include_bumps)
+        if key not in self._pts_cache:
+            sel = slice(None) if key else ~self.on_bump
+            self._pts_cache[key] = (np.ascontiguousarray(self.pts_all[sel], dtype=np.float64),
+                                    np.ascontiguousarray(self.depth_all[sel], dtype=np.float64))
+        return self._pts_cache[key]
 
     def _floor_table(self, axis: np.ndarray) -> np.ndarray:
         """Lower bounds of the parent's field per bin of (ρ, z) about c (``_mk.floor_table``).
@@ -223,7 +228,7 @@ class JointParts:
         if key not in self._tables:
             vox = self.vox
             diag = math.sqrt(3.0) + 1e-6
-            r_scan = self.half / vox + 4.0
+            r_scan = self.half / vox + 8.0  # (the points' sphere, moved a few voxels)
             n_rho = int(r_scan / _BIN) + 1
             n_z = int(2 * r_scan / _BIN) + 1
             cvox = np.ascontiguousarray(self.blk.coords(self.c[None]).ravel())
@@ -232,12 +237,12 @@ class JointParts:
             # bin b's window: bins floor((b bw − diag) / bw) .. floor(((b + 1) bw + diag) / bw)
             k_lo, k_hi = math.ceil(diag / _BIN), math.floor(1 + diag / _BIN)
             size = k_lo + k_hi + 1
-            for ax in (1, 2):
+            for ax in (0, 1):
                 t = ndimage.minimum_filter1d(t, size, axis=ax, mode="constant", cval=np.inf,
                                              origin=size // 2 - k_lo)
             b = np.arange(n_rho)
-            t[:, (b + 1) * _BIN + diag > r_scan, :] = -np.inf
-            self._tables[key] = (np.ascontiguousarray(t), np.ascontiguousarray(t.min(axis=2)), r_scan)
+            t[(b + 1) * _BIN + diag > r_scan] = -np.inf
+            self._tables[key] = (np.ascontiguousarray(t), np.ascontiguousarray(t.min(axis=1)), r_scan)
         return self._tables[key]
 
     def _axis(self, R: np.ndarray) -> np.ndarray:
@@ -281,17 +286,16 @@ class JointParts:
         if rigid:
             key = (bool(include_bumps), tuple(np.round(axis, 12)))
             if key not in self._sorted:
-                ub = _mk.point_bounds(table1, _BIN, self.vox, self.far, np.ascontiguousarray(p),
-                                      np.ascontiguousarray(dc), self.c)
+                rho, ub = _mk.point_bounds(table1, _BIN, self.vox, self.far, np.ascontiguousarray(p),
+                                           np.ascontiguousarray(dc), self.c)
                 keep = np.flatnonzero(ub > 0)
-                # deepest bounds first (a large maximum found early skips more), in scan order within
-                keep = keep[np.argsort(-np.floor(ub[keep] / self.vox), kind="stable")]
-                self._sorted[key] = (np.ascontiguousarray(p[keep]), np.ascontiguousarray(dc[keep]), ub[keep])
-            ps, ds, ub = self._sorted[key]
+                self._sorted[key] = (np.ascontiguousarray(p[keep]), np.ascontiguousarray(dc[keep]), rho[keep],
+                                     ub[keep])
+            ps, ds, rho, ub = self._sorted[key]
         else:
-            ps, ds, ub = np.ascontiguousarray(p), np.ascontiguousarray(dc), np.zeros(0)
+            ps, ds, rho, ub = np.ascontiguousarray(p), np.ascontiguousarray(dc), np.zeros(0), np.zeros(0)
         d = _mk.pose_depths_bounded(self.pf, self._lo, self.vox, self.far, ps, ds, self.c, R, t,
-                                    table, _BIN, r_scan, axis, ub, rigid)
+                                    table, _BIN, r_scan, axis, rho, ub, rigid, nb.get_num_threads())
         return np.maximum(d, 0.0) / self.vox
 
     def overlap(self, rotations, *, include_bumps: bool = False) -> np.ndarray:
