@@ -186,17 +186,64 @@ def star_defects(faces, off, vf, bad_face, pinched):
     for ch in nb.prange(nch):
         nx = np.empty(maxdeg, dtype=np.int64)
         pv = np.empty(maxdeg, dtype=np.int64)
+        sg = np.empty(maxdeg, dtype=np.int64)
         for a in range(ch * nv // nch, (ch + 1) * nv // nch):
             k0 = off[a]
             deg = off[a + 1] - k0
             if deg == 0:
                 continue
+            degenerate = False
             for e in range(deg):
                 g = vf[k0 + e]
-                ca = _corner(faces, g, a)
-                nx[e] = faces[g, (ca + 1) % 3]
-                pv[e] = faces[g, (ca + 2) % 3]
-            for e in range(deg):
+                f0 = faces[g, 0]
+                f1 = faces[g, 1]
+                f2 = faces[g, 2]
+                if f0 == a:  # the first corner at a, as _corner finds it (no modulo in the hot loop)
+                    nx[e] = f1
+                    pv[e] = f2
+                elif f1 == a:
+                    nx[e] = f2
+                    pv[e] = f0
+                else:
+                    nx[e] = f0
+                    pv[e] = f1
+                if f0 == f1 or f1 == f2 or f0 == f2:
+                    degenerate = True
+            if not degenerate:  # each face once in the star: one sweep gives the counts and the fan's steps
+                for e in range(deg):
+                    b = nx[e]
+                    n_rev = 0
+                    n_same = 0
+                    sg[e] = -1
+                    for e2 in range(deg):
+                        if pv[e2] == b:
+                            if sg[e] < 0:
+                                sg[e] = e2
+                            if e2 != e:
+                                n_rev += 1
+                        if nx[e2] == b and e2 != e:
+                            n_same += 1
+                    if n_rev != 1 or n_same != 0:
+                        bad_face[vf[k0 + e]] = True
+                g = 0
+                steps = 0
+                bad = False
+                while True:
+                    found = sg[g]
+                    steps += 1
+                    if found < 0 or steps > deg:
+                        bad = True
+                        break
+                    if found == 0:  # back at the first face (each face once: entry 0)
+                        if steps != deg:
+                            bad = True
+                        break
+                    g = found
+                if bad:
+                    for e in range(deg):
+                        pinched[vf[k0 + e]] = True
+                continue
+            for e in range(deg):  # a face with a repeated corner in the star: face by face, as the kernels above
                 q = vf[k0 + e]
                 if faces[q, 0] != faces[q, 1] and faces[q, 1] != faces[q, 2] and faces[q, 0] != faces[q, 2]:
                     n_rev, n_same = _edge_counts(faces, vf, k0, deg, nx, pv, q, nx[e])
@@ -239,3 +286,31 @@ def star_defects(faces, off, vf, bad_face, pinched):
             if bad:
                 for e in range(deg):
                     pinched[vf[k0 + e]] = True
+
+
+# --------------------------------------------------------------------------- #
+# parts and shells of the print mesh
+# --------------------------------------------------------------------------- #
+@nb.njit(cache=True, parallel=True)
+def face_bodies(faces, vertex_body, body, n):
+    """``body[q]`` = the body of face q's first corner; returns the faces of every body -1 .. n-2
+    (``out[b + 1]``)."""
+    m = faces.shape[0]
+    nch = max(1, min(64, m // 65536))
+    part = np.zeros((nch, n), dtype=np.int64)
+    for ch in nb.prange(nch):
+        for q in range(ch * m // nch, (ch + 1) * m // nch):
+            b = vertex_body[faces[q, 0]]
+            body[q] = b
+            part[ch, b + 1] += 1
+    out = np.zeros(n, dtype=np.int64)
+    for ch in range(nch):
+        out += part[ch]
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def remap_bodies(body, remap):
+    """``body[q] = remap[body[q] + 1]`` in place."""
+    for q in nb.prange(body.shape[0]):
+        body[q] = remap[body[q] + 1]

@@ -39,17 +39,23 @@ def vertex_part_and_edge(verts, faces, face_part, out):
     best = 0.0
     for q in nb.prange(faces.shape[0]):
         p = face_part[q]
-        m = 0.0
-        for c in range(3):
-            a = faces[q, c]
-            b = faces[q, (c + 1) % 3]
-            out[a] = p
-            dx = verts[a, 0] - verts[b, 0]
-            dy = verts[a, 1] - verts[b, 1]
-            dz = verts[a, 2] - verts[b, 2]
-            m = max(m, dx * dx + dy * dy + dz * dz)
+        a = faces[q, 0]
+        b = faces[q, 1]
+        c = faces[q, 2]
+        out[a] = p
+        out[b] = p
+        out[c] = p
+        m = max(_d2(verts, a, b), max(_d2(verts, b, c), _d2(verts, c, a)))
         best = max(best, m)
     return np.sqrt(best)
+
+
+@nb.njit(cache=True, inline="always")
+def _d2(verts, a, b):
+    dx = verts[a, 0] - verts[b, 0]
+    dy = verts[a, 1] - verts[b, 1]
+    dz = verts[a, 2] - verts[b, 2]
+    return dx * dx + dy * dy + dz * dz
 
 
 @nb.njit(cache=True, parallel=True)
@@ -285,23 +291,19 @@ def _sort_cells(flat, subi, cmap, nsub):
 
 
 @nb.njit(cache=True, parallel=True)
-def _gather(verts, faces, fids, order, tri):
-    """Corners (0..8) and unit normal and offset of the plane (9..12; zero when degenerate)."""
+def _gather(verts, faces, fids, order, tf, pl, tb):
+    """Face ``tf[m]`` of slot m, its plane ``pl[:, m]`` (unit normal and offset; zero when degenerate)
+    and box ``tb[:, m]`` (min 0..2, max 3..5)."""
     for m in nb.prange(order.shape[0]):
         q = fids[order[m]]
-        for c in range(3):
-            v = faces[q, c]
-            for d in range(3):
-                tri[m, 3 * c + d] = verts[v, d]
-        ux = tri[m, 3] - tri[m, 0]
-        uy = tri[m, 4] - tri[m, 1]
-        uz = tri[m, 5] - tri[m, 2]
-        wx = tri[m, 6] - tri[m, 0]
-        wy = tri[m, 7] - tri[m, 1]
-        wz = tri[m, 8] - tri[m, 2]
-        nx = uy * wz - uz * wy
-        ny = uz * wx - ux * wz
-        nz = ux * wy - uy * wx
+        tf[m] = q
+        a = faces[q, 0]
+        b = faces[q, 1]
+        c = faces[q, 2]
+        for d in range(3):
+            tb[d, m] = min(verts[a, d], min(verts[b, d], verts[c, d]))
+            tb[3 + d, m] = max(verts[a, d], max(verts[b, d], verts[c, d]))
+        nx, ny, nz = _area_normal(verts, a, b, c)
         ln = np.sqrt(nx * nx + ny * ny + nz * nz)
         if ln > 0.0 and np.isfinite(ln):
             nx /= ln
@@ -311,41 +313,47 @@ def _gather(verts, faces, fids, order, tri):
             nx = 0.0
             ny = 0.0
             nz = 0.0
-        tri[m, 9] = nx
-        tri[m, 10] = ny
-        tri[m, 11] = nz
-        tri[m, 12] = nx * tri[m, 0] + ny * tri[m, 1] + nz * tri[m, 2]
+        pl[0, m] = nx
+        pl[1, m] = ny
+        pl[2, m] = nz
+        pl[3, m] = nx * verts[a, 0] + ny * verts[a, 1] + nz * verts[a, 2]
+
+
+@nb.njit(cache=True, inline="always")
+def _area_normal(verts, a, b, c):
+    ux = verts[b, 0] - verts[a, 0]
+    uy = verts[b, 1] - verts[a, 1]
+    uz = verts[b, 2] - verts[a, 2]
+    wx = verts[c, 0] - verts[a, 0]
+    wy = verts[c, 1] - verts[a, 1]
+    wz = verts[c, 2] - verts[a, 2]
+    return uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
 
 
 @nb.njit(cache=True, parallel=True)
-def _range_boxes(tri, start, box):
-    """Box and slab of triangles ``start[k]:start[k+1]``: min 0..2, max 3..5, unit normal 6..8 (the
-    sum of the area normals; zero when it vanishes) and the range 9..10 of that normal times the
-    corners (a lower bound on the distance to any of them: the gap of ``n . p`` to that range)."""
+def _range_boxes(verts, faces, tf, tb, start, box):
+    """Box and slab ``box[:, k]`` of triangles ``start[k]:start[k+1]``: min 0..2, max 3..5, unit
+    normal 6..8 (the sum of the area normals; zero when it vanishes) and the range 9..10 of that
+    normal times the corners (a lower bound on the distance to any of them: the gap of ``n . p``
+    to that range)."""
     for k in nb.prange(start.shape[0] - 1):
         for d in range(3):
             lo = np.inf
             hi = -np.inf
             for m in range(start[k], start[k + 1]):
-                for c in range(3):
-                    x = tri[m, 3 * c + d]
-                    lo = min(lo, x)
-                    hi = max(hi, x)
-            box[k, d] = lo
-            box[k, 3 + d] = hi
+                lo = min(lo, tb[d, m])
+                hi = max(hi, tb[3 + d, m])
+            box[d, k] = lo
+            box[3 + d, k] = hi
         nx = 0.0
         ny = 0.0
         nz = 0.0
         for m in range(start[k], start[k + 1]):
-            ux = tri[m, 3] - tri[m, 0]
-            uy = tri[m, 4] - tri[m, 1]
-            uz = tri[m, 5] - tri[m, 2]
-            wx = tri[m, 6] - tri[m, 0]
-            wy = tri[m, 7] - tri[m, 1]
-            wz = tri[m, 8] - tri[m, 2]
-            nx += uy * wz - uz * wy
-            ny += uz * wx - ux * wz
-            nz += ux * wy - uy * wx
+            q = tf[m]
+            ax, ay, az = _area_normal(verts, faces[q, 0], faces[q, 1], faces[q, 2])
+            nx += ax
+            ny += ay
+            nz += az
         ln = np.sqrt(nx * nx + ny * ny + nz * nz)
         if ln > 0.0 and np.isfinite(ln):
             nx /= ln
@@ -358,24 +366,27 @@ def _range_boxes(tri, start, box):
         lo = np.inf
         hi = -np.inf
         for m in range(start[k], start[k + 1]):
+            q = tf[m]
             for c in range(3):
-                h = nx * tri[m, 3 * c] + ny * tri[m, 3 * c + 1] + nz * tri[m, 3 * c + 2]
+                v = faces[q, c]
+                h = nx * verts[v, 0] + ny * verts[v, 1] + nz * verts[v, 2]
                 lo = min(lo, h)
                 hi = max(hi, h)
-        box[k, 6] = nx
-        box[k, 7] = ny
-        box[k, 8] = nz
-        box[k, 9] = lo
-        box[k, 10] = hi
+        box[6, k] = nx
+        box[7, k] = ny
+        box[8, k] = nz
+        box[9, k] = lo
+        box[10, k] = hi
 
 
 def build_cells(verts, faces, fids, lo, inv, shape, sub):
     """The two-level grid (module docstring) of the triangles ``faces[fids]``.
 
-    Returns ``(cmap, cbox, cs_off, s_start, sbox, tri)``: the flat lattice map
-    from a coarse cell to its occupied index (-1: no triangle), each occupied
-    cell's box and range of occupied sub-cells, each sub-cell's range of
-    triangles and box, and the triangles in that order (T, 13): corners, unit normal, plane offset.
+    Returns ``(cmap, cbox, cs_off, s_start, sbox, tf, pl, tb)``: the flat
+    lattice map from a coarse cell to its occupied index (-1: no triangle),
+    each occupied cell's box (:func:`_range_boxes`, by column) and range of
+    occupied sub-cells, each sub-cell's range of triangles and box, and the
+    triangles in that order: face ids, planes (4, T) and boxes (6, T).
     """
     n = len(fids)
     flat = np.empty(n, dtype=np.int64)
@@ -385,64 +396,36 @@ def build_cells(verts, faces, fids, lo, inv, shape, sub):
     cmap = np.full(int(np.prod(shape_a)), -1, dtype=np.int32)
     order, cs_off, s_start = _sort_cells(flat, subi, cmap, sub ** 3)
     del flat, subi
-    tri = np.empty((n, 13))
-    _gather(verts, faces, fids, order, tri)
-    sbox = np.empty((len(s_start) - 1, 11))
-    _range_boxes(tri, s_start, sbox)
-    cbox = np.empty((len(cs_off) - 1, 11))
-    _range_boxes(tri, s_start[cs_off], cbox)
-    return cmap, cbox, cs_off, s_start, sbox, tri
+    tf = np.empty(n, dtype=np.int64)
+    pl = np.empty((4, n))
+    tb = np.empty((6, n))
+    _gather(verts, faces, fids, order, tf, pl, tb)
+    sbox = np.empty((11, len(s_start) - 1))
+    _range_boxes(verts, faces, tf, tb, s_start, sbox)
+    cbox = np.empty((11, len(cs_off) - 1))
+    _range_boxes(verts, faces, tf, tb, s_start[cs_off], cbox)
+    return cmap, cbox, cs_off, s_start, sbox, tf, pl, tb
 
 
 # --------------------------------------------------------------------------- #
 # the bounded search
 # --------------------------------------------------------------------------- #
 @nb.njit(cache=True, inline="always")
-def _box_d2(box, k, px, py, pz):
-    """Lower bound on the squared distance from p to what box ``k`` holds: its box and its slab."""
-    d = 0.0
-    x = box[k, 0] - px
-    if x > 0.0:
-        d += x * x
-    else:
-        x = px - box[k, 3]
-        if x > 0.0:
-            d += x * x
-    x = box[k, 1] - py
-    if x > 0.0:
-        d += x * x
-    else:
-        x = py - box[k, 4]
-        if x > 0.0:
-            d += x * x
-    x = box[k, 2] - pz
-    if x > 0.0:
-        d += x * x
-    else:
-        x = pz - box[k, 5]
-        if x > 0.0:
-            d += x * x
-    h = box[k, 6] * px + box[k, 7] * py + box[k, 8] * pz
-    g = max(h - box[k, 10], box[k, 9] - h)
-    if g > 0.0 and g * g > d:
-        return g * g
-    return d
-
-
-@nb.njit(cache=True, inline="always")
-def _axis_gap(p, a, b, c):
-    lo = min(a, min(b, c))
-    if lo > p:
-        return lo - p
-    hi = max(a, max(b, c))
-    if p > hi:
-        return p - hi
-    return 0.0
+def _lower_d2(box, k, px, py, pz):
+    """Lower bound on the squared distance from p to what box ``k`` holds: its box and its slab
+    (no branches: the loops over sub-cells vectorise)."""
+    dx = max(max(box[0, k] - px, px - box[3, k]), 0.0)
+    dy = max(max(box[1, k] - py, py - box[4, k]), 0.0)
+    dz = max(max(box[2, k] - pz, pz - box[5, k]), 0.0)
+    d = dx * dx + dy * dy + dz * dz
+    h = box[6, k] * px + box[7, k] * py + box[8, k] * pz
+    g = max(max(h - box[10, k], box[9, k] - h), 0.0)
+    return max(d, g * g)
 
 
 @nb.njit(cache=True, parallel=True)
-def pair_query(verts, pts, slot, bound2, stride, nchunks, lo, inv, shape, cmap, cbox, cs_off, s_start, sbox,
-               tri, ov, out_d2, out_v):
+def pair_query(verts, faces, pts, slot, bound2, stride, nchunks, lo, inv, shape, cmap, cbox, cs_off, s_start,
+               sbox, tf, pl, tb, ov, out_d2, out_v):
     """Smallest squared distance (and lowest vertex) per slot, from vertices ``pts`` to the grid's triangles.
 
     Vertex ``pts[t]`` (every ``stride``-th one) belongs to slot ``slot[t]``;
@@ -462,6 +445,12 @@ def pair_query(verts, pts, slot, bound2, stride, nchunks, lo, inv, shape, cmap, 
     reach_max = np.sqrt(bmax * (1.0 + _SLACK)) + ov
     w = int(2.0 * reach_max * inv) + 2
     cap = w * w * w
+    max_sub = 1
+    for c in range(cs_off.shape[0] - 1):
+        max_sub = max(max_sub, cs_off[c + 1] - cs_off[c])
+    max_tri = 1
+    for m in range(s_start.shape[0] - 1):
+        max_tri = max(max_tri, s_start[m + 1] - s_start[m])
     for ch in nb.prange(nchunks):
         t0 = ch * n // nchunks
         t1 = (ch + 1) * n // nchunks
@@ -469,6 +458,8 @@ def pair_query(verts, pts, slot, bound2, stride, nchunks, lo, inv, shape, cmap, 
         bv = np.full(nsl, -1, dtype=np.int64)
         cl = np.empty(cap, dtype=np.int64)
         cd = np.empty(cap)
+        lb = np.empty(max_sub)
+        hh = np.empty(max_tri)
         t = ((t0 + stride - 1) // stride) * stride
         while t < t1:
             v = pts[t]
@@ -493,7 +484,7 @@ def pair_query(verts, pts, slot, bound2, stride, nchunks, lo, inv, shape, cmap, 
                         c = cmap[base + k]
                         if c < 0:
                             continue
-                        dd = _box_d2(cbox, c, px, py, pz)
+                        dd = _lower_d2(cbox, c, px, py, pz)
                         if dd > lim:
                             continue
                         e = nl
@@ -509,21 +500,30 @@ def pair_query(verts, pts, slot, bound2, stride, nchunks, lo, inv, shape, cmap, 
                 if cd[e] > lim:
                     break
                 c = cl[e]
-                for m in range(cs_off[c], cs_off[c + 1]):
-                    if _box_d2(sbox, m, px, py, pz) > lim:
+                m0 = cs_off[c]
+                for m in range(m0, cs_off[c + 1]):
+                    lb[m - m0] = _lower_d2(sbox, m, px, py, pz)
+                for m in range(m0, cs_off[c + 1]):
+                    if lb[m - m0] > lim:
                         continue
-                    for u in range(s_start[m], s_start[m + 1]):
-                        h = tri[u, 9] * px + tri[u, 10] * py + tri[u, 11] * pz - tri[u, 12]
-                        if h * h > lim:  # the plane's distance is a lower bound
+                    u0 = s_start[m]
+                    u1 = s_start[m + 1]
+                    for u in range(u0, u1):  # lower bounds (plane, box) without branches: vectorised
+                        h = pl[0, u] * px + pl[1, u] * py + pl[2, u] * pz - pl[3, u]
+                        gx = max(max(tb[0, u] - px, px - tb[3, u]), 0.0)
+                        gy = max(max(tb[1, u] - py, py - tb[4, u]), 0.0)
+                        gz = max(max(tb[2, u] - pz, pz - tb[5, u]), 0.0)
+                        hh[u - u0] = max(h * h, gx * gx + gy * gy + gz * gz)
+                    for u in range(u0, u1):
+                        if hh[u - u0] > lim:
                             continue
-                        gx = _axis_gap(px, tri[u, 0], tri[u, 3], tri[u, 6])
-                        gy = _axis_gap(py, tri[u, 1], tri[u, 4], tri[u, 7])
-                        gz = _axis_gap(pz, tri[u, 2], tri[u, 5], tri[u, 8])
-                        if gx * gx + gy * gy + gz * gz > lim:
-                            continue
+                        q = tf[u]
+                        a = faces[q, 0]
+                        b = faces[q, 1]
+                        c = faces[q, 2]
                         qx, qy, qz = closest_point_triangle(
-                            px, py, pz, tri[u, 0], tri[u, 1], tri[u, 2], tri[u, 3], tri[u, 4], tri[u, 5],
-                            tri[u, 6], tri[u, 7], tri[u, 8])
+                            px, py, pz, verts[a, 0], verts[a, 1], verts[a, 2], verts[b, 0], verts[b, 1],
+                            verts[b, 2], verts[c, 0], verts[c, 1], verts[c, 2])
                         dd = (qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2
                         if dd < pb:
                             pb = dd

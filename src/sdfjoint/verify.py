@@ -139,7 +139,7 @@ def min_gaps_labelled(mesh, face_part: np.ndarray, part_ids, *, within: float, c
         pts = cand_v[on]
         slot = slot_of[vpart[pts]]
         grid = _gk.build_cells(V, F, fb, lo, inv, shape, sub)
-        d2, vv = _pair_search(V, pts, slot, nsl, within2, lo, inv, shape, grid, emax)
+        d2, vv = _pair_search(V, F, pts, slot, nsl, within2, lo, inv, shape, grid, emax)
         found = np.flatnonzero(vv >= 0)
         if not len(found):
             continue
@@ -158,7 +158,7 @@ def min_gaps_labelled(mesh, face_part: np.ndarray, part_ids, *, within: float, c
     return best, pair
 
 
-def _pair_search(V, pts, slot, nsl, within2, lo, inv, shape, grid, emax):
+def _pair_search(V, F, pts, slot, nsl, within2, lo, inv, shape, grid, emax):
     """Per slot: least squared distance (<= within2) of its vertices ``pts`` to ``grid``, lowest vertex.
 
     A sample of every 16th vertex first bounds each slot, then all vertices
@@ -166,15 +166,15 @@ def _pair_search(V, pts, slot, nsl, within2, lo, inv, shape, grid, emax):
     """
     from . import _gap_kernels as _gk
 
-    cmap, cbox, cs_off, s_start, sbox, tri = grid
+    cmap, cbox, cs_off, s_start, sbox, tf, pl, tb = grid
     shape_a = np.asarray(shape, dtype=np.int64)
     bound = np.full(nsl, within2)
     for stride in ((16, 1) if len(pts) >= 4096 else (1,)):
         nch = int(max(1, min(1024, len(pts) // (64 * stride))))
         d2 = np.empty((nch, nsl))
         vv = np.empty((nch, nsl), dtype=np.int64)
-        _gk.pair_query(V, pts, slot, bound, stride, nch, lo, inv, shape_a, cmap, cbox, cs_off, s_start, sbox,
-                       tri, emax, d2, vv)
+        _gk.pair_query(V, F, pts, slot, bound, stride, nch, lo, inv, shape_a, cmap, cbox, cs_off, s_start,
+                       sbox, tf, pl, tb, emax, d2, vv)
         bound = np.minimum(bound, d2.min(axis=0))
     # lexicographic (d2, vertex) over the chunks of the last pass
     out_d2 = np.full(nsl, np.inf)
@@ -238,6 +238,7 @@ def split_parts(mesh, carved_components, fab_of_body: np.ndarray):
     the part (0..P-1) of every face, the fabrication body each part was carved
     from, and the number of connected surfaces of the mesh.
     """
+    from . import _audit_kernels as _ak
     from . import _fab_kernels as _fk
     from . import _label_kernels as _lk
 
@@ -245,15 +246,21 @@ def split_parts(mesh, carved_components, fab_of_body: np.ndarray):
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), 0
     c = carved_components
     g = c.grid
+    # the body of every vertex once (as the first corner of a one-corner face), then of each face
+    nv = len(mesh.vertices)
+    vbody = np.empty(nv, dtype=np.int64)
+    _lk.body_of_mesh_faces(mesh.vertices, np.arange(nv, dtype=mesh.faces.dtype).reshape(-1, 1),
+                           np.asarray(g.origin, dtype=np.float64), float(g.voxel),
+                           g.index, g.tile, c.local, c.offset, c.tile_node, c.node_body, vbody)
     body = np.empty(len(mesh.faces), dtype=np.int64)
-    _lk.body_of_mesh_faces(mesh.vertices, mesh.faces, np.asarray(g.origin, dtype=np.float64), float(g.voxel),
-                           g.index, g.tile, c.local, c.offset, c.tile_node, c.node_body, body)
-    n_shells = int(_fk.vertex_connected_shells(mesh.faces, len(mesh.vertices)))
-    body += 1  # -1 (no inside sample) -> 0
-    present = np.flatnonzero(np.bincount(body, minlength=c.count + 1))  # body + 1, ascending
+    counts = _ak.face_bodies(mesh.faces, vbody, body, c.count + 1)
+    del vbody
+    n_shells = int(_fk.vertex_connected_shells(mesh.faces, nv))
+    present = np.flatnonzero(counts)  # body + 1 (-1: no inside sample), ascending
     remap = np.full(c.count + 1, -1, dtype=np.int64)
     remap[present] = np.arange(len(present))
-    face_part = np.take(remap, body, out=body)
+    _ak.remap_bodies(body, remap)
+    face_part = body
     bodies = present - 1
     fab = np.array([int(fab_of_body[b]) if b >= 0 else -1 for b in bodies], dtype=np.int64)
     return face_part, fab, n_shells
