@@ -76,3 +76,35 @@ def test_optimiser_areas_are_those_of_the_returned_parameters():
         assert j.feasible, name
         ref = ball_socket_areas(j.r, j.h, 7.0, 0.3, op.phi_max, opening=op)
         assert np.allclose(j.areas, [float(a) for a in ref], rtol=1e-12), name
+
+
+def test_constraint_jacobian_is_scipys_finite_difference():
+    """_fd_jacobian gives SLSQP exactly the Jacobian it would estimate itself (so the same steps)."""
+    from scipy.optimize import minimize
+    from scipy.optimize._numdiff import approx_derivative
+
+    from sdfjoint.joints import _FD_STEP, _SLSQP_LB, _SLSQP_UB, _fd_jacobian
+
+    fix = _fixed(RANGES["constant"], 5.0, 0.3)
+    scale = sk.grid_search(32, *fix)[0]
+
+    def cons(x):
+        r, h = sk.uv_to_rh(min(max(float(x[0]), 0.0), 1.0), min(max(float(x[1]), 0.0), 1.0), 5.0, 0.3)
+        return np.nan_to_num(np.array(sk.areas(r, h, *fix)), nan=0.0) / scale - x[2]
+
+    lb, ub = np.array(_SLSQP_LB), _SLSQP_UB
+    rng = np.random.default_rng(4)
+    xs = [np.array([rng.random(), rng.random(), 2 * rng.random()]) for _ in range(50)]
+    xs += [np.array([ub[0], 0.5, 0.7]), np.array([lb[0], ub[1] - 1e-9, 0.0]), np.array([0.3, lb[1], 1e-9])]
+    for x in xs:
+        x = np.clip(x, lb, ub)
+        ref = approx_derivative(cons, x, method="2-point", abs_step=_FD_STEP, bounds=(lb, ub))
+        assert np.array_equal(_fd_jacobian(cons, x), ref)
+    # and SLSQP walks the same way with it as without
+    kw = dict(method="SLSQP", jac=lambda x: np.array([0.0, 0.0, -1.0]), options={"ftol": 1e-12, "maxiter": 200},
+              bounds=list(zip(_SLSQP_LB, (1 - 1e-6, 1 - 1e-6, None))))
+    for x0 in ([0.3, 0.6, 1.0], [0.7, 0.2, 1.0]):
+        a = minimize(lambda x: -x[2], x0=x0, constraints=[{"type": "ineq", "fun": cons}], **kw)
+        b = minimize(lambda x: -x[2], x0=x0, constraints=[{"type": "ineq", "fun": cons,
+                                                          "jac": lambda x: _fd_jacobian(cons, x)}], **kw)
+        assert np.array_equal(a.x, b.x) and a.nit == b.nit

@@ -589,6 +589,37 @@ def _min_area_uv(u, v, r_max, d, op):
     return np.where(np.isnan(m), 0.0, m), r, h
 
 
+#: SLSQP's box (u, v, t) and the step of its finite differences (scipy's default epsilon)
+_SLSQP_LB = (1e-6, 1e-6, 0.0)
+_SLSQP_UB = np.array([1 - 1e-6, 1 - 1e-6, np.inf])
+_FD_STEP = math.sqrt(np.finfo(float).eps)
+
+
+def _fd_jacobian(fun, x):
+    """The constraints' Jacobian as SLSQP estimates it without one (forward differences of
+    step ``_FD_STEP``, turned back at the box as ``scipy.optimize._numdiff`` does), without
+    its overhead; the same numbers, so SLSQP takes the same steps."""
+    lb = np.asarray(_SLSQP_LB)
+    ub = _SLSQP_UB
+    x0 = np.asarray(x, dtype=np.float64)
+    if (x0 < lb).any() or (x0 > ub).any():
+        x0 = np.clip(x0, lb, ub)
+    f0 = np.atleast_1d(fun(x0))
+    J = np.empty((f0.size, x0.size))
+    for i in range(x0.size):
+        h = _FD_STEP
+        lower, upper = x0[i] - lb[i], ub[i] - x0[i]
+        fitting = abs(h) <= max(lower, upper)
+        if fitting and not (lb[i] <= x0[i] + h <= ub[i]):
+            h = -h
+        elif not fitting:
+            h = upper if upper >= lower else -lower
+        x1 = x0.copy()
+        x1[i] = x0[i] + h
+        J[:, i] = (np.atleast_1d(fun(x1)) - f0) / ((x0[i] + h) - x0[i])
+    return J
+
+
 def optimize_ball_socket(r_max: float, d: float, *, beta: float = math.radians(DEFAULT_BETA_DEG),
                          a_min: float = 10.0, phi_a: float | None = None, phi_b: float | None = None,
                          bump_radius: float = 0.0, bumps: int = DEFAULT_BUMPS) -> BallSocket:
@@ -643,8 +674,8 @@ def optimize_ball_socket(r_max: float, d: float, *, beta: float = math.radians(D
 
     cands = [best]
     res = minimize(lambda x: -x[2], x0=[best[1], best[2], 1.0], method="SLSQP", jac=lambda x: _DT,
-                   bounds=[(1e-6, 1 - 1e-6), (1e-6, 1 - 1e-6), (0, None)],
-                   constraints=[{"type": "ineq", "fun": cons}],
+                   bounds=list(zip(_SLSQP_LB, (1 - 1e-6, 1 - 1e-6, None))),
+                   constraints=[{"type": "ineq", "fun": cons, "jac": lambda x: _fd_jacobian(cons, x)}],
                    options={"ftol": 1e-12, "maxiter": 200})
     if res.x is not None:
         cands.append((min_at(res.x), float(res.x[0]), float(res.x[1])))
