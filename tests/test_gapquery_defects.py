@@ -91,3 +91,32 @@ def test_parallel_vertex_face_table_equals_the_serial_one():
     bad, pinched = mesh_defects(PrintMesh(v, faces))
     rb, rp = per_face_reference(v, faces)
     assert np.array_equal(bad, rb) and np.array_equal(pinched, rp)
+
+
+def test_per_part_counts_and_samples_match_numpy():
+    rng = np.random.default_rng(2)
+    m = 400000
+    fp = rng.choice(7, size=m, p=[0.5, 0.3, 0.15, 0.0499, 0.0001, 0.0, 0.0])
+    fp[rng.choice(m, 3)] = 6  # a part of three faces; part 5 has none
+    bad = rng.random(m) < 0.01
+    pin = rng.random(m) < 0.02
+    nch = _ak.face_chunks(m)
+    assert nch > 1
+    st = _ak.part_face_stats(fp, bad, pin, 7, nch).sum(axis=0)
+    assert np.array_equal(st[0], np.bincount(fp, minlength=7))
+    assert np.array_equal(st[1], np.bincount(fp, weights=bad, minlength=7).astype(np.int64))
+    assert np.array_equal(st[2], np.bincount(fp, weights=pin, minlength=7).astype(np.int64))
+    counts = _ak.part_face_counts_chunked(fp, 7, nch)
+    assert np.array_equal(counts.sum(axis=0), st[0])
+    # evenly spaced faces of each part, as the stable argsort of the labels gives them
+    order = np.argsort(fp, kind="stable")
+    bounds = np.searchsorted(fp[order], np.arange(8))
+    ranks = [np.linspace(0, n - 1, min(64, n)).astype(np.int64) for n in st[0].tolist()]
+    off = np.zeros(8, dtype=np.int64)
+    off[1:] = np.cumsum([len(r) for r in ranks])
+    got = np.empty(off[-1], dtype=np.int64)
+    _ak.pick_part_faces(fp, counts, off, np.concatenate(ranks), got)
+    for k in range(7):
+        faces = order[bounds[k]:bounds[k + 1]]
+        ref = faces[ranks[k]] if len(faces) else faces
+        assert np.array_equal(got[off[k]:off[k + 1]], ref), k

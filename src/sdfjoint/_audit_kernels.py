@@ -314,3 +314,73 @@ def remap_bodies(body, remap):
     """``body[q] = remap[body[q] + 1]`` in place."""
     for q in nb.prange(body.shape[0]):
         body[q] = remap[body[q] + 1]
+
+
+# --------------------------------------------------------------------------- #
+# per-part counts and samples of the print checks (audit.part_topology, audit.part_bodies)
+# --------------------------------------------------------------------------- #
+def face_chunks(n_faces: int) -> int:
+    """Contiguous face ranges of the per-part kernels."""
+    return int(max(1, min(64, n_faces // 65536)))
+
+
+@nb.njit(cache=True, parallel=True)
+def part_face_stats(face_part, bad_face, pinched, n_parts, nch):
+    """Per chunk of faces and part: faces, faces on bad edges, faces at pinched vertices (nch, 3, P).
+
+    Labels outside 0 .. n_parts-1 are not counted.
+    """
+    m = face_part.shape[0]
+    out = np.zeros((nch, 3, n_parts), dtype=np.int64)
+    for ch in nb.prange(nch):
+        for q in range(ch * m // nch, (ch + 1) * m // nch):
+            p = face_part[q]
+            if p < 0 or p >= n_parts:
+                continue
+            out[ch, 0, p] += 1
+            if bad_face[q]:
+                out[ch, 1, p] += 1
+            if pinched[q]:
+                out[ch, 2, p] += 1
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def pick_part_faces(face_part, chunk_counts, rank_off, ranks, out):
+    """``out[rank_off[p] + i]`` = the face of part p whose rank among p's faces (in face order) is
+    ``ranks[rank_off[p] + i]`` (ranks increasing within each part); ``chunk_counts`` (nch, P) are
+    the faces of every part in every chunk (:func:`part_face_stats`)."""
+    m = face_part.shape[0]
+    nch, n_parts = chunk_counts.shape
+    for ch in nb.prange(nch):
+        seen = np.zeros(n_parts, dtype=np.int64)
+        nxt = np.empty(n_parts, dtype=np.int64)
+        for p in range(n_parts):
+            for c in range(ch):
+                seen[p] += chunk_counts[c, p]
+            i = rank_off[p]
+            while i < rank_off[p + 1] and ranks[i] < seen[p]:
+                i += 1
+            nxt[p] = i
+        for q in range(ch * m // nch, (ch + 1) * m // nch):
+            p = face_part[q]
+            if p < 0 or p >= n_parts:
+                continue
+            i = nxt[p]
+            if i < rank_off[p + 1] and ranks[i] == seen[p]:
+                out[i] = q
+                nxt[p] = i + 1
+            seen[p] += 1
+
+
+@nb.njit(cache=True, parallel=True)
+def part_face_counts_chunked(face_part, n_parts, nch):
+    """Faces of every part 0 .. n_parts-1 in every chunk of faces (nch, P)."""
+    m = face_part.shape[0]
+    out = np.zeros((nch, n_parts), dtype=np.int64)
+    for ch in nb.prange(nch):
+        for q in range(ch * m // nch, (ch + 1) * m // nch):
+            p = face_part[q]
+            if p >= 0 and p < n_parts:
+                out[ch, p] += 1
+    return out

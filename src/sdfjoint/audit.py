@@ -154,10 +154,11 @@ def part_topology(mesh, face_part: np.ndarray, n_parts: int, defects=None) -> li
 
     if not len(mesh.faces):
         return []
+    from . import _audit_kernels as _ak
+
     bad_face, pinched = defects if defects is not None else mesh_defects(mesh)
-    nf = np.bincount(face_part, minlength=n_parts)
-    open_f = np.bincount(face_part, weights=bad_face, minlength=n_parts)
-    pinch_f = np.bincount(face_part, weights=pinched, minlength=n_parts)
+    nf, open_f, pinch_f = _ak.part_face_stats(face_part, bad_face, pinched, n_parts,
+                                              _ak.face_chunks(len(face_part))).sum(axis=0)
     return [{"part": p, "faces": int(nf[p]), "watertight": bool(nf[p] > 0 and open_f[p] == 0),
              "manifold": bool(nf[p] > 0 and open_f[p] == 0 and pinch_f[p] == 0),
              "open_faces": int(open_f[p]), "faces_at_pinched_vertices": int(pinch_f[p])}
@@ -170,14 +171,24 @@ def part_bodies(mesh, face_part: np.ndarray, n_parts: int, comps, samples: int =
     One vertex is not enough: near a thin tip a re-voxelised solid may have no
     inside voxel at a vertex's cell (Fox's hand at 0.15 mm).
     """
-    order = np.argsort(face_part, kind="stable")
-    bounds = np.searchsorted(face_part[order], np.arange(n_parts + 1))
+    from . import _audit_kernels as _ak
+
     out = np.full(n_parts, -1, dtype=np.int64)
+    if not n_parts:
+        return out
+    nch = _ak.face_chunks(len(face_part))
+    counts = _ak.part_face_counts_chunked(face_part, n_parts, nch)
+    nf = counts.sum(axis=0)
+    # evenly spaced faces of each part, in face order (ranks among the part's faces)
+    ranks = [np.linspace(0, n - 1, min(samples, n)).astype(np.int64) for n in nf.tolist()]
+    rank_off = np.zeros(n_parts + 1, dtype=np.int64)
+    rank_off[1:] = np.cumsum([len(r) for r in ranks])
+    picked = np.empty(int(rank_off[-1]), dtype=np.int64)
+    _ak.pick_part_faces(face_part, counts, rank_off, np.concatenate(ranks), picked)
     for k in range(n_parts):
-        faces = order[bounds[k]:bounds[k + 1]]
-        if not len(faces):
+        pick = picked[rank_off[k]:rank_off[k + 1]]
+        if not len(pick):
             continue
-        pick = faces[np.linspace(0, len(faces) - 1, min(samples, len(faces))).astype(np.int64)]
         b = comps.body_of_surface_points(mesh.vertices[mesh.faces[pick, 0]])
         b = b[b >= 0]
         if len(b):
