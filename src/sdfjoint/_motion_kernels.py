@@ -215,28 +215,25 @@ def block_bodies(index, tile, local, offset, tile_node, node_body, lo, out):
 
 
 
+#: slopes s of the field's lower bounds F(x') >= T_s − s ρ' (floor_table)
+SLOPES = (1.0, 0.5, 0.0)
+
+
 @nb.njit(cache=True, parallel=True)
 def floor_table(pf, cvox, axis, vox, diag, bw, n_rho, n_z, r_scan, far, n_chunk):
     """Per bin of (ρ, z) (voxels; ρ = |v − c|, z = (v − c)·axis + r_scan, bins ``bw`` wide):
-    ``T[b, bz, 0] = min (F(v) + φ(ρ) · vox)`` and ``T[b, bz, 1] = min F(v)`` (mm) over its voxels v.
+    ``T[b, bz, i] = min (F(v) + s_i φ(ρ) vox)`` (mm) over its voxels v below ``far``, s_i = SLOPES[i].
 
     c is at fractional voxel coordinates ``cvox``; voxels past ``r_scan`` are
-    left out. φ(ρ) = ρ − diag² / ρ (ρ >= diag), −ρ (ρ < diag), where diag
-    bounds the distance from a point x of a cell to the cell's corners v: then
-    u·(v − c) >= φ(|v − c|) for the unit u along x − c (see
-    :func:`pose_depths_bounded`). Voxels at ``far`` (the field's cap, most of
-    the box) are not visited: every bin starts at what one of them would give
-    there (far + φ(ρ) vox is smallest at the bin's inner radius). ``n_chunk``
-    slabs along x fill a table each.
+    left out, and so are voxels at ``far`` (the field's cap, most of the box;
+    :func:`_bound` accounts for them). φ(ρ) = ρ − diag² / ρ (ρ >= diag), −ρ
+    (ρ < diag), where diag bounds the distance from a point x of a cell to the
+    cell's corners v: then u·(v − c) >= φ(|v − c|) for the unit u along x − c.
+    Empty bins are +inf. ``n_chunk`` slabs along x fill a table each.
     """
     nx, ny, nz = pf.shape
     n_chunk = max(1, min(n_chunk, nx))
-    part = np.empty((n_chunk, n_rho, n_z, 2))
-    for b in range(n_rho):
-        rho = b * bw
-        phi = rho - diag * diag / rho if rho >= diag else -rho
-        part[:, b, :, 0] = far + phi * vox
-        part[:, b, :, 1] = far
+    part = np.full((n_chunk, n_rho, n_z, 3), np.inf)
     r2 = r_scan * r_scan
     for t in nb.prange(n_chunk):
         for i in range(t * nx // n_chunk, (t + 1) * nx // n_chunk):
@@ -261,35 +258,59 @@ def floor_table(pf, cvox, axis, vox, diag, bw, n_rho, n_z, r_scan, far, n_chunk)
                     bz = int((dx * axis[0] + dy * axis[1] + dz * axis[2] + r_scan) / bw)
                     if b >= n_rho or bz < 0 or bz >= n_z:
                         continue
-                    phi = rho - diag * diag / rho if rho >= diag else -rho
-                    h = f + phi * vox
+                    phi = (rho - diag * diag / rho if rho >= diag else -rho) * vox
+                    h = f + phi
                     if h < part[t, b, bz, 0]:
                         part[t, b, bz, 0] = h
-                    if f < part[t, b, bz, 1]:
-                        part[t, b, bz, 1] = f
+                    h = f + 0.5 * phi
+                    if h < part[t, b, bz, 1]:
+                        part[t, b, bz, 1] = h
+                    if f < part[t, b, bz, 2]:
+                        part[t, b, bz, 2] = f
     out = part[0].copy()
     for t in range(1, n_chunk):
         for b in range(n_rho):
             for z in range(n_z):
-                for a in range(2):
+                for a in range(3):
                     if part[t, b, z, a] < out[b, z, a]:
                         out[b, z, a] = part[t, b, z, a]
     return out
 
 
 @nb.njit(cache=True, inline="always")
-def _bound(table, bw, zoff, vox, band, dep, rho, z):
-    """Upper bound (mm) of ``dep − F(x')`` over points x' at ρ' = ``rho``, z' = ``z`` (voxels)."""
+def _floor(t1, th, t0, vox, far, diag, rho):
+    """The lower bound (mm) of F at ρ' = ``rho`` (voxels) from one bin's minima (:func:`_bound`)."""
+    f1 = t1 - rho * vox
+    cap = far - diag * vox  # a corner at far: F(v) + s u·(v − c) >= far + s (ρ' − diag) vox
+    if f1 > cap:
+        f1 = cap
+    fh = th - 0.5 * rho * vox
+    cap = far - 0.5 * diag * vox
+    if fh > cap:
+        fh = cap
+    f0 = t0 if t0 < far else far
+    if fh > f1:
+        f1 = fh
+    return f1 if f1 > f0 else f0
+
+
+@nb.njit(cache=True, inline="always")
+def _bound(table, bw, zoff, vox, cap, diag, dep, rho, z):
+    """Upper bound (mm) of ``dep − F(x')`` at x' with ρ' = ``rho``, z' = ``z`` (voxels).
+
+    x' in a cell with corners v, weights w_v, and u the unit vector along x' −
+    c: for each slope s, F(x') + s ρ' vox = Σ w_v (F(v) + s u·(v − c) vox) >=
+    min_v (F(v) + s u·(v − c) vox). A corner below ``far`` is one of the
+    voxels of the bins within a diagonal of x''s (ρ and z both move by at
+    most the distance), >= T_s there; one at far gives >= far + s (ρ' −
+    diag) vox (``cap``: no value of the field, nor the value past the block, is below it).
+    """
     b = int(rho / bw)
     bz = int((z + zoff) / bw)
     if b >= table.shape[0] or bz < 0 or bz >= table.shape[1]:
         return np.inf
-    u = dep + rho * vox - table[b, bz, 0]
-    c = dep - table[b, bz, 1]
-    if c < u:
-        u = c
-    w = dep - band
-    return (u if u > w else w) + 1e-6 * vox
+    f = _floor(table[b, bz, 0], table[b, bz, 1], table[b, bz, 2], vox, cap, diag, rho)
+    return dep - f + 1e-6 * vox
 
 
 @nb.njit(cache=True, inline="always")
@@ -305,22 +326,20 @@ def _moved(rots, shifts, center, q, pts, p):
 
 
 @nb.njit(cache=True, parallel=True)
-def pose_depths_bounded(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zoff, axis, rho, ub,
-                        rigid, n_chunk):
+def pose_depths_bounded(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zoff, cap, diag, axis,
+                        rho, ub, rigid, n_chunk):
     """:func:`pose_depths` with points skipped where a bound of the parent's field shows they cannot count.
 
-    ``table[b, bz]`` (mm) bounds the parent field below: F(x') >= table[b, bz,
-    0] − ρ' vox and F(x') >= table[b, bz, 1] for x' in bin (b, bz) of (ρ', z'
-    + zoff) (voxels: ρ' = |x' − c|, z' = (x' − c)·axis, bins ``bw`` wide), and
-    F(x') = ``band`` past the block. A point whose bound ``δ + ρ' vox −
-    table[.., 0]`` (or ``δ − table[.., 1]``) is at most the pose's running
-    maximum (or 0: the caller keeps ``max(·, 0)``) cannot change the result
-    and is not read; points are read from the highest bound down (in
-    half-voxel levels), so that the maximum is found early. With ``rigid``
-    (the poses are rotations about c), ρ' is the point's own ``rho`` (voxels),
-    z' = (x − c)·Rᵀaxis, and ``ub`` a per-point bound over every pose, read
-    first. The result is that of :func:`pose_depths` wherever that is
-    positive, and at most 0 where that is.
+    ``table`` holds lower bounds of the field per bin of (ρ', z' + zoff)
+    (voxels: ρ' = |x' − c|, z' = (x' − c)·axis, bins ``bw`` wide; see
+    :func:`_bound`, ``cap`` and ``diag`` there). A point whose bound ``δ −
+    F_lower(x')`` is at most the pose's running maximum (or 0: the caller keeps
+    ``max(·, 0)``) cannot change the result and is not read; points are read
+    from the highest bound down (in half-voxel levels), so that the maximum is
+    found early. With ``rigid`` (the poses are rotations about c), ρ' is the
+    point's own ``rho`` (voxels), z' = (x − c)·Rᵀaxis, and ``ub`` a per-point
+    bound over every pose, read first. The result is that of
+    :func:`pose_depths` wherever that is positive, and at most 0 where that is.
     """
     m = rots.shape[0]
     n = pts.shape[0]
@@ -331,14 +350,14 @@ def pose_depths_bounded(pf, lo, vox, band, pts, depth, center, rots, shifts, tab
         idx = np.empty(n, dtype=np.int64)
         bound = np.empty(n)
         for q in range(t, m, n_chunk):
-            out[q] = _one_pose(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zoff, axis,
-                               rho, ub, rigid, q, idx, bound)
+            out[q] = _one_pose(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zoff, cap, diag,
+                               axis, rho, ub, rigid, q, idx, bound)
     return out
 
 
 @nb.njit(cache=True)
-def _one_pose(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zoff, axis, rho, ub, rigid, q,
-              idx, bound):
+def _one_pose(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zoff, cap, diag, axis, rho, ub,
+              rigid, q, idx, bound):
     """Pose q of :func:`pose_depths_bounded` (``idx``, ``bound``: scratch of the points' length)."""
     inv = 1.0 / vox
     # Rᵀ axis / vox: z' of a turned point without turning it
@@ -351,14 +370,14 @@ def _one_pose(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zo
         if rigid:
             if ub[p] <= 0.0:
                 continue
-            u = _bound(table, bw, zoff, vox, band, depth[p], rho[p],
+            u = _bound(table, bw, zoff, vox, cap, diag, depth[p], rho[p],
                        (pts[p, 0] - center[0]) * ax + (pts[p, 1] - center[1]) * ay + (pts[p, 2] - center[2]) * az)
         else:
             wx, wy, wz = _moved(rots, shifts, center, q, pts, p)
             rx = (wx - center[0]) * inv
             ry = (wy - center[1]) * inv
             rz = (wz - center[2]) * inv
-            u = _bound(table, bw, zoff, vox, band, depth[p], math.sqrt(rx * rx + ry * ry + rz * rz),
+            u = _bound(table, bw, zoff, vox, cap, diag, depth[p], math.sqrt(rx * rx + ry * ry + rz * rz),
                        rx * axis[0] + ry * axis[1] + rz * axis[2])
         if u > 0.0:
             idx[c] = p
@@ -395,9 +414,9 @@ def _one_pose(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zo
 
 
 @nb.njit(cache=True, parallel=True)
-def point_bounds(table1, bw, vox, band, pts, depth, center):
-    """Per point: ρ (voxels from c), and the bound of :func:`pose_depths_bounded` at that ρ over
-    every z (``table1[b]``: the minimum of ``table[b, :]``), the same for every rotation about c."""
+def point_bounds(table1, bw, vox, cap, diag, pts, depth, center):
+    """Per point: ρ (voxels from c), and the bound of :func:`_bound` at that ρ over every z
+    (``table1[b]``: the minimum of ``table[b, :]``), the same for every rotation about c."""
     n = pts.shape[0]
     out = np.empty(n)
     rho_out = np.empty(n)
@@ -412,12 +431,7 @@ def point_bounds(table1, bw, vox, band, pts, depth, center):
         if b >= table1.shape[0]:
             out[p] = np.inf
             continue
-        u = depth[p] + rho * vox - table1[b, 0]
-        c = depth[p] - table1[b, 1]
-        if c < u:
-            u = c
-        w = depth[p] - band
-        out[p] = (u if u > w else w) + 1e-6 * vox
+        out[p] = depth[p] - _floor(table1[b, 0], table1[b, 1], table1[b, 2], vox, cap, diag, rho) + 1e-6 * vox
     return rho_out, out
 
 

@@ -60,6 +60,8 @@ CAPTURE_VOXELS = 0.25
 SHELL_VOXELS = 2.5
 #: width (voxels) of the radial bins of the parent field's lower bound (JointParts._floor_table)
 _BIN = 0.5
+#: the distance (voxels) from a point of a cell to the cell's corners, at most (with a margin)
+_DIAG = math.sqrt(3.0) + 1e-6
 
 
 @dataclass
@@ -213,37 +215,41 @@ class JointParts:
                                     np.ascontiguousarray(self.depth_all[sel], dtype=np.float64))
         return self._pts_cache[key]
 
-    def _floor_table(self, axis: np.ndarray) -> np.ndarray:
-        """Lower bounds of the parent's field per bin of (ρ, z) about c (``_mk.floor_table``).
+    def _floor_table(self, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """Lower bounds of the parent's field per bin of (ρ, z) about c: (table, its minimum over z, r_scan).
 
-        For x' in a cell with corners v (weights w_v) and u the unit vector along
-        x' − c: F(x') + |x' − c| = Σ w_v (F(v) + u·(v − c)) >= min_v (F(v) + φ(|v − c|)),
-        and F(x') >= min_v F(v), where every corner's ρ and z = (v − c)·axis are
-        within the cell's diagonal of x''s. So with T the per-bin minima over the
-        voxels, its minimum over the bins within a diagonal (plus the bin) of
-        x''s bin bounds F(x') below (``table[0] − ρ'``, ``table[1]``). Bins of
-        ``_BIN`` voxels; -inf where the scanned sphere does not cover the window.
+        For x' in a cell with corners v (weights w_v), u the unit vector along
+        x' − c and a slope s in [0, 1]: F(x') + s |x' − c| = Σ w_v (F(v) + s u·(v − c))
+        >= min_v (F(v) + s φ(|v − c|)) (``_mk.floor_table``, ``_mk._bound``), where
+        every corner's ρ and z = (v − c)·axis are within the cell's diagonal of
+        x''s: the per-bin minima over the voxels, taken over the bins within a
+        diagonal (plus the bin) of x''s bin, bound F(x') below. Bins of ``_BIN``
+        voxels; -inf where the scanned sphere does not cover the window.
         """
         key = tuple(np.round(axis, 12))
         if key not in self._tables:
             vox = self.vox
-            diag = math.sqrt(3.0) + 1e-6
             r_scan = self.half / vox + 8.0  # (the points' sphere, moved a few voxels)
             n_rho = int(r_scan / _BIN) + 1
             n_z = int(2 * r_scan / _BIN) + 1
             cvox = np.ascontiguousarray(self.blk.coords(self.c[None]).ravel())
-            t = _mk.floor_table(self.pf, cvox, np.ascontiguousarray(axis, dtype=np.float64), vox, diag, _BIN,
+            t = _mk.floor_table(self.pf, cvox, np.ascontiguousarray(axis, dtype=np.float64), vox, _DIAG, _BIN,
                                 n_rho, n_z, r_scan, np.float32(self.far), nb.get_num_threads())
             # bin b's window: bins floor((b bw − diag) / bw) .. floor(((b + 1) bw + diag) / bw)
-            k_lo, k_hi = math.ceil(diag / _BIN), math.floor(1 + diag / _BIN)
+            k_lo, k_hi = math.ceil(_DIAG / _BIN), math.floor(1 + _DIAG / _BIN)
             size = k_lo + k_hi + 1
             for ax in (0, 1):
                 t = ndimage.minimum_filter1d(t, size, axis=ax, mode="constant", cval=np.inf,
                                              origin=size // 2 - k_lo)
             b = np.arange(n_rho)
-            t[(b + 1) * _BIN + diag > r_scan] = -np.inf
+            t[(b + 1) * _BIN + _DIAG > r_scan] = -np.inf
             self._tables[key] = (np.ascontiguousarray(t), np.ascontiguousarray(t.min(axis=1)), r_scan)
         return self._tables[key]
+
+    @property
+    def _cap(self) -> float:
+        """The field's cap as the kernels see it: no value of ``pf``, and not the value past the block, is below it."""
+        return min(float(np.float32(self.far)), self.far)
 
     def _axis(self, R: np.ndarray) -> np.ndarray:
         """A unit axis that every rotation of R keeps (a hinge's), else the joint's normal n."""
@@ -286,16 +292,15 @@ class JointParts:
         if rigid:
             key = (bool(include_bumps), tuple(np.round(axis, 12)))
             if key not in self._sorted:
-                rho, ub = _mk.point_bounds(table1, _BIN, self.vox, self.far, np.ascontiguousarray(p),
-                                           np.ascontiguousarray(dc), self.c)
+                rho, ub = _mk.point_bounds(table1, _BIN, self.vox, self._cap, _DIAG, p, dc, self.c)
                 keep = np.flatnonzero(ub > 0)
-                self._sorted[key] = (np.ascontiguousarray(p[keep]), np.ascontiguousarray(dc[keep]), rho[keep],
-                                     ub[keep])
+                self._sorted[key] = (p[keep], dc[keep], rho[keep], ub[keep])
             ps, ds, rho, ub = self._sorted[key]
         else:
-            ps, ds, rho, ub = np.ascontiguousarray(p), np.ascontiguousarray(dc), np.zeros(0), np.zeros(0)
+            ps, ds, rho, ub = p, dc, np.zeros(0), np.zeros(0)
         d = _mk.pose_depths_bounded(self.pf, self._lo, self.vox, self.far, ps, ds, self.c, R, t,
-                                    table, _BIN, r_scan, axis, rho, ub, rigid, nb.get_num_threads())
+                                    table, _BIN, r_scan, self._cap, _DIAG, axis, rho, ub, rigid,
+                                    nb.get_num_threads())
         return np.maximum(d, 0.0) / self.vox
 
     def overlap(self, rotations, *, include_bumps: bool = False) -> np.ndarray:
