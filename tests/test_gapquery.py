@@ -210,7 +210,7 @@ def test_parts_sharing_a_vertex_follow_the_serial_rule():
     fp = np.array([0, 1, 0])
     check(V, F, fp, [0, 1], 0.6, cell=0.6, exact=True)
     vp = np.full(len(V), -1, dtype=np.int32)
-    _gk.vertex_part_and_edge(V, F, fp, vp)
+    _gk.vertex_part_and_edge(V, F, fp, vp, 2)
     want = np.ones((2, 2, 2), dtype=np.int64)
     out = np.empty(len(F), dtype=np.bool_)
     bit_of = np.array([1, 2, 0], dtype=np.int64)
@@ -219,15 +219,15 @@ def test_parts_sharing_a_vertex_follow_the_serial_rule():
 
 def test_kernels_match_numpy():
     rng = np.random.default_rng(3)
-    V = rng.normal(size=(5000, 3)) * 10
-    F = rng.integers(0, 5000, size=(9000, 3)).astype(np.int32)
-    fp = rng.integers(-1, 4, size=9000)
+    V = rng.normal(size=(50000, 3)) * 10
+    F = rng.integers(0, 50000, size=(200000, 3)).astype(np.int32)  # several chunks
+    fp = rng.integers(-1, 4, size=200000)
     vp = np.full(len(V), -1, dtype=np.int32)
-    emax = _gk.vertex_part_and_edge(V, F, fp, vp)
+    emax, counts = _gk.vertex_part_and_edge(V, F, fp, vp, 3)
     e = np.linalg.norm(V[F] - V[np.roll(F, -1, axis=1)], axis=2).max()
     assert emax == pytest.approx(e, rel=1e-12)
     assert np.array_equal(_gk.bounds(V), np.stack([V.min(axis=0), V.max(axis=0)]))
-    assert np.array_equal(_gk.part_face_counts(fp, 3), np.bincount(fp[(fp >= 0) & (fp < 3)], minlength=3))
+    assert np.array_equal(counts, np.bincount(fp[(fp >= 0) & (fp < 3)], minlength=3))
     m = rng.integers(0, 2, size=(7, 5, 6)) << rng.integers(0, 5, size=(7, 5, 6))
     d = _gk.dilate_masks(m, 2)
     ref = np.zeros_like(m)
@@ -237,15 +237,21 @@ def test_kernels_match_numpy():
                 ref[i, j, k] = np.bitwise_or.reduce(m[max(i - 2, 0):i + 3, max(j - 2, 0):j + 3,
                                                       max(k - 2, 0):k + 3], axis=None)
     assert np.array_equal(d, ref)
-    # the racy masks equal the serial ones
+    # the parallel masks, once no vertex misses its bit, are the serial ones
     bit_of = np.array([1, 2, 4, 8, 0], dtype=np.int64)
+    bigger = np.array([14, 12, 8, 0, 0], dtype=np.int64)
     vps = serial_vertex_part(F, fp, len(V)).astype(np.int32)
     lo = V.min(axis=0) - 1
     m1 = np.zeros((30, 30, 30), dtype=np.int64)
     m2 = np.zeros_like(m1)
     _gk.part_cell_masks_racy(V, vps, bit_of, lo, 0.5, m1)
     _fk.part_cell_masks(V, vps, bit_of, lo, 0.5, m2)
+    cand = np.empty(len(V), dtype=np.int64)
+    if _gk.gap_candidates(V, vps, bit_of, bigger, lo, 0.5, m1, m1, cand):  # a lost concurrent update
+        assert not np.array_equal(m1, m2)
+        _fk.part_cell_masks(V, vps, bit_of, lo, 0.5, m1)
     assert np.array_equal(m1, m2)
+    assert _gk.gap_candidates(V, vps, bit_of, bigger, lo, 0.5, m1, m1, cand) == 0
 
 
 def _sheet(n, z, rng, h):

@@ -30,24 +30,35 @@ _SLACK = 1e-9
 # candidates: part of each vertex, masks of parts per coarse cell
 # --------------------------------------------------------------------------- #
 @nb.njit(cache=True, parallel=True)
-def vertex_part_and_edge(verts, faces, face_part, out):
-    """``out[v]`` = part of a face using vertex v (racy where faces disagree); returns the longest edge.
+def vertex_part_and_edge(verts, faces, face_part, out, n_parts):
+    """``out[v]`` = part of a face using vertex v (racy where faces disagree); returns the longest
+    edge and the faces of every part 0 .. n_parts-1 (other labels are not counted).
 
     Where all faces of every vertex share their part (:func:`faces_wanted` counts
     the corners where not) the result is the serial one.
     """
-    best = 0.0
-    for q in nb.prange(faces.shape[0]):
-        p = face_part[q]
-        a = faces[q, 0]
-        b = faces[q, 1]
-        c = faces[q, 2]
-        out[a] = p
-        out[b] = p
-        out[c] = p
-        m = max(_d2(verts, a, b), max(_d2(verts, b, c), _d2(verts, c, a)))
-        best = max(best, m)
-    return np.sqrt(best)
+    m = faces.shape[0]
+    nch = max(1, min(64, m // 65536))
+    cnt = np.zeros((nch, n_parts), dtype=np.int64)
+    e2 = np.zeros(nch)
+    for ch in nb.prange(nch):
+        best = 0.0
+        for q in range(ch * m // nch, (ch + 1) * m // nch):
+            p = face_part[q]
+            a = faces[q, 0]
+            b = faces[q, 1]
+            c = faces[q, 2]
+            out[a] = p
+            out[b] = p
+            out[c] = p
+            if p >= 0 and p < n_parts:
+                cnt[ch, p] += 1
+            best = max(best, max(_d2(verts, a, b), max(_d2(verts, b, c), _d2(verts, c, a))))
+        e2[ch] = best
+    counts = np.zeros(n_parts, dtype=np.int64)
+    for ch in range(nch):
+        counts += cnt[ch]
+    return np.sqrt(e2.max()), counts
 
 
 @nb.njit(cache=True, inline="always")
@@ -87,23 +98,6 @@ def bounds(verts):
     for d in range(3):
         out[0, d] = part[:, d].min()
         out[1, d] = part[:, 3 + d].max()
-    return out
-
-
-@nb.njit(cache=True, parallel=True)
-def part_face_counts(face_part, n_parts):
-    """Faces of every part 0..n_parts-1 (other labels are not counted)."""
-    n = face_part.shape[0]
-    nch = max(1, min(64, n // 65536))
-    part = np.zeros((nch, n_parts), dtype=np.int64)
-    for ch in nb.prange(nch):
-        for q in range(ch * n // nch, (ch + 1) * n // nch):
-            p = face_part[q]
-            if p >= 0 and p < n_parts:
-                part[ch, p] += 1
-    out = np.zeros(n_parts, dtype=np.int64)
-    for ch in range(nch):
-        out += part[ch]
     return out
 
 
@@ -250,7 +244,8 @@ def _face_cells(verts, faces, fids, lo, inv, shape, sub, flat, subi):
 
 @nb.njit(cache=True)
 def _sort_cells(flat, subi, cmap, nsub):
-    """Counting sort of the faces by (occupied coarse cell, sub-cell); fills ``cmap`` (flat lattice)."""
+    """Counting sort of the faces by (occupied coarse cell, sub-cell); fills ``cmap`` (flat lattice,
+    all -1 before)."""
     n = flat.shape[0]
     comp = np.empty(n, dtype=np.int64)
     nc = 0
@@ -379,23 +374,28 @@ def _range_boxes(verts, faces, tf, tb, start, box):
         box[10, k] = hi
 
 
-def build_cells(verts, faces, fids, lo, inv, shape, sub):
+def build_cells(verts, faces, fids, lo, inv, shape, sub, cmap=None):
     """The two-level grid (module docstring) of the triangles ``faces[fids]``.
 
-    Returns ``(cmap, cbox, cs_off, s_start, sbox, tf, pl, tb)``: the flat
-    lattice map from a coarse cell to its occupied index (-1: no triangle),
-    each occupied cell's box (:func:`_range_boxes`, by column) and range of
-    occupied sub-cells, each sub-cell's range of triangles and box, and the
-    triangles in that order: face ids, planes (4, T) and boxes (6, T).
+    ``cmap``, when given, is a flat int32 lattice of -1 to fill (reset it with
+    :func:`clear_cells` to use it again).
+
+    Returns ``(cmap, cbox, cs_off, s_start, sbox, tf, pl, tb, flat)``: the
+    flat lattice map from a coarse cell to its occupied index (-1: no
+    triangle), each occupied cell's box (:func:`_range_boxes`, by column) and
+    range of occupied sub-cells, each sub-cell's range of triangles and box,
+    the triangles in that order: face ids, planes (4, T) and boxes (6, T), and
+    the coarse cell of every face (in ``fids`` order).
     """
     n = len(fids)
     flat = np.empty(n, dtype=np.int64)
     subi = np.empty(n, dtype=np.int64)
     shape_a = np.asarray(shape, dtype=np.int64)
     _face_cells(verts, faces, fids, lo, inv, shape_a, sub, flat, subi)
-    cmap = np.full(int(np.prod(shape_a)), -1, dtype=np.int32)
+    if cmap is None:
+        cmap = np.full(int(np.prod(shape_a)), -1, dtype=np.int32)
     order, cs_off, s_start = _sort_cells(flat, subi, cmap, sub ** 3)
-    del flat, subi
+    del subi
     tf = np.empty(n, dtype=np.int64)
     pl = np.empty((4, n))
     tb = np.empty((6, n))
@@ -404,7 +404,14 @@ def build_cells(verts, faces, fids, lo, inv, shape, sub):
     _range_boxes(verts, faces, tf, tb, s_start, sbox)
     cbox = np.empty((11, len(cs_off) - 1))
     _range_boxes(verts, faces, tf, tb, s_start[cs_off], cbox)
-    return cmap, cbox, cs_off, s_start, sbox, tf, pl, tb
+    return cmap, cbox, cs_off, s_start, sbox, tf, pl, tb, flat
+
+
+@nb.njit(cache=True)
+def clear_cells(cmap, flat):
+    """Set the cells of the faces' coarse cells ``flat`` back to -1."""
+    for t in range(flat.shape[0]):
+        cmap[flat[t]] = -1
 
 
 # --------------------------------------------------------------------------- #

@@ -79,8 +79,8 @@ def min_gaps_labelled(mesh, face_part: np.ndarray, part_ids, *, within: float, c
         return float("inf"), None
     face_part = np.asarray(face_part)
     vpart = np.full(len(V), -1, dtype=np.int32)
-    emax = float(_gk.vertex_part_and_edge(V, F, face_part, vpart))  # parallel: checked below
-    nfaces = _gk.part_face_counts(face_part, max(part_ids) + 1)
+    emax, nfaces = _gk.vertex_part_and_edge(V, F, face_part, vpart, max(part_ids) + 1)  # checked below
+    emax = float(emax)
     box = _gk.bounds(V)
     lo = box[0] - cell
     span = box[1] - lo + cell
@@ -127,6 +127,7 @@ def min_gaps_labelled(mesh, face_part: np.ndarray, part_ids, *, within: float, c
     within2 = float(within) ** 2
     sub = max(1, min(8, int(round(cell / (1.5 * max(emax, 1e-12))))))  # sub-cells of about 1.5 edges
     nsl = len(part_ids)
+    cmap = np.full(int(np.prod(shape)), -1, dtype=np.int32)
     best, pair = float("inf"), None
     for b in part_ids:
         bb = int(bit_of[b])
@@ -138,8 +139,10 @@ def min_gaps_labelled(mesh, face_part: np.ndarray, part_ids, *, within: float, c
             continue
         pts = cand_v[on]
         slot = slot_of[vpart[pts]]
-        grid = _gk.build_cells(V, F, fb, lo, inv, shape, sub)
-        d2, vv = _pair_search(V, F, pts, slot, nsl, within2, lo, inv, shape, grid, emax)
+        grid = _gk.build_cells(V, F, fb, lo, inv, shape, sub, cmap)
+        d2, vv = _pair_search(V, F, pts, slot, nsl, within2, lo, inv, shape, grid[:-1], emax)
+        _gk.clear_cells(cmap, grid[-1])
+        del grid
         found = np.flatnonzero(vv >= 0)
         if not len(found):
             continue
