@@ -198,32 +198,26 @@ def star_defects(faces, off, vf, bad_face, pinched):
                 f0 = faces[g, 0]
                 f1 = faces[g, 1]
                 f2 = faces[g, 2]
-                if f0 == a:  # the first corner at a, as _corner finds it (no modulo in the hot loop)
-                    nx[e] = f1
-                    pv[e] = f2
-                elif f1 == a:
-                    nx[e] = f2
-                    pv[e] = f0
-                else:
-                    nx[e] = f0
-                    pv[e] = f1
+                # the first corner at a, as _corner finds it (selects, not branches, in the hot loop)
+                i0 = f0 == a
+                i1 = f1 == a
+                nx[e] = f1 if i0 else (f2 if i1 else f0)
+                pv[e] = f2 if i0 else (f0 if i1 else f1)
                 if f0 == f1 or f1 == f2 or f0 == f2:
                     degenerate = True
             if not degenerate:  # each face once in the star: one sweep gives the counts and the fan's steps
                 for e in range(deg):
                     b = nx[e]
                     n_rev = 0
-                    n_same = 0
-                    sg[e] = -1
-                    for e2 in range(deg):
-                        if pv[e2] == b:
-                            if sg[e] < 0:
-                                sg[e] = e2
-                            if e2 != e:
-                                n_rev += 1
-                        if nx[e2] == b and e2 != e:
-                            n_same += 1
-                    if n_rev != 1 or n_same != 0:
+                    n_same = 0  # counts e itself (pv[e] != nx[e]: not degenerate)
+                    first = -1
+                    for e2 in range(deg - 1, -1, -1):  # no branches: the first match is the last kept
+                        mr = pv[e2] == b
+                        first = e2 if mr else first
+                        n_rev += mr
+                        n_same += nx[e2] == b
+                    sg[e] = first
+                    if n_rev != 1 or n_same != 1:
                         bad_face[vf[k0 + e]] = True
                 g = 0
                 steps = 0
