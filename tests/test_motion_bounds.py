@@ -220,3 +220,17 @@ def test_shell_points_and_depths(ball):
     assert np.array_equal(parts.pts_all, pts[keep])
     assert np.array_equal(parts.depth_all, -blk.vals[mask][keep].astype(np.float64))
     assert parts.on_bump.any() and not parts.on_bump.all()
+
+
+def test_within_is_numpys_distance_test():
+    rng = np.random.default_rng(4)
+    c = rng.normal(size=(5, 3))
+    d = rng.normal(size=(3000, 3))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    # points at random distances, and points within rounding of the radius from a centre
+    pts = np.concatenate([c[0] + rng.uniform(0, 2, (3000, 1)) * d, c[1] + 0.7 * d])
+    from sdfjoint.motion import _within
+
+    ref = np.linalg.norm(pts[:, None, :] - c[None], axis=2).min(axis=1) <= 0.7
+    assert np.array_equal(_within(pts, c, 0.7), ref)
+    assert 0 < ref.mean() < 1

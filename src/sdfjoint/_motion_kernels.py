@@ -12,6 +12,7 @@ import numba as nb
 import numpy as np
 
 from . import _label_kernels as _lk
+from ._grid_kernels import B
 
 
 def part_field(vals, part, which, far, vox, radius, other=-2, other_above=0.0):
@@ -38,47 +39,45 @@ def part_field(vals, part, which, far, vox, radius, other=-2, other_above=0.0):
     nx, ny, nz = vals.shape
     lin = (off[:, 0] * ny + off[:, 1]) * nz + off[:, 2]  # (C order)
     pf = np.empty(vals.shape, dtype=np.float32)
-    # cells of CELL^3 voxels holding a voxel not of the part: a voxel on the block's face
-    # with none of them within r has nothing to scatter to
-    other_cells = _other_cells(part, np.int32(which), pf, np.float32(far))
+    # cells of B^3 voxels holding a voxel not of the part: a voxel on the block's face with
+    # none of them within r has nothing to scatter to
+    cells, shift = _other_cells(part, np.int32(which), pf, np.float32(far)), np.zeros(3, dtype=np.int64)
     # slabs of 2r + 1 along x: no two slabs of one parity write the same voxel
     w = 2 * r + 1
     n_slab = (vals.shape[0] + w - 1) // w
     gmin = np.full(n_slab, np.inf)
     for parity in (0, 1):
         _scatter(vals, part, np.int32(which), off, lin, dist, pf, w, parity, n_slab,
-                 np.int32(other), np.float32(other_above), gmin, other_cells, r)
+                 np.int32(other), np.float32(other_above), gmin, cells, shift, r)
     return pf, float(gmin.min()) if n_slab else float("inf")
-
-
-_CELL = 4
 
 
 @nb.njit(cache=True, parallel=True)
 def _other_cells(part, which, pf, far):
-    """Fill ``pf`` with ``far``; per cell of _CELL^3 voxels, whether it holds a voxel not of ``which``."""
+    """Fill ``pf`` with ``far``; per cell of B^3 voxels of the box, whether it holds a voxel not of ``which``."""
     nx, ny, nz = part.shape
-    cx = (nx + _CELL - 1) // _CELL
-    cy = (ny + _CELL - 1) // _CELL
-    cz = (nz + _CELL - 1) // _CELL
+    cx = (nx + B - 1) // B
+    cy = (ny + B - 1) // B
+    cz = (nz + B - 1) // B
     out = np.zeros((cx, cy, cz), dtype=np.bool_)
     for ci in nb.prange(cx):
-        for i in range(ci * _CELL, min(ci * _CELL + _CELL, nx)):
+        for i in range(ci * B, min(ci * B + B, nx)):
             for j in range(ny):
                 for k in range(nz):
                     pf[i, j, k] = far
                     if part[i, j, k] != which:
-                        out[ci, j // _CELL, k // _CELL] = True
+                        out[ci, j // B, k // B] = True
     return out
 
 
 @nb.njit(cache=True)
-def _any_other_near(cells, i, j, k, r):
-    """Whether a cell within r voxels (a box) of voxel (i, j, k) holds a voxel not of the part."""
+def _any_other_near(cells, i, j, k, r, shift):
+    """Whether a cell within r voxels (a box) of voxel (i, j, k) holds a voxel not of the part
+    (cells of B^3 voxels; voxel (i, j, k) of the box is (i, j, k) + shift of the cells' lattice)."""
     cx, cy, cz = cells.shape
-    for a in range(max(0, (i - r) // _CELL), min(cx - 1, (i + r) // _CELL) + 1):
-        for b in range(max(0, (j - r) // _CELL), min(cy - 1, (j + r) // _CELL) + 1):
-            for c in range(max(0, (k - r) // _CELL), min(cz - 1, (k + r) // _CELL) + 1):
+    for a in range(max(0, (i + shift[0] - r) // B), min(cx - 1, (i + shift[0] + r) // B) + 1):
+        for b in range(max(0, (j + shift[1] - r) // B), min(cy - 1, (j + shift[1] + r) // B) + 1):
+            for c in range(max(0, (k + shift[2] - r) // B), min(cz - 1, (k + shift[2] + r) // B) + 1):
                 if cells[a, b, c]:
                     return True
     return False
@@ -89,7 +88,7 @@ _TILE = 32
 
 
 @nb.njit(cache=True, parallel=True)
-def _scatter(vals, part, which, off, lin, dist, pf, w, parity, n_slab, other, other_above, gmin, cells, r):
+def _scatter(vals, part, which, off, lin, dist, pf, w, parity, n_slab, other, other_above, gmin, cells, shift, r):
     nx, ny, nz = vals.shape
     n_j = (ny + _TILE - 1) // _TILE
     n_k = (nz + _TILE - 1) // _TILE
@@ -118,7 +117,7 @@ def _scatter(vals, part, which, off, lin, dist, pf, w, parity, n_slab, other, ot
                                 # no 6-neighbour of another part: a boundary voxel only on the block's face
                                 if not (i == 0 or i == nx - 1 or j == 0 or j == ny - 1 or k == 0 or k == nz - 1):
                                     continue
-                                if not _any_other_near(cells, i, j, k, r):
+                                if not _any_other_near(cells, i, j, k, r, shift):
                                     continue
                             if r <= i < nx - r and r <= j < ny - r and r <= k < nz - r:
                                 # every target inside the block: flat offsets, no bounds tests
@@ -460,4 +459,24 @@ def shell_voxels(part, vals, which, above):
                     out[c, 1] = j
                     out[c, 2] = k
                     c += 1
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def within(pts, centres, r, tol):
+    """Per point (N, 3): 1 where min over ``centres`` (k, 3) of the distance is <= r − tol, 0 where it is
+    > r + tol, 2 between (for the caller to settle in its own arithmetic)."""
+    n = pts.shape[0]
+    out = np.empty(n, dtype=np.uint8)
+    for p in nb.prange(n):
+        best = np.inf
+        for b in range(centres.shape[0]):
+            dx = pts[p, 0] - centres[b, 0]
+            dy = pts[p, 1] - centres[b, 1]
+            dz = pts[p, 2] - centres[b, 2]
+            d = dx * dx + dy * dy + dz * dz
+            if d < best:
+                best = d
+        d = math.sqrt(best)
+        out[p] = 1 if d <= r - tol else (0 if d > r + tol else 2)
     return out

@@ -101,6 +101,19 @@ def _fibonacci(m: int) -> np.ndarray:
     return np.stack([s * np.cos(ph), s * np.sin(ph), z], axis=1)
 
 
+def _within(pts: np.ndarray, centres: np.ndarray, r: float) -> np.ndarray:
+    """``np.linalg.norm(pts[:, None] - centres[None], axis=2).min(axis=1) <= r``, numpy's own
+    arithmetic where a point is within rounding of r, a numba pass elsewhere (no (N, k, 3) array)."""
+    pts = np.ascontiguousarray(pts, dtype=np.float64)
+    centres = np.ascontiguousarray(centres, dtype=np.float64)
+    code = _mk.within(pts, centres, float(r), 1e-9 * max(1.0, abs(float(r))))
+    out = code == 1
+    tie = np.flatnonzero(code == 2)
+    if len(tie):
+        out[tie] = np.linalg.norm(pts[tie][:, None, :] - centres[None], axis=2).min(axis=1) <= r
+    return out
+
+
 class _Block:
     """A dense box of the carved grid around c, labelled by part."""
 
@@ -171,19 +184,20 @@ class JointParts:
         if not self.separated:
             return
         vox = self.vox
-        self.blk = blk = _Block(carved, comps, self.c, self.half)
-        self.band = float(carved.band)
         # the parent's own signed distance (negative inside it) and the voxel-centre distance to
         # it, out to ``far``: a voxel past the shell's depth (no point farther can reach the parent)
         # and past d + 1 voxel (the rest gap's voxel-centre distance); ``far`` beyond
         self.far = max(SHELL_VOXELS + 1, float(hull.joint.d) / vox + 1) * vox
+        # the child's surface shell: (body == child) & (vals > −SHELL vox)
+        above = np.float32(-SHELL_VOXELS * vox)  # (numpy compares the float32 values in float32)
+        self.blk = blk = _Block(carved, comps, self.c, self.half)
+        self.band = float(carved.band)
         # (and the rest gap: the smallest of those distances to the child's surface shell)
         self.pf, self._gap = _mk.part_field(blk.vals, blk.body, np.int32(self.parent),
                                             np.float32(self.far), np.float32(vox), self.far / vox,
                                             other=self.child, other_above=-SHELL_VOXELS * vox)
         self._lo = blk.world(np.zeros(3))
-        # the child's surface shell: (body == child) & (vals > −SHELL vox), as np.argwhere
-        above = np.float32(-SHELL_VOXELS * vox)  # (numpy compares the float32 values in float32)
+        # the shell as np.argwhere
         ijk = _mk.shell_voxels(blk.body, blk.vals, blk.body.dtype.type(self.child), above)
         if not len(ijk):
             self._gap = float("nan")
@@ -191,16 +205,14 @@ class JointParts:
             dist = ndimage.distance_transform_edt(~self.P, sampling=self.vox)
             self._gap = float(dist[tuple(ijk.T)].min())
         pts = blk.world(ijk)
-        keep = np.linalg.norm(pts - self.c, axis=1) <= self.half - 2 * vox
+        keep = _within(pts, self.c[None], self.half - 2 * vox)
         self.pts_all = pts[keep]
         self.depth_all = -blk.vals[tuple(ijk[keep].T)].astype(np.float64)
         bumps = hull.bump_centres() if hasattr(hull, "bump_centres") else np.zeros((0, 3))
         self.on_bump = np.zeros(len(self.pts_all), dtype=bool)
         if len(bumps):
-            db = np.full(len(self.pts_all), np.inf)
-            for b in np.asarray(bumps, dtype=np.float64).reshape(-1, 3):  # (no (N, k, 3) array)
-                np.minimum(db, np.linalg.norm(self.pts_all - b, axis=1), out=db)
-            self.on_bump = db <= hull.bump_radius + 1.5 * vox
+            self.on_bump = _within(self.pts_all, np.asarray(bumps, dtype=np.float64).reshape(-1, 3),
+                                   hull.bump_radius + 1.5 * vox)
 
     def parts_at(self, pts):
         """Trilinear signed distance (mm) and part (body index, -1 outside) at world points."""
