@@ -278,3 +278,10 @@ def test_large_facing_sheets_sampled_bound_then_full_search():
     # a vertex exactly as far as the sampled bound but of lower index wins the pair
     V[:, 2] = np.round(V[:, 2], 2)  # many exact ties
     check(V, F, fp, [0, 1, 2], 0.5, cell=0.8, exact=True)
+
+
+@pytest.mark.parametrize("within,cell", [(np.inf, 1.0), (-0.1, 1.0), (0.5, 0.0), (np.nan, 1.0)])
+def test_bad_bounds_raise(within, cell):
+    V, F, fp = mc_parts([((0, 0, 0), 1.0), ((2.3, 0, 0), 1.0)], 0.25)
+    with pytest.raises(ValueError, match="within must be"):
+        min_gaps_labelled(PrintMesh(V, F), fp, [0, 1], within=within, cell=cell)

@@ -9,9 +9,15 @@ pair found so far, first on a sample of the vertices, then on all of them.
 
 Triangles are binned, by centroid, on a two-level grid: the coarse lattice of
 the candidate masks (dense map of its occupied cells) and ``sub**3`` sub-cells
-in each, with the tight bounding box of every occupied cell and sub-cell. A
-vertex visits the occupied coarse cells within its reach, nearest box first,
-then their sub-cells and triangles whose boxes are within its bound.
+in each. Every occupied cell and sub-cell keeps its tight bounding box and a
+slab (the range of its corners along the mean normal of its triangles), every
+triangle its box and plane; each gives a lower bound on the distance (a box's
+distance, a slab's or a plane's offset). A vertex visits the occupied coarse
+cells within its reach, nearest bound first, then the sub-cells and triangles
+whose bounds are within its pair's best so far; only those get the exact
+distance. The gaps are those of the exhaustive search: the same exact
+distance function, and a bound skips only what is farther (by a relative
+slack far above rounding).
 """
 
 from __future__ import annotations
@@ -525,12 +531,12 @@ def pair_query(verts, faces, pts, slot, bound2, stride, nchunks, lo, inv, shape,
                         if hh[u - u0] > lim:
                             continue
                         q = tf[u]
-                        a = faces[q, 0]
-                        b = faces[q, 1]
-                        c = faces[q, 2]
+                        va = faces[q, 0]
+                        vb = faces[q, 1]
+                        vc = faces[q, 2]
                         qx, qy, qz = closest_point_triangle(
-                            px, py, pz, verts[a, 0], verts[a, 1], verts[a, 2], verts[b, 0], verts[b, 1],
-                            verts[b, 2], verts[c, 0], verts[c, 1], verts[c, 2])
+                            px, py, pz, verts[va, 0], verts[va, 1], verts[va, 2], verts[vb, 0], verts[vb, 1],
+                            verts[vb, 2], verts[vc, 0], verts[vc, 1], verts[vc, 2])
                         dd = (qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2
                         if dd < pb:
                             pb = dd

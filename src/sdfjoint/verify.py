@@ -61,6 +61,8 @@ def min_gaps_labelled(mesh, face_part: np.ndarray, part_ids, *, within: float, c
     from . import _fab_kernels as _fk
     from . import _gap_kernels as _gk
 
+    if not (np.isfinite(within) and within >= 0 and np.isfinite(cell) and cell > 0):
+        raise ValueError(f"within must be a finite distance >= 0 and cell > 0, got {within!r} and {cell!r}")
     part_ids = [int(p) for p in part_ids]
     if len(part_ids) < 2:
         return float("inf"), None
