@@ -326,7 +326,7 @@ def _moved(rots, shifts, center, q, pts, p):
 
 @nb.njit(cache=True, parallel=True)
 def pose_depths_bounded(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zoff, cap, diag, axis,
-                        rho, ub, rigid, n_chunk):
+                        rho, ub, rigid, reach, is_shift, n_chunk):
     """:func:`pose_depths` with points skipped where a bound of the parent's field shows they cannot count.
 
     ``table`` holds lower bounds of the field per bin of (ρ', z' + zoff)
@@ -337,7 +337,9 @@ def pose_depths_bounded(pf, lo, vox, band, pts, depth, center, rots, shifts, tab
     from the highest bound down (in half-voxel levels), so that the maximum is
     found early. With ``rigid`` (the poses are rotations about c), ρ' is the
     point's own ``rho`` (voxels), z' = (x − c)·Rᵀaxis, and ``ub`` a per-point
-    bound over every pose, read first. The result is that of
+    bound over every pose, read first. Otherwise, where ``reach`` is given
+    (:func:`safe_reach`), a pose with ``is_shift`` (R = I) first skips the
+    points it leaves within their safe radius. The result is that of
     :func:`pose_depths` wherever that is positive, and at most 0 where that is.
     """
     m = rots.shape[0]
@@ -350,19 +352,25 @@ def pose_depths_bounded(pf, lo, vox, band, pts, depth, center, rots, shifts, tab
         bound = np.empty(n)
         for q in range(t, m, n_chunk):
             out[q] = _one_pose(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zoff, cap, diag,
-                               axis, rho, ub, rigid, q, idx, bound)
+                               axis, rho, ub, rigid, reach, is_shift, q, idx, bound)
     return out
 
 
 @nb.njit(cache=True)
 def _one_pose(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zoff, cap, diag, axis, rho, ub,
-              rigid, q, idx, bound):
+              rigid, reach, is_shift, q, idx, bound):
     """Pose q of :func:`pose_depths_bounded` (``idx``, ``bound``: scratch of the points' length)."""
     inv = 1.0 / vox
     # Rᵀ axis / vox: z' of a turned point without turning it
     ax = (rots[q, 0, 0] * axis[0] + rots[q, 1, 0] * axis[1] + rots[q, 2, 0] * axis[2]) * inv
     ay = (rots[q, 0, 1] * axis[0] + rots[q, 1, 1] * axis[1] + rots[q, 2, 1] * axis[2]) * inv
     az = (rots[q, 0, 2] * axis[0] + rots[q, 1, 2] * axis[1] + rots[q, 2, 2] * axis[2]) * inv
+    # a pure shift (R = I) with the points' safe radii: t / vox, |t / vox|²
+    pure_shift = not rigid and reach.shape[0] == pts.shape[0] and is_shift[q]
+    tx = shifts[q, 0] * inv * inv
+    ty = shifts[q, 1] * inv * inv
+    tz = shifts[q, 2] * inv * inv
+    tt = (shifts[q, 0] * shifts[q, 0] + shifts[q, 1] * shifts[q, 1] + shifts[q, 2] * shifts[q, 2]) * inv * inv
     c = 0
     top = -np.inf
     for p in range(pts.shape[0]):
@@ -372,6 +380,11 @@ def _one_pose(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zo
             u = _bound(table, bw, zoff, vox, cap, diag, depth[p], rho[p],
                        (pts[p, 0] - center[0]) * ax + (pts[p, 1] - center[1]) * ay + (pts[p, 2] - center[2]) * az)
         else:
+            if pure_shift:
+                # |x' − c|² = ρ² + 2 (x − c)·t + |t|² (voxels): within the point's safe radius, skipped
+                dot = (pts[p, 0] - center[0]) * tx + (pts[p, 1] - center[1]) * ty + (pts[p, 2] - center[2]) * tz
+                if 2.0 * dot <= reach[p] - tt:
+                    continue
             wx, wy, wz = _moved(rots, shifts, center, q, pts, p)
             rx = (wx - center[0]) * inv
             ry = (wy - center[1]) * inv
@@ -432,6 +445,31 @@ def point_bounds(table1, bw, vox, cap, diag, pts, depth, center):
             continue
         out[p] = depth[p] - _floor(table1[b, 0], table1[b, 1], table1[b, 2], vox, cap, diag, rho) + 1e-6 * vox
     return rho_out, out
+
+
+@nb.njit(cache=True, parallel=True)
+def safe_reach(table1, bw, vox, cap, diag, rho, depth, shift):
+    """Per point, ``r² − ρ²`` (voxels²) for the largest r such that the bound of :func:`_bound` over
+    every z (``table1``) is at most 0 at every ρ' in [ρ − shift, r): a shift by at most ``shift``
+    voxels that leaves |x' − c| below r cannot count; -inf where no such r > ρ exists."""
+    n = rho.shape[0]
+    out = np.empty(n)
+    nb_ = table1.shape[0]
+    for p in nb.prange(n):
+        b = int(max(rho[p] - shift, 0.0) / bw)
+        b_rho = int(rho[p] / bw)
+        b_end = int((rho[p] + shift) / bw) + 1  # (no shift takes the point past this bin)
+        while b <= b_end and b < nb_:
+            f = _floor(table1[b, 0], table1[b, 1], table1[b, 2], vox, cap, diag, (b + 1) * bw)
+            if depth[p] - f + 1e-6 * vox > 0.0:
+                break
+            b += 1
+        if b <= b_rho:
+            out[p] = -np.inf
+        else:
+            r = b * bw
+            out[p] = r * r - rho[p] * rho[p] - 1e-6 * (1.0 + r * r)
+    return out
 
 
 @nb.njit(cache=True, parallel=True)

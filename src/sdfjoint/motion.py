@@ -180,6 +180,7 @@ class JointParts:
         self._tables = {}
         self._sorted = {}
         self._pts_cache = {}
+        self._reach = {}
         self._last_axis = None
         if not self.separated:
             return
@@ -310,9 +311,19 @@ class JointParts:
             ps, ds, rho, ub = self._sorted[key]
         else:
             ps, ds, rho, ub = p, dc, np.zeros(0), np.zeros(0)
+        is_shift = (R == np.eye(3)).all(axis=(1, 2))
+        reach = np.zeros(0)
+        if not rigid and is_shift.any():
+            # the points' safe radii for shifts up to the longest of these (voxels)
+            reach_v = float(np.sqrt((t[is_shift] ** 2).sum(axis=1)).max()) / self.vox * (1 + 1e-9) + 1e-9
+            key = (bool(include_bumps), tuple(np.round(axis, 12)), reach_v)
+            if key not in self._reach:
+                rho_all = np.sqrt((((p - self.c) / self.vox) ** 2).sum(axis=1))
+                self._reach = {key: _mk.safe_reach(table1, _BIN, self.vox, self._cap, _DIAG, rho_all, dc, reach_v)}
+            reach = self._reach[key]
         d = _mk.pose_depths_bounded(self.pf, self._lo, self.vox, self.far, ps, ds, self.c, R, t,
                                     table, _BIN, r_scan, self._cap, _DIAG, axis, rho, ub, rigid,
-                                    nb.get_num_threads())
+                                    reach, is_shift, nb.get_num_threads())
         return np.maximum(d, 0.0) / self.vox
 
     def overlap(self, rotations, *, include_bumps: bool = False) -> np.ndarray:
