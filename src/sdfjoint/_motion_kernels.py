@@ -63,10 +63,13 @@ def _other_cells(part, which, pf, far):
     for ci in nb.prange(cx):
         for i in range(ci * B, min(ci * B + B, nx)):
             for j in range(ny):
-                for k in range(nz):
-                    pf[i, j, k] = far
-                    if part[i, j, k] != which:
-                        out[ci, j // B, k // B] = True
+                pf[i, j, :] = far
+                for kc in range(cz):
+                    if not out[ci, j // B, kc]:
+                        for k in range(kc * B, min(kc * B + B, nz)):
+                            if part[i, j, k] != which:
+                                out[ci, j // B, kc] = True
+                                break
     return out
 
 
