@@ -202,6 +202,40 @@ def test_part_field_matches_brute_force():
         assert gap == ref_gap
 
 
+def test_part_field_core_then_rest_matches_brute_force():
+    """Scattering from the boundary voxels within r_src of a centre first (the rest for the gap only),
+    then the rest: exact within r_src − radius − 1 at once, the gap at once, the whole field after."""
+    rng = np.random.default_rng(8)
+    shape = (45, 41, 39)
+    noise = ndimage.gaussian_filter(rng.normal(size=shape), 3.0)
+    vals = (noise / noise.std() * 0.3).astype(np.float32)
+    inside, _ = ndimage.label(vals < 0)
+    part = np.where(vals < 0, np.minimum(inside, 2), -1).astype(np.int16)
+    radius, cvox, r_src = 3.4, np.array([20.3, 18.0, 21.6]), 19.0
+    ref, ref_gap = _part_field_reference(vals, part, 1, radius * 0.1, np.float32(0.1), radius, 2, -0.05)
+    pf, gap = mk.part_field(vals, part, np.int32(1), np.float32(radius * 0.1), np.float32(0.1), radius,
+                            other=2, other_above=-0.05, core=(cvox, r_src))
+    assert gap == ref_gap < np.inf
+    ijk = np.indices(shape).reshape(3, -1).T
+    near = (np.linalg.norm(ijk - cvox, axis=1) <= r_src - radius - 1).reshape(shape)
+    assert near.mean() > 0.15 and np.array_equal(pf[near], ref[near])
+    assert not np.array_equal(pf, ref)  # (the corners are not filled in yet)
+    mk.part_field_rest(vals, part, np.int32(1), np.float32(radius * 0.1), np.float32(0.1), radius, pf, (cvox, r_src))
+    assert np.array_equal(pf, ref)
+
+
+def test_the_sweep_reads_only_the_core(ball):
+    """The check's own poses stay within the field's core: the box's corners are never filled in."""
+    h, out, comps, _ = ball
+    parts = JointParts(out, comps, h)
+    for name, (R, t) in _poses(h, parts, np.random.default_rng(3)).items():
+        if name in ("inside", "beyond", "capture"):
+            parts._depths(R, t, False)
+    assert not parts._pf_whole
+    parts._depths(np.eye(3)[None], np.array([[0.0, 0.0, parts.half]]), False)  # far out: the whole field
+    assert parts._pf_whole
+
+
 def test_shell_voxels_is_argwhere():
     rng = np.random.default_rng(2)
     part = rng.integers(-1, 3, (17, 23, 19)).astype(np.int16)

@@ -15,7 +15,20 @@ from . import _label_kernels as _lk
 from ._grid_kernels import B
 
 
-def part_field(vals, part, which, far, vox, radius, other=-2, other_above=0.0):
+def _offsets(radius, vox, shape):
+    r = int(math.ceil(radius))
+    o = np.arange(-r, r + 1)
+    off = np.stack(np.meshgrid(o, o, o, indexing="ij"), axis=-1).reshape(-1, 3)
+    q2 = (off ** 2).sum(axis=1)
+    keep = (q2 <= (radius + 0.5) ** 2) & (q2 > 0)
+    off = np.ascontiguousarray(off[keep], dtype=np.int64)
+    dist = (np.sqrt(q2[keep]) * vox).astype(np.float32)
+    nx, ny, nz = shape
+    lin = (off[:, 0] * ny + off[:, 1]) * nz + off[:, 2]  # (C order)
+    return r, off, dist, lin
+
+
+def part_field(vals, part, which, far, vox, radius, other=-2, other_above=0.0, core=None):
     """The part's own signed distance on the block, and the rest gap to another part (mm).
 
     Inside the part: its stored value. Elsewhere, within ``radius`` voxels of
@@ -28,59 +41,76 @@ def part_field(vals, part, which, far, vox, radius, other=-2, other_above=0.0):
     is above ``other_above`` (the other part's surface shell; inf when none is
     within ``radius``), gathered per slab so that no box-sized array of these
     distances is needed.
+
+    ``core = (cvox, r_src)``: only the boundary voxels within ``r_src`` voxels of
+    cvox (fractional voxel coordinates) scatter (the field is exact within
+    ``r_src − radius − 1`` of it); the others count for the gap only (where
+    the other part is near), and :func:`part_field_rest` adds them later.
     """
-    r = int(math.ceil(radius))
-    o = np.arange(-r, r + 1)
-    off = np.stack(np.meshgrid(o, o, o, indexing="ij"), axis=-1).reshape(-1, 3)
-    q2 = (off ** 2).sum(axis=1)
-    keep = (q2 <= (radius + 0.5) ** 2) & (q2 > 0)
-    off = np.ascontiguousarray(off[keep], dtype=np.int64)
-    dist = (np.sqrt(q2[keep]) * vox).astype(np.float32)
-    nx, ny, nz = vals.shape
-    lin = (off[:, 0] * ny + off[:, 1]) * nz + off[:, 2]  # (C order)
+    r, off, dist, lin = _offsets(radius, vox, vals.shape)
     pf = np.empty(vals.shape, dtype=np.float32)
-    # cells of B^3 voxels holding a voxel not of the part: a voxel on the block's face with
-    # none of them within r has nothing to scatter to
-    cells, shift = _other_cells(part, np.int32(which), pf, np.float32(far)), np.zeros(3, dtype=np.int64)
+    # cells of B^3 voxels holding a voxel not of the part (a voxel on the block's face with
+    # none of them within r has nothing to scatter to), and those holding one of ``other``
+    cells, near_other = _other_cells(part, np.int32(which), np.int32(other), pf, np.float32(far))
+    cvox, r_src = (np.zeros(3), np.inf) if core is None else core
     # slabs of 2r + 1 along x: no two slabs of one parity write the same voxel
     w = 2 * r + 1
     n_slab = (vals.shape[0] + w - 1) // w
     gmin = np.full(n_slab, np.inf)
     for parity in (0, 1):
         _scatter(vals, part, np.int32(which), off, lin, dist, pf, w, parity, n_slab,
-                 np.int32(other), np.float32(other_above), gmin, cells, shift, r)
+                 np.int32(other), np.float32(other_above), gmin, cells, r,
+                 np.asarray(cvox, dtype=np.float64), float(r_src) ** 2, 0 if core is None else 1, near_other)
     return pf, float(gmin.min()) if n_slab else float("inf")
 
 
+def part_field_rest(vals, part, which, far, vox, radius, pf, core):
+    """Completes a :func:`part_field` made with ``core``: the boundary voxels past ``r_src`` scatter too."""
+    r, off, dist, lin = _offsets(radius, vox, vals.shape)
+    cells, near_other = _other_cells(part, np.int32(which), np.int32(-2), pf, np.float32(far), fill=False)
+    w = 2 * r + 1
+    n_slab = (vals.shape[0] + w - 1) // w
+    gmin = np.full(n_slab, np.inf)
+    for parity in (0, 1):
+        _scatter(vals, part, np.int32(which), off, lin, dist, pf, w, parity, n_slab, np.int32(-2),
+                 np.float32(0.0), gmin, cells, r, np.asarray(core[0], dtype=np.float64), float(core[1]) ** 2, 2,
+                 near_other)
+    return pf
+
+
 @nb.njit(cache=True, parallel=True)
-def _other_cells(part, which, pf, far):
-    """Fill ``pf`` with ``far``; per cell of B^3 voxels of the box, whether it holds a voxel not of ``which``."""
+def _other_cells(part, which, other, pf, far, fill=True):
+    """Fill ``pf`` with ``far`` (``fill``); per cell of B^3 voxels of the box, whether it holds a voxel
+    not of ``which``, and whether it holds one of ``other``."""
     nx, ny, nz = part.shape
     cx = (nx + B - 1) // B
     cy = (ny + B - 1) // B
     cz = (nz + B - 1) // B
     out = np.zeros((cx, cy, cz), dtype=np.bool_)
+    oth = np.zeros((cx, cy, cz), dtype=np.bool_)
     for ci in nb.prange(cx):
         for i in range(ci * B, min(ci * B + B, nx)):
             for j in range(ny):
-                pf[i, j, :] = far
+                if fill:
+                    pf[i, j, :] = far
                 for kc in range(cz):
-                    if not out[ci, j // B, kc]:
+                    if not out[ci, j // B, kc] or not oth[ci, j // B, kc]:
                         for k in range(kc * B, min(kc * B + B, nz)):
-                            if part[i, j, k] != which:
+                            pq = part[i, j, k]
+                            if pq != which:
                                 out[ci, j // B, kc] = True
-                                break
-    return out
+                            if pq == other:
+                                oth[ci, j // B, kc] = True
+    return out, oth
 
 
 @nb.njit(cache=True)
-def _any_other_near(cells, i, j, k, r, shift):
-    """Whether a cell within r voxels (a box) of voxel (i, j, k) holds a voxel not of the part
-    (cells of B^3 voxels; voxel (i, j, k) of the box is (i, j, k) + shift of the cells' lattice)."""
+def _any_other_near(cells, i, j, k, r):
+    """Whether a cell (of B^3 voxels) within r voxels (a box) of voxel (i, j, k) is marked."""
     cx, cy, cz = cells.shape
-    for a in range(max(0, (i + shift[0] - r) // B), min(cx - 1, (i + shift[0] + r) // B) + 1):
-        for b in range(max(0, (j + shift[1] - r) // B), min(cy - 1, (j + shift[1] + r) // B) + 1):
-            for c in range(max(0, (k + shift[2] - r) // B), min(cz - 1, (k + shift[2] + r) // B) + 1):
+    for a in range(max(0, (i - r) // B), min(cx - 1, (i + r) // B) + 1):
+        for b in range(max(0, (j - r) // B), min(cy - 1, (j + r) // B) + 1):
+            for c in range(max(0, (k - r) // B), min(cz - 1, (k + r) // B) + 1):
                 if cells[a, b, c]:
                     return True
     return False
@@ -91,7 +121,11 @@ _TILE = 32
 
 
 @nb.njit(cache=True, parallel=True)
-def _scatter(vals, part, which, off, lin, dist, pf, w, parity, n_slab, other, other_above, gmin, cells, shift, r):
+def _scatter(vals, part, which, off, lin, dist, pf, w, parity, n_slab, other, other_above, gmin, cells, r,
+             cvox, r_src2, select, near_other):
+    """The boundary voxels of one parity's slabs scatter (:func:`part_field`). ``select`` 0: all of
+    them; 1: those within sqrt(``r_src2``) voxels of ``cvox``, the others only for the gap where a
+    cell of ``other`` is near (``near_other``); 2: only the others, no gap."""
     nx, ny, nz = vals.shape
     n_j = (ny + _TILE - 1) // _TILE
     n_k = (nz + _TILE - 1) // _TILE
@@ -120,7 +154,26 @@ def _scatter(vals, part, which, off, lin, dist, pf, w, parity, n_slab, other, ot
                                 # no 6-neighbour of another part: a boundary voxel only on the block's face
                                 if not (i == 0 or i == nx - 1 or j == 0 or j == ny - 1 or k == 0 or k == nz - 1):
                                     continue
-                                if not _any_other_near(cells, i, j, k, r, shift):
+                                if not _any_other_near(cells, i, j, k, r):
+                                    continue
+                            if select != 0:
+                                d2 = (i - cvox[0]) ** 2 + (j - cvox[1]) ** 2 + (k - cvox[2]) ** 2
+                                if select == 2 and d2 <= r_src2:
+                                    continue
+                                if select == 1 and d2 > r_src2:
+                                    # the gap only (the field past the core: part_field_rest)
+                                    if _any_other_near(near_other, i, j, k, r):
+                                        for q in range(nq):
+                                            dq = dist[q]
+                                            if dq >= g:
+                                                continue
+                                            ii = i + off[q, 0]
+                                            jj = j + off[q, 1]
+                                            kk = k + off[q, 2]
+                                            if ii < 0 or ii >= nx or jj < 0 or jj >= ny or kk < 0 or kk >= nz:
+                                                continue
+                                            if part[ii, jj, kk] == other and vals[ii, jj, kk] > other_above:
+                                                g = dq
                                     continue
                             if r <= i < nx - r and r <= j < ny - r and r <= k < nz - r:
                                 # every target inside the block: flat offsets, no bounds tests

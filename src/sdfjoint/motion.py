@@ -62,6 +62,8 @@ SHELL_VOXELS = 2.5
 _BIN = 0.5
 #: the distance (voxels) from a point of a cell to the cell's corners, at most (with a margin)
 _DIAG = math.sqrt(3.0) + 1e-6
+#: the parent's field is first made exact out to this many voxels past the kept sphere's radius
+_CORE = 12.0
 
 
 @dataclass
@@ -193,10 +195,16 @@ class JointParts:
         above = np.float32(-SHELL_VOXELS * vox)  # (numpy compares the float32 values in float32)
         self.blk = blk = _Block(carved, comps, self.c, self.half)
         self.band = float(carved.band)
-        # (and the rest gap: the smallest of those distances to the child's surface shell)
-        self.pf, self._gap = _mk.part_field(blk.vals, blk.body, np.int32(self.parent),
-                                            np.float32(self.far), np.float32(vox), self.far / vox,
-                                            other=self.child, other_above=-SHELL_VOXELS * vox)
+        # (and the rest gap: the smallest of those distances to the child's surface shell). The
+        # field is made exact within _CORE voxels past the kept sphere first (what the sweep reads);
+        # the box's corners are filled in when something reads past that (``pf``)
+        self._r_exact = self.half / vox + _CORE
+        self._core = (np.ascontiguousarray(blk.coords(self.c[None]).ravel()),
+                      self._r_exact + self.far / vox + 1.5)
+        self._pf, self._gap = _mk.part_field(blk.vals, blk.body, np.int32(self.parent),
+                                             np.float32(self.far), np.float32(vox), self.far / vox,
+                                             other=self.child, other_above=-SHELL_VOXELS * vox, core=self._core)
+        self._pf_whole = False
         self._lo = blk.world(np.zeros(3))
         # the shell as np.argwhere
         ijk = _mk.shell_voxels(blk.body, blk.vals, blk.body.dtype.type(self.child), above)
@@ -214,6 +222,19 @@ class JointParts:
         if len(bumps):
             self.on_bump = _within(self.pts_all, np.asarray(bumps, dtype=np.float64).reshape(-1, 3),
                                    hull.bump_radius + 1.5 * vox)
+
+    @property
+    def pf(self) -> np.ndarray:
+        """The parent's field on the whole box (its corners filled in on first use)."""
+        if not self._pf_whole:
+            _mk.part_field_rest(self.blk.vals, self.blk.body, np.int32(self.parent), np.float32(self.far),
+                                np.float32(self.vox), self.far / self.vox, self._pf, self._core)
+            self._pf_whole = True
+        return self._pf
+
+    def _field_for(self, reach: float) -> np.ndarray:
+        """The field, whole where points moved up to ``reach`` voxels from c (plus a cell) read past the core."""
+        return self._pf if reach + 2.0 < self._r_exact else self.pf
 
     def parts_at(self, pts):
         """Trilinear signed distance (mm) and part (body index, -1 outside) at world points."""
@@ -246,7 +267,7 @@ class JointParts:
             n_rho = int(r_scan / _BIN) + 1
             n_z = int(2 * r_scan / _BIN) + 1
             cvox = np.ascontiguousarray(self.blk.coords(self.c[None]).ravel())
-            t = _mk.floor_table(self.pf, cvox, np.ascontiguousarray(axis, dtype=np.float64), vox, _DIAG, _BIN,
+            t = _mk.floor_table(self._field_for(r_scan), cvox, np.ascontiguousarray(axis, dtype=np.float64), vox, _DIAG, _BIN,
                                 n_rho, n_z, r_scan, np.float32(self.far), nb.get_num_threads())
             # bin b's window: bins floor((b bw − diag) / bw) .. floor(((b + 1) bw + diag) / bw)
             k_lo, k_hi = math.ceil(_DIAG / _BIN), math.floor(1 + _DIAG / _BIN)
@@ -292,8 +313,13 @@ class JointParts:
             return np.zeros(0)
         if not len(p):
             return np.zeros(len(R))
+        # how far from c the moved points go (voxels): the field must be exact there
+        rho_max = float(np.sqrt((((p - self.c) / self.vox) ** 2).sum(axis=1)).max())
+        reach = (rho_max * float(np.linalg.norm(R, ord=2, axis=(1, 2)).max())
+                 + float(np.sqrt((t ** 2).sum(axis=1)).max()) / self.vox)
+        pf = self._field_for(reach)
         if reference:
-            d = _mk.pose_depths(self.pf, self._lo, self.vox, self.far, np.ascontiguousarray(p),
+            d = _mk.pose_depths(pf, self._lo, self.vox, self.far, np.ascontiguousarray(p),
                                 np.ascontiguousarray(dc), self.c, R, t)
             return np.maximum(d, 0.0) / self.vox
         eye = np.einsum("mij,mkj->mik", R, R)
@@ -321,7 +347,7 @@ class JointParts:
                 rho_all = np.sqrt((((p - self.c) / self.vox) ** 2).sum(axis=1))
                 self._reach = {key: _mk.safe_reach(table1, _BIN, self.vox, self._cap, _DIAG, rho_all, dc, reach_v)}
             reach = self._reach[key]
-        d = _mk.pose_depths_bounded(self.pf, self._lo, self.vox, self.far, ps, ds, self.c, R, t,
+        d = _mk.pose_depths_bounded(pf, self._lo, self.vox, self.far, ps, ds, self.c, R, t,
                                     table, _BIN, r_scan, self._cap, _DIAG, axis, rho, ub, rigid,
                                     reach, is_shift, nb.get_num_threads())
         return np.maximum(d, 0.0) / self.vox
