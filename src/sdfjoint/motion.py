@@ -22,8 +22,16 @@ types: the joint class supplies its range and play, this module moves voxels.
   voxel (a value there that no shell point's depth exceeds). (A constant
   band value there would hide a contact less than a voxel deep at an edge:
   trilinear reads between the lip's rim and its outside would stay positive.)
-  The poses run in a numba kernel (:mod:`sdfjoint._motion_kernels`), one pose
-  per thread.
+  The poses run in a numba kernel (:mod:`sdfjoint._motion_kernels`), poses
+  in parallel. A pose reads only the points that can count: the parent's
+  field is bounded below per bin of (ρ, z) about c (ρ = |x' − c|, z along
+  a common axis of the rotations or n; ``JointParts._floor_table``), so a
+  point whose bound δ − F_lower(x') is at most the pose's maximum so far (or
+  0) is skipped; turns about c keep ρ, so most of a ball's shell is never
+  read, and a shift skips the points it leaves within their safe radius.
+  The overlaps are those of reading every point (``_depths(...,
+  reference=True)``); the field is made first out to 12 voxels past the
+  kept sphere (what the check's poses read), the box's corners on demand.
 * **range**: every rotation of ``joint.range_rotations(a, n, f, step)``'s
   ``inside`` set (about c) overlaps by at most ``tolerance`` voxels;
   **beyond**: every rotation of its ``beyond`` set overlaps by more;
