@@ -94,13 +94,16 @@ def _other_cells(part, which, other, pf, far, fill=True):
                 if fill:
                     pf[i, j, :] = far
                 for kc in range(cz):
-                    if not out[ci, j // B, kc] or not oth[ci, j // B, kc]:
-                        for k in range(kc * B, min(kc * B + B, nz)):
-                            pq = part[i, j, k]
-                            if pq != which:
-                                out[ci, j // B, kc] = True
-                            if pq == other:
-                                oth[ci, j // B, kc] = True
+                    a = False
+                    b = False
+                    for k in range(kc * B, min(kc * B + B, nz)):
+                        pq = part[i, j, k]
+                        a |= pq != which
+                        b |= pq == other
+                    if a:
+                        out[ci, j // B, kc] = True
+                    if b:
+                        oth[ci, j // B, kc] = True
     return out, oth
 
 
