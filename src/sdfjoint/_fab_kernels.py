@@ -1125,22 +1125,6 @@ def vertex_part(faces, face_part, out):
         out[faces[q, 2]] = p
 
 
-@nb.njit(cache=True, parallel=True)
-def max_edge_length(verts, faces):
-    best = 0.0
-    for q in nb.prange(faces.shape[0]):
-        m = 0.0
-        for c in range(3):
-            a = faces[q, c]
-            b = faces[q, (c + 1) % 3]
-            dx = verts[a, 0] - verts[b, 0]
-            dy = verts[a, 1] - verts[b, 1]
-            dz = verts[a, 2] - verts[b, 2]
-            m = max(m, dx * dx + dy * dy + dz * dz)
-        best = max(best, m)
-    return np.sqrt(best)
-
-
 @nb.njit(cache=True, inline="always")
 def _cell_of(verts, v, lo, inv, shape):
     i = min(max(int((verts[v, 0] - lo[0]) * inv), 0), shape[0] - 1)
@@ -1159,57 +1143,6 @@ def part_cell_masks(verts, vpart, bit_of, lo, inv, mask):
             continue
         i, j, k = _cell_of(verts, v, lo, inv, shape)
         mask[i, j, k] |= b
-
-
-@nb.njit(cache=True, parallel=True)
-def gap_candidates(verts, vpart, bit_of, bigger_of, lo, inv, mask, r, cand):
-    """cand[v] = bits of the larger parts with a vertex within ``r`` cells of vertex v."""
-    shape = mask.shape
-    for v in nb.prange(verts.shape[0]):
-        p = vpart[v]
-        b = bit_of[p] if p >= 0 else 0
-        cand[v] = 0
-        if b == 0:
-            continue
-        i, j, k = _cell_of(verts, v, lo, inv, shape)
-        acc = np.int64(0)
-        for a in range(max(i - r, 0), min(i + r + 1, shape[0])):
-            for bb in range(max(j - r, 0), min(j + r + 1, shape[1])):
-                for c in range(max(k - r, 0), min(k + r + 1, shape[2])):
-                    acc |= mask[a, bb, c]
-        cand[v] = acc & bigger_of[p]
-
-
-@nb.njit(cache=True)
-def spread_candidates(verts, cand, lo, inv, r, want):
-    """want[cell] |= cand bits within ``r`` cells of every candidate vertex."""
-    shape = want.shape
-    seen = np.zeros(shape, dtype=np.int64)
-    for v in range(verts.shape[0]):
-        m = cand[v]
-        if m == 0:
-            continue
-        i, j, k = _cell_of(verts, v, lo, inv, shape)
-        if (seen[i, j, k] | m) == seen[i, j, k]:
-            continue
-        seen[i, j, k] |= m
-        for a in range(max(i - r, 0), min(i + r + 1, shape[0])):
-            for bb in range(max(j - r, 0), min(j + r + 1, shape[1])):
-                for c in range(max(k - r, 0), min(k + r + 1, shape[2])):
-                    want[a, bb, c] |= m
-
-
-@nb.njit(cache=True, parallel=True)
-def faces_wanted(verts, faces, face_part, bit_of, lo, inv, want, out):
-    """out[q]: face q's part bit is wanted in the cell of its first corner."""
-    shape = want.shape
-    for q in nb.prange(faces.shape[0]):
-        b = bit_of[face_part[q]] if face_part[q] >= 0 else 0
-        out[q] = False
-        if b == 0:
-            continue
-        i, j, k = _cell_of(verts, faces[q, 0], lo, inv, shape)
-        out[q] = (want[i, j, k] & b) != 0
 
 
 @nb.njit(cache=True)
