@@ -577,3 +577,13 @@ def within(pts, centres, r, tol):
         d = math.sqrt(best)
         out[p] = 1 if d <= r - tol else (0 if d > r + tol else 2)
     return out
+
+
+@nb.njit(cache=True, parallel=True)
+def voxel_world(ijk, lo, origin, voxel):
+    """``origin + voxel * (ijk + lo)`` (``SparseGrid.voxel_to_world`` of box indices, the same arithmetic)."""
+    out = np.empty((ijk.shape[0], 3))
+    for p in nb.prange(ijk.shape[0]):
+        for a in range(3):
+            out[p, a] = origin[a] + voxel * np.float64(ijk[p, a] + lo[a])
+    return out

@@ -221,7 +221,7 @@ class JointParts:
         elif not math.isfinite(self._gap):  # farther than the field reaches
             dist = ndimage.distance_transform_edt(~self.P, sampling=self.vox)
             self._gap = float(dist[tuple(ijk.T)].min())
-        pts = blk.world(ijk)
+        pts = _mk.voxel_world(ijk, blk.lo, np.asarray(carved.origin, dtype=np.float64), float(carved.voxel))
         keep = _within(pts, self.c[None], self.half - 2 * vox)
         self.pts_all = pts[keep]
         self.depth_all = -blk.vals[tuple(ijk[keep].T)].astype(np.float64)
@@ -247,6 +247,14 @@ class JointParts:
     def parts_at(self, pts):
         """Trilinear signed distance (mm) and part (body index, -1 outside) at world points."""
         return self.blk.parts_at(np.asarray(pts, dtype=np.float64).reshape(-1, 3))
+
+    def _rho(self, include_bumps) -> np.ndarray:
+        """|x − c| (voxels) of the moved points."""
+        key = ("rho", bool(include_bumps))
+        if key not in self._pts_cache:
+            p, _ = self._pts(include_bumps)
+            self._pts_cache[key] = np.sqrt((((p - self.c) / self.vox) ** 2).sum(axis=1))
+        return self._pts_cache[key]
 
     def _pts(self, include_bumps):
         """The moved points and their depths (C-contiguous), with or without those on the bumps."""
@@ -322,7 +330,8 @@ class JointParts:
         if not len(p):
             return np.zeros(len(R))
         # how far from c the moved points go (voxels): the field must be exact there
-        rho_max = float(np.sqrt((((p - self.c) / self.vox) ** 2).sum(axis=1)).max())
+        rho_all = self._rho(include_bumps)
+        rho_max = float(rho_all.max())
         reach = (rho_max * float(np.linalg.norm(R, ord=2, axis=(1, 2)).max())
                  + float(np.sqrt((t ** 2).sum(axis=1)).max()) / self.vox)
         pf = self._field_for(reach)
@@ -352,7 +361,6 @@ class JointParts:
             reach_v = float(np.sqrt((t[is_shift] ** 2).sum(axis=1)).max()) / self.vox * (1 + 1e-9) + 1e-9
             key = (bool(include_bumps), tuple(np.round(axis, 12)), reach_v)
             if key not in self._reach:
-                rho_all = np.sqrt((((p - self.c) / self.vox) ** 2).sum(axis=1))
                 self._reach = {key: _mk.safe_reach(table1, _BIN, self.vox, self._cap, _DIAG, rho_all, dc, reach_v)}
             reach = self._reach[key]
         d = _mk.pose_depths_bounded(pf, self._lo, self.vox, self.far, ps, ds, self.c, R, t,
