@@ -533,7 +533,8 @@ def safe_reach(table1, bw, vox, cap, diag, rho, depth, shift):
 
 @nb.njit(cache=True, parallel=True)
 def shell_voxels(part, vals, which, above):
-    """Indices (N, 3), in C order (as ``np.argwhere``), of the voxels of part ``which`` whose value is above ``above``."""
+    """Indices (N, 3), in C order (as ``np.argwhere``), of the voxels of part ``which`` whose value is
+    above ``above``."""
     nx, ny, nz = part.shape
     count = np.zeros(nx, dtype=np.int64)
     for i in nb.prange(nx):

@@ -283,7 +283,8 @@ class JointParts:
             n_rho = int(r_scan / _BIN) + 1
             n_z = int(2 * r_scan / _BIN) + 1
             cvox = np.ascontiguousarray(self.blk.coords(self.c[None]).ravel())
-            t = _mk.floor_table(self._field_for(r_scan), cvox, np.ascontiguousarray(axis, dtype=np.float64), vox, _DIAG, _BIN,
+            t = _mk.floor_table(self._field_for(r_scan), cvox, np.ascontiguousarray(axis, dtype=np.float64), vox,
+                                _DIAG, _BIN,
                                 n_rho, n_z, r_scan, np.float32(self.far), nb.get_num_threads())
             # bin b's window: bins floor((b bw − diag) / bw) .. floor(((b + 1) bw + diag) / bw)
             k_lo, k_hi = math.ceil(_DIAG / _BIN), math.floor(1 + _DIAG / _BIN)
