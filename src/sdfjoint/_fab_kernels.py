@@ -785,7 +785,7 @@ def classify(pieces, tv, eps, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2, 
     (binned) is evaluated ``eps`` voxels in front of and behind it. ``cls`` = 2
     if all seven separate inside from outside (boundary), 0 if none does
     (buried in an overlapping piece, or a stray face outside everything), 1 if
-    some do (crosses another piece).
+    some do (crosses another piece); the samples stop once both kinds are seen.
     """
     for f in nb.prange(pieces.shape[0]):
         nx, ny, nz, nn = _unit_normal(pieces, f)
@@ -817,6 +817,8 @@ def classify(pieces, tv, eps, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2, 
             if _separates(sx, sy, sz, nx, ny, nz, tv, h, nbs,
                           boff0, btri0, boff1, btri1, boff2, btri2):
                 n_sep += 1
+            if 0 < n_sep <= smp:  # some do and some do not: mixed, whatever the rest say
+                break
         cls[f] = 2 if n_sep == 7 else (1 if n_sep > 0 else 0)
 
 
