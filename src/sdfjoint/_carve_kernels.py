@@ -32,6 +32,9 @@ BALLX0 = 54
 #: BALLX0 block: 1.0 = elliptical range, its semi-axes φa (along a) and φb (along f),
 #: min(φa, φb), and the distance (mm) within which the opening's SDF is computed exactly
 BX_ELLIPTIC, BX_PHIA, BX_PHIB, BX_PHIMIN, BX_EXACT = range(BALLX0, BALLX0 + 5)
+#: sines and cosines of the ball hull's three cone angles, α + β, α and 90° − β
+#: (constant per joint: written once by the joint, not per voxel)
+BX_SAB, BX_CAB, BX_SA, BX_CA, BX_STB, BX_CTB = range(BALLX0 + 5, BALLX0 + 11)
 #: beyond this distance from the elliptical opening's surface its SDF is a bound (mm);
 #: must exceed the grid's band and the brick test's reach (band + half a brick diagonal)
 EXACT_WITHIN = 3.0
@@ -81,10 +84,11 @@ def zone_lookup(prm, zone, a, b, z):
 
 
 @nb.njit(cache=True, inline="always")
-def cone_sdf(rho, z, theta):
-    """Signed distance to the solid cone {angle from +z <= theta}, apex at 0, theta < 90°."""
-    st = math.sin(theta)
-    ct = math.cos(theta)
+def cone_sdf(rho, z, st, ct):
+    """Signed distance to the solid cone {angle from +z <= theta}, apex at 0, theta < 90°.
+
+    ``st``, ``ct``: sin theta, cos theta.
+    """
     t = rho * st + z * ct
     if t < 0.0:
         return math.sqrt(rho * rho + z * z)
@@ -279,7 +283,6 @@ def ball_hull_sdf_point(prm, zone, x, y, z):
     r = prm[R]
     rp = prm[RP]
     h = prm[H]
-    alpha = prm[ALPHA]
     beta = prm[BETA]
     d = prm[D]
     # parent keeps {z <= h} minus cavity S(c, r) minus the opening: the cone
@@ -289,13 +292,13 @@ def ball_hull_sdf_point(prm, zone, x, y, z):
         ly = qx * prm[AX] + qy * prm[AY] + qz * prm[AZ]
         opening = elliptic_opening_sdf(prm, lx, ly, zz, rr)
     else:
-        opening = cone_sdf(rho, zz, alpha + beta)
+        opening = cone_sdf(rho, zz, prm[BX_SAB], prm[BX_CAB])
     cav = min(rr - r, opening)
     pk = max(zz - h, -cav)
     # child keeps ball S(c, r') u (K(alpha) eroded by d) u T
     zt0 = (h + d) / math.cos(beta)
-    ck = min(rr - rp, cone_sdf(rho, zz, alpha) + d)
-    ck = min(ck, cone_sdf(rho, zz - zt0, 0.5 * math.pi - beta))
+    ck = min(rr - rp, cone_sdf(rho, zz, prm[BX_SA], prm[BX_CA]) + d)
+    ck = min(ck, cone_sdf(rho, zz - zt0, prm[BX_STB], prm[BX_CTB]))
     a = qx * prm[UX] + qy * prm[UY] + qz * prm[UZ]
     b = qx * prm[VX] + qy * prm[VY] + qz * prm[VZ]
     side = zone_lookup(prm, zone, a, b, zz)

@@ -282,6 +282,10 @@ class BallSocket:
         p[_k.ALPHA] = self.alpha
         p[_k.BETA] = self.beta
         p[_k.D] = self.d
+        for (ks, kc), ang in (((_k.BX_SAB, _k.BX_CAB), self.alpha + self.beta),
+                              ((_k.BX_SA, _k.BX_CA), self.alpha),
+                              ((_k.BX_STB, _k.BX_CTB), 0.5 * math.pi - self.beta)):
+            p[ks], p[kc] = math.sin(ang), math.cos(ang)
         op = self.opening
         if not op.is_constant:
             p[_k.BX_ELLIPTIC] = 1.0
