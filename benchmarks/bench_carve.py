@@ -107,10 +107,14 @@ def main() -> int:
     if not models:
         print(f"no .glb models in {a.models}", file=sys.stderr)
         return 2
-    # compile numba's kernels (cached on disk) before anything is timed
-    warm = HERE.parent / "examples" / "chain3.glb"
-    subprocess.run([sys.executable, __file__, "--height", "45", "--one", str(warm), "0.3", "sdfjoint"],
-                   capture_output=True, text=True)
+    # compile numba's kernels (cached on disk) before anything is timed: every
+    # model once at a coarse voxel, so that each model's own code paths (open
+    # meshes' classification, floating pieces, joints) are compiled too
+    warm = [HERE.parent / "examples" / "chain3.glb"] + models
+    for w in warm:
+        subprocess.run([sys.executable, __file__, "--height", "45" if w.parent == HERE.parent / "examples"
+                        else str(a.height), "--one", str(w), "0.5" if w in models else "0.3", "sdfjoint"],
+                       capture_output=True, text=True)
     rows = []
     for m in models:
         for v in a.voxels:
