@@ -334,7 +334,7 @@ def carve_in_place(grid: SparseGrid, hulls: list[JointHull]) -> CarveUndo:
     uniform at ±band become tiles again.
     """
     work = [_hull_bricks(grid, h) for h in hulls]
-    allc = (np.unique(np.concatenate([w[1] for w in work]), axis=0) if work
+    allc = (grid.unique_bricks(np.concatenate([w[1] for w in work])) if work
             else np.zeros((0, 3), dtype=np.int64))
     slot0 = grid.index[allc[:, 0], allc[:, 1], allc[:, 2]]
     existed = slot0 >= 0

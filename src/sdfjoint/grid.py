@@ -129,6 +129,15 @@ class SparseGrid:
         return self.origin + self.voxel * (self.coords.astype(np.float64) * BRICK)
 
     # ------------------------------------------------------------ allocation
+    def unique_bricks(self, bc: np.ndarray) -> np.ndarray:
+        """The distinct brick coordinates of ``bc`` (k, 3), in lattice order (one 1-D sort)."""
+        bc = np.asarray(bc, dtype=np.int64).reshape(-1, 3)
+        if len(bc) == 0:
+            return bc
+        n0, n1, n2 = self.index.shape
+        key = np.unique((bc[:, 0] * n1 + bc[:, 1]) * n2 + bc[:, 2])
+        return np.stack([key // (n1 * n2), (key // n2) % n1, key % n2], axis=1)
+
     def _spare(self) -> int:
         """Slots free after ``bricks`` in its buffer (0 unless ``bricks`` is its prefix)."""
         b = self._buf
@@ -177,7 +186,7 @@ class SparseGrid:
         if (bc < 0).any() or (bc >= nbr).any():
             raise ValueError("brick coordinates outside the grid")
         slots = self.index[bc[:, 0], bc[:, 1], bc[:, 2]]
-        new = np.unique(bc[slots < 0], axis=0)
+        new = self.unique_bricks(bc[slots < 0])
         if len(new):
             k0 = self.n_bricks
             fill = (self.tile[new[:, 0], new[:, 1], new[:, 2]].astype(np.float32) * np.float32(self.band))
@@ -214,7 +223,7 @@ class SparseGrid:
     def copy_with(self, brick_coords: np.ndarray) -> "SparseGrid":
         """A copy of the grid with bricks also allocated at ``brick_coords`` (one copy of the pool)."""
         bc = np.asarray(brick_coords, dtype=np.int64).reshape(-1, 3)
-        new = np.unique(bc[self.index[bc[:, 0], bc[:, 1], bc[:, 2]] < 0], axis=0) if len(bc) else bc
+        new = self.unique_bricks(bc[self.index[bc[:, 0], bc[:, 1], bc[:, 2]] < 0]) if len(bc) else bc
         K = self.n_bricks
         bricks = np.empty((K + len(new), BRICK, BRICK, BRICK), dtype=np.float32)
         bricks[:K] = self.bricks
