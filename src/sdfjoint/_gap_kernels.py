@@ -305,19 +305,20 @@ def _gather(verts, faces, fids, order, tf, pl, tb):
             tb[d, m] = min(verts[a, d], min(verts[b, d], verts[c, d]))
             tb[3 + d, m] = max(verts[a, d], max(verts[b, d], verts[c, d]))
         nx, ny, nz = _area_normal(verts, a, b, c)
-        ln = np.sqrt(nx * nx + ny * ny + nz * nz)
-        if ln > 0.0 and np.isfinite(ln):
-            nx /= ln
-            ny /= ln
-            nz /= ln
-        else:
-            nx = 0.0
-            ny = 0.0
-            nz = 0.0
+        nx, ny, nz = _unit_or_zero(nx, ny, nz)
         pl[0, m] = nx
         pl[1, m] = ny
         pl[2, m] = nz
         pl[3, m] = nx * verts[a, 0] + ny * verts[a, 1] + nz * verts[a, 2]
+
+
+@nb.njit(cache=True, inline="always")
+def _unit_or_zero(nx, ny, nz):
+    """(nx, ny, nz) scaled to unit length; zeros when its length is 0 or not finite."""
+    ln = np.sqrt(nx * nx + ny * ny + nz * nz)
+    if ln > 0.0 and np.isfinite(ln):
+        return nx / ln, ny / ln, nz / ln
+    return 0.0, 0.0, 0.0
 
 
 @nb.njit(cache=True, inline="always")
@@ -355,15 +356,7 @@ def _range_boxes(verts, faces, tf, tb, start, box):
             nx += ax
             ny += ay
             nz += az
-        ln = np.sqrt(nx * nx + ny * ny + nz * nz)
-        if ln > 0.0 and np.isfinite(ln):
-            nx /= ln
-            ny /= ln
-            nz /= ln
-        else:
-            nx = 0.0
-            ny = 0.0
-            nz = 0.0
+        nx, ny, nz = _unit_or_zero(nx, ny, nz)
         lo = np.inf
         hi = -np.inf
         for m in range(start[k], start[k + 1]):

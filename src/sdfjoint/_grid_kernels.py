@@ -30,30 +30,32 @@ def voxel_value(index, tile, bricks, band, i, j, k):
     return bricks[s, i - a * B, j - b * B, k - c * B]
 
 
+@nb.njit(cache=True, inline="always")
+def trilinear_vox(index, tile, bricks, band, fx, fy, fz):
+    """Trilinear interpolation of the voxel-centre values at continuous voxel coordinates."""
+    i0 = int(np.floor(fx))
+    j0 = int(np.floor(fy))
+    k0 = int(np.floor(fz))
+    tx = fx - i0
+    ty = fy - j0
+    tz = fz - k0
+    acc = 0.0
+    for di in range(2):
+        wx = tx if di == 1 else 1.0 - tx
+        for dj in range(2):
+            wy = ty if dj == 1 else 1.0 - ty
+            for dk in range(2):
+                wz = tz if dk == 1 else 1.0 - tz
+                acc += wx * wy * wz * voxel_value(index, tile, bricks, band, i0 + di, j0 + dj, k0 + dk)
+    return acc
+
+
 @nb.njit(cache=True, parallel=True)
 def sample_trilinear(index, tile, bricks, band, origin, voxel, points, out):
     """Trilinear interpolation of voxel-centre values at world points (mm)."""
     for p in nb.prange(points.shape[0]):
-        fx = (points[p, 0] - origin[0]) / voxel
-        fy = (points[p, 1] - origin[1]) / voxel
-        fz = (points[p, 2] - origin[2]) / voxel
-        i0 = int(np.floor(fx))
-        j0 = int(np.floor(fy))
-        k0 = int(np.floor(fz))
-        tx = fx - i0
-        ty = fy - j0
-        tz = fz - k0
-        acc = 0.0
-        for di in range(2):
-            wx = tx if di == 1 else 1.0 - tx
-            for dj in range(2):
-                wy = ty if dj == 1 else 1.0 - ty
-                for dk in range(2):
-                    wz = tz if dk == 1 else 1.0 - tz
-                    acc += wx * wy * wz * voxel_value(
-                        index, tile, bricks, band, i0 + di, j0 + dj, k0 + dk
-                    )
-        out[p] = acc
+        out[p] = trilinear_vox(index, tile, bricks, band, (points[p, 0] - origin[0]) / voxel,
+                               (points[p, 1] - origin[1]) / voxel, (points[p, 2] - origin[2]) / voxel)
 
 
 @nb.njit(cache=True, parallel=True)

@@ -244,12 +244,7 @@ def pose_depths(pf, lo, vox, band, pts, depth, center, rots, shifts):
     for q in nb.prange(m):
         best = -np.inf
         for p in range(pts.shape[0]):
-            x = pts[p, 0] - center[0]
-            y = pts[p, 1] - center[1]
-            z = pts[p, 2] - center[2]
-            wx = rots[q, 0, 0] * x + rots[q, 0, 1] * y + rots[q, 0, 2] * z + center[0] + shifts[q, 0]
-            wy = rots[q, 1, 0] * x + rots[q, 1, 1] * y + rots[q, 1, 2] * z + center[1] + shifts[q, 1]
-            wz = rots[q, 2, 0] * x + rots[q, 2, 1] * y + rots[q, 2, 2] * z + center[2] + shifts[q, 2]
+            wx, wy, wz = _moved(rots, shifts, center, q, pts, p)
             v = _trilinear(pf, (wx - lo[0]) / vox, (wy - lo[1]) / vox, (wz - lo[2]) / vox, band)
             e = depth[p] - v
             if e > best:

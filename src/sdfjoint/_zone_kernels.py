@@ -26,7 +26,7 @@ import math
 import numba as nb
 import numpy as np
 
-from ._grid_kernels import B, voxel_value
+from ._grid_kernels import B, trilinear_vox
 
 #: piece search outcomes (``zone_piece``'s status)
 PIECE_OK = 0
@@ -57,18 +57,7 @@ def _inside(index, tile, bricks, band, origin, voxel, x, y, z):
                 and i0 - a * B < B - 1 and j0 - b * B < B - 1 and k0 - c * B < B - 1
                 and index[a, b, c] < 0):
             return tile[a, b, c] < 0
-    tx = fx - i0
-    ty = fy - j0
-    tz = fz - k0
-    acc = 0.0
-    for di in range(2):
-        wx = tx if di == 1 else 1.0 - tx
-        for dj in range(2):
-            wy = ty if dj == 1 else 1.0 - ty
-            for dk in range(2):
-                wz = tz if dk == 1 else 1.0 - tz
-                acc += wx * wy * wz * voxel_value(index, tile, bricks, band, i0 + di, j0 + dj, k0 + dk)
-    return acc < 0
+    return trilinear_vox(index, tile, bricks, band, fx, fy, fz) < 0
 
 
 @nb.njit(cache=True)
