@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 from skimage.measure import marching_cubes
 
-from sdfjoint import _fab_kernels as _fk
 from sdfjoint import _gap_kernels as _gk
 from sdfjoint._meshquery import MeshQuery
 from sdfjoint.extract import PrintMesh
@@ -245,11 +244,11 @@ def test_kernels_match_numpy():
     m1 = np.zeros((30, 30, 30), dtype=np.int64)
     m2 = np.zeros_like(m1)
     _gk.part_cell_masks_racy(V, vps, bit_of, lo, 0.5, m1)
-    _fk.part_cell_masks(V, vps, bit_of, lo, 0.5, m2)
+    _gk.part_cell_masks(V, vps, bit_of, lo, 0.5, m2)
     cand = np.empty(len(V), dtype=np.int64)
     if _gk.gap_candidates(V, vps, bit_of, bigger, lo, 0.5, m1, m1, cand):  # a lost concurrent update
         assert not np.array_equal(m1, m2)
-        _fk.part_cell_masks(V, vps, bit_of, lo, 0.5, m1)
+        _gk.part_cell_masks(V, vps, bit_of, lo, 0.5, m1)
     assert np.array_equal(m1, m2)
     assert _gk.gap_candidates(V, vps, bit_of, bigger, lo, 0.5, m1, m1, cand) == 0
 

@@ -1118,36 +1118,6 @@ def vertex_connected_shells(faces, nv):
 
 
 @nb.njit(cache=True)
-def vertex_part(faces, face_part, out):
-    """out[v] = part of (one of) the faces using vertex v (a face's corners share its part)."""
-    for q in range(faces.shape[0]):
-        p = face_part[q]
-        out[faces[q, 0]] = p
-        out[faces[q, 1]] = p
-        out[faces[q, 2]] = p
-
-
-@nb.njit(cache=True, inline="always")
-def _cell_of(verts, v, lo, inv, shape):
-    i = min(max(int((verts[v, 0] - lo[0]) * inv), 0), shape[0] - 1)
-    j = min(max(int((verts[v, 1] - lo[1]) * inv), 0), shape[1] - 1)
-    k = min(max(int((verts[v, 2] - lo[2]) * inv), 0), shape[2] - 1)
-    return i, j, k
-
-
-@nb.njit(cache=True)
-def part_cell_masks(verts, vpart, bit_of, lo, inv, mask):
-    """mask[cell] |= bit of the part of every vertex in it (bit 0: vertex not measured)."""
-    shape = mask.shape
-    for v in range(verts.shape[0]):
-        b = bit_of[vpart[v]] if vpart[v] >= 0 else 0
-        if b == 0:
-            continue
-        i, j, k = _cell_of(verts, v, lo, inv, shape)
-        mask[i, j, k] |= b
-
-
-@nb.njit(cache=True)
 def range_fill_vertex_faces(faces, v0, v1, off):
     """The face ids of the CSR whose offsets ``off`` (vertices v0 .. v1 - 1) are given."""
     n = v1 - v0

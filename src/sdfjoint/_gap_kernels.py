@@ -115,6 +115,28 @@ def _cell_of(verts, v, lo, inv, shape):
     return i, j, k
 
 
+@nb.njit(cache=True)
+def vertex_part(faces, face_part, out):
+    """out[v] = part of (one of) the faces using vertex v (a face's corners share its part)."""
+    for q in range(faces.shape[0]):
+        p = face_part[q]
+        out[faces[q, 0]] = p
+        out[faces[q, 1]] = p
+        out[faces[q, 2]] = p
+
+
+@nb.njit(cache=True)
+def part_cell_masks(verts, vpart, bit_of, lo, inv, mask):
+    """mask[cell] |= bit of the part of every vertex in it (bit 0: vertex not measured)."""
+    shape = mask.shape
+    for v in range(verts.shape[0]):
+        b = bit_of[vpart[v]] if vpart[v] >= 0 else 0
+        if b == 0:
+            continue
+        i, j, k = _cell_of(verts, v, lo, inv, shape)
+        mask[i, j, k] |= b
+
+
 @nb.njit(cache=True, parallel=True)
 def part_cell_masks_racy(verts, vpart, bit_of, lo, inv, mask):
     """``mask[cell] |= bit`` of every vertex's part, in parallel (a concurrent update may be lost:

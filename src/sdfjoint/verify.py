@@ -58,7 +58,6 @@ def min_gaps_labelled(mesh, face_part: np.ndarray, part_ids, *, within: float, c
     given, receives the smallest distance of every pair ``(a, b)``, a < b, that
     comes within ``within`` (the per-joint gap of :mod:`sdfjoint.audit`).
     """
-    from . import _fab_kernels as _fk
     from . import _gap_kernels as _gk
 
     if not (np.isfinite(within) and within >= 0 and np.isfinite(cell) and cell > 0):
@@ -94,7 +93,7 @@ def min_gaps_labelled(mesh, face_part: np.ndarray, part_ids, *, within: float, c
     for serial in (False, True):
         if serial:  # parts sharing a vertex: the part of its last face, as the serial rule has it
             vpart[:] = -1
-            _fk.vertex_part(F, face_part, vpart)
+            _gk.vertex_part(F, face_part, vpart)
         bit_of = np.zeros(max(int(vpart.max()), max(part_ids)) + 2, dtype=np.int64)
         bigger_of = np.zeros_like(bit_of)
         slot_of = np.full(len(bit_of), -1, dtype=np.int64)
@@ -108,7 +107,7 @@ def min_gaps_labelled(mesh, face_part: np.ndarray, part_ids, *, within: float, c
         cand = np.empty(len(V), dtype=np.int64)
         dil = _gk.dilate_masks(mask, r)
         if _gk.gap_candidates(V, vpart, bit_of, bigger_of, lo, inv, mask, dil, cand):
-            _fk.part_cell_masks(V, vpart, bit_of, lo, inv, mask)  # a lost concurrent update: redo
+            _gk.part_cell_masks(V, vpart, bit_of, lo, inv, mask)  # a lost concurrent update: redo
             dil = _gk.dilate_masks(mask, r)
             _gk.gap_candidates(V, vpart, bit_of, bigger_of, lo, inv, mask, dil, cand)
         del mask, dil
