@@ -24,7 +24,6 @@ from sdfjoint.settings import JointSpec
 
 VOX = 0.15
 D = 0.3
-MODELS = "/work/shared/models"
 
 
 def reference_build_zone(grid, loc, joint, *, samples=128):
@@ -240,10 +239,9 @@ def test_inside_test_is_the_sign_of_the_trilinear_sample(bodies):
 
 
 # ------------------------------------------------------------------ a real model
-@pytest.mark.skipif(not os.path.isdir(MODELS), reason="real models not available")
-def test_fox_zones_match_the_reference():
+def test_fox_zones_match_the_reference(shared_models):
     """Every located joint of the Fox (coarse voxels): the same zones and the same ZoneErrors."""
-    path = os.path.join(MODELS, "Fox.glb")
+    path = os.path.join(shared_models, "Fox.glb")
     if not os.path.exists(path):
         pytest.skip("Fox.glb not available")
     from sdfjoint.fabrication import build_fabrication_grid
