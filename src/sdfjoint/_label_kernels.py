@@ -301,3 +301,36 @@ def node_sizes(local, offset, n_nodes):
                     if lab >= 0:
                         size[o + lab] += 1  # nodes of brick s are its own: no race
     return size
+
+
+@nb.njit(cache=True, parallel=True)
+def surface_voxel_counts(bricks, local, near, out):
+    """out[s]: inside voxels of brick s (local label >= 0) with |value| < near."""
+    for s in nb.prange(bricks.shape[0]):
+        n = 0
+        for i in range(B):
+            for j in range(B):
+                for k in range(B):
+                    if local[s, i, j, k] >= 0 and abs(bricks[s, i, j, k]) < near:
+                        n += 1
+        out[s] = n
+
+
+@nb.njit(cache=True, parallel=True)
+def surface_voxel_fill(bricks, local, near, start, lo_world, voxel, offset, node_body, pts, vals, body):
+    """The voxels :func:`surface_voxel_counts` counts, brick s's from ``start[s]``, in voxel order:
+    world centre, |value| and body."""
+    for s in nb.prange(bricks.shape[0]):
+        w = start[s]
+        for i in range(B):
+            for j in range(B):
+                for k in range(B):
+                    q = local[s, i, j, k]
+                    v = bricks[s, i, j, k]
+                    if q >= 0 and abs(v) < near:
+                        pts[w, 0] = lo_world[s, 0] + i * voxel
+                        pts[w, 1] = lo_world[s, 1] + j * voxel
+                        pts[w, 2] = lo_world[s, 2] + k * voxel
+                        vals[w] = abs(v)
+                        body[w] = node_body[offset[s] + q]
+                        w += 1

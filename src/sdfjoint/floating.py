@@ -80,25 +80,23 @@ def _surface_voxels(grid: SparseGrid, comps: Components):
     Surface voxels are inside voxels with ``|value| < voxel``; a body that has
     none (cannot happen on a proper SDF) is represented by all its brick voxels.
     """
+    from . import _label_kernels as _lk
+
     B = BRICK
-    pts, vals, bodies = [], [], []
     K = grid.n_bricks
     lo = grid.brick_lo_world()
     ijk = np.indices((B, B, B)).reshape(3, -1).T.astype(np.float64) * grid.voxel
-    for s0 in range(0, K, _CHUNK):
-        br = grid.bricks[s0:s0 + _CHUNK].reshape(-1, B ** 3)
-        lab = comps.local[s0:s0 + _CHUNK].reshape(-1, B ** 3)
-        m = (lab >= 0) & (np.abs(br) < grid.voxel)
-        s, q = np.nonzero(m)
-        if len(s) == 0:
-            continue
-        pts.append(lo[s0 + s] + ijk[q])
-        vals.append(np.abs(br[s, q]).astype(np.float64))
-        bodies.append(comps.node_body[comps.offset[s0 + s] + lab[s, q]])
-    if pts:
-        P, V, Bd = np.concatenate(pts), np.concatenate(vals), np.concatenate(bodies)
-    else:
-        P, V, Bd = np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=np.int64)
+    near = np.float32(grid.voxel)
+    cnt = np.zeros(K, dtype=np.int64)
+    if K:
+        _lk.surface_voxel_counts(grid.bricks, comps.local, near, cnt)
+    start = np.zeros(K + 1, dtype=np.int64)
+    np.cumsum(cnt, out=start[1:])
+    n = int(start[-1])
+    P, V, Bd = np.empty((n, 3)), np.empty(n), np.empty(n, dtype=np.int64)
+    if n:
+        _lk.surface_voxel_fill(grid.bricks, comps.local, near, start, np.ascontiguousarray(lo),
+                               float(grid.voxel), comps.offset, comps.node_body.astype(np.int64), P, V, Bd)
     missing = np.setdiff1d(np.arange(comps.count), Bd)
     if len(missing):  # fall back to all inside brick voxels, then to a representative point
         extra_p, extra_v, extra_b = [], [], []
