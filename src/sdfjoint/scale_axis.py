@@ -265,7 +265,7 @@ def _interior_voxels(grid) -> int:
 
 
 def scale_axis(grid, query, *, scale: float = 1.1, step_voxels: int | None = None,
-               angle: float = 75.0, max_points: int = 1_500_000) -> ScaleAxis:
+               angle: float = 75.0, max_points: int = 1_000_000) -> ScaleAxis:
     """Approximate scale axis of the solid of ``grid`` (see the module docstring).
 
     Parameters
@@ -285,11 +285,11 @@ def scale_axis(grid, query, *, scale: float = 1.1, step_voxels: int | None = Non
         larger of this and ``2 acos(1/s)``).
     max_points : int, keyword-only
         Bound on the interior samples when choosing the default step. The
-        default 1.5 M gives a step of about 0.75 mm for a 150 mm fox (0.4 mm at
-        0.1 mm voxels): joint centres are then refined on their plane to a
-        quarter step with exact distances (:mod:`sdfjoint.locate`), and the
-        thin regions' radii are exact at the samples; the exact distances of
-        the samples are most of this stage's time.
+        default 1 M gives a step of 1 mm for a 150 mm fox at 0.25 mm voxels
+        (0.8 mm at 0.1 mm voxels): joint centres are then refined on their
+        plane to a quarter step with exact distances (:mod:`sdfjoint.locate`),
+        and the thin regions' radii are exact at the samples; the exact
+        distances of the samples are most of this stage's time.
 
     Returns
     -------
