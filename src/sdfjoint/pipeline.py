@@ -142,7 +142,8 @@ class _Timer:
             self.progress(name, 0.0)
         t = time.perf_counter()
         yield
-        self.seconds[name] = time.perf_counter() - t
+        # a stage entered again (the carve's retries, its crumbs) adds up
+        self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t
         if self.progress:
             self.progress(name, 1.0)
 
@@ -270,12 +271,14 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
         accepted = keep
     # crumbs: tiny bodies the cuts chipped off (no joint's ball or socket in them,
     # less than CRUMB_MM3) would rattle loose in a gap; they are removed and reported
-    crumbs = _find_crumbs(carved_parts, accepted, settings.voxel)
-    if len(crumbs):
-        from .floating import _drop_bodies
+    with timer.stage("carve"):
+        crumbs = _find_crumbs(carved_parts, accepted, settings.voxel)
+        if len(crumbs):
+            from .floating import _drop_bodies
 
-        _drop_bodies(carved, carved_parts, crumbs)
-        carved_parts = components(carved)
+            before = carved_parts.detached()
+            changed = _drop_bodies(carved, carved_parts, crumbs)
+            carved_parts = components(carved, reuse=(before, changed))
     # which fabrication body each carved body came from; then drop the labels
     fab_of_body = fab_comp.body_of_points(carved_parts.representative_points())
     del fab_comp
