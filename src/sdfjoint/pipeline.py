@@ -276,9 +276,9 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
         if len(crumbs):
             from .floating import _drop_bodies
 
-            before = carved_parts.detached()
-            changed = _drop_bodies(carved, carved_parts, crumbs)
-            carved_parts = components(carved, reuse=(before, changed))
+            _drop_bodies(carved, carved_parts, crumbs)
+            del carved_parts  # its labels go before the new ones are made: no third label array
+            carved_parts = components(carved)
     # which fabrication body each carved body came from; then drop the labels
     fab_of_body = fab_comp.body_of_points(carved_parts.representative_points())
     del fab_comp
