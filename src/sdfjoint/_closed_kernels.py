@@ -66,82 +66,53 @@ def _mix(x):
 
 
 @nb.njit(cache=True)
+def weld_rows(rows, inv):
+    """Weld bit-identical rows of ``rows`` (N, 3) unsigned ints (uint32 or uint64).
+
+    Open addressing on the three words; ``inv[i]`` gets the welded index of
+    row i (in order of first appearance). Returns the first row of each welded
+    vertex.
+    """
+    n = rows.shape[0]
+    size = 1
+    while size < 2 * n:
+        size *= 2
+    mask = np.uint64(size - 1)
+    table = np.full(size, -1, dtype=np.int64)
+    first = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        x = rows[i, 0]
+        y = rows[i, 1]
+        z = rows[i, 2]
+        h = _mix(np.uint64(x) ^ _mix(np.uint64(y) ^ _mix(np.uint64(z)))) & mask
+        while True:
+            j = table[h]
+            if j < 0:
+                table[h] = m
+                first[m] = i
+                inv[i] = m
+                m += 1
+                break
+            c = first[j]
+            if rows[c, 0] == x and rows[c, 1] == y and rows[c, 2] == z:
+                inv[i] = j
+                break
+            h = (h + np.uint64(1)) & mask
+    return first[:m].copy()
+
+
 def weld_bits(bits, inv):
-    """Weld corners with bit-identical float32 positions (``bits``: (N, 3) uint32).
-
-    Open addressing on the 96-bit key; ``inv[i]`` gets the welded index of
-    corner i (in order of first appearance). Returns the first corner of each
-    welded vertex.
-    """
-    n = bits.shape[0]
-    size = 1
-    while size < 2 * n:
-        size *= 2
-    mask = np.uint64(size - 1)
-    table = np.full(size, -1, dtype=np.int64)
-    first = np.empty(n, dtype=np.int64)
-    m = 0
-    for i in range(n):
-        x = bits[i, 0]
-        y = bits[i, 1]
-        z = bits[i, 2]
-        key = (np.uint64(x) << np.uint64(32)) | np.uint64(y)
-        h = _mix(key ^ (np.uint64(z) * np.uint64(0x9E3779B97F4A7C15))) & mask
-        while True:
-            j = table[h]
-            if j < 0:
-                table[h] = m
-                first[m] = i
-                inv[i] = m
-                m += 1
-                break
-            c = first[j]
-            if bits[c, 0] == x and bits[c, 1] == y and bits[c, 2] == z:
-                inv[i] = j
-                break
-            h = (h + np.uint64(1)) & mask
-    return first[:m].copy()
+    """Weld corners with bit-identical float32 positions (``bits``: (N, 3) uint32); see :func:`weld_rows`."""
+    return weld_rows(bits, inv)
 
 
-@nb.njit(cache=True)
 def weld_values(v, inv):
-    """Weld rows of ``v`` (N, 3) float64 with equal values (-0.0 == 0.0; no NaN).
+    """Weld rows of ``v`` (N, 3) float64 with equal values (-0.0 == 0.0; no NaN); see :func:`weld_rows`.
 
-    ``inv[i]``: welded index of row i, in order of first appearance. Returns the
-    first row of each welded vertex.
+    Adding 0.0 turns -0.0 into 0.0, after which equal values have equal bits.
     """
-    n = v.shape[0]
-    size = 1
-    while size < 2 * n:
-        size *= 2
-    mask = np.uint64(size - 1)
-    table = np.full(size, -1, dtype=np.int64)
-    first = np.empty(n, dtype=np.int64)
-    key3 = np.empty(3, dtype=np.float64)
-    m = 0
-    for i in range(n):
-        x = v[i, 0] + 0.0
-        y = v[i, 1] + 0.0
-        z = v[i, 2] + 0.0
-        key3[0] = x
-        key3[1] = y
-        key3[2] = z
-        kb = key3.view(np.uint64)
-        h = _mix(kb[0] ^ _mix(kb[1] ^ _mix(kb[2]))) & mask
-        while True:
-            j = table[h]
-            if j < 0:
-                table[h] = m
-                first[m] = i
-                inv[i] = m
-                m += 1
-                break
-            c = first[j]
-            if v[c, 0] == x and v[c, 1] == y and v[c, 2] == z:
-                inv[i] = j
-                break
-            h = (h + np.uint64(1)) & mask
-    return first[:m].copy()
+    return weld_rows(np.ascontiguousarray(np.asarray(v, dtype=np.float64) + 0.0).view(np.uint64), inv)
 
 
 @nb.njit(cache=True)
