@@ -337,16 +337,12 @@ def surface_voxel_fill(bricks, local, near, start, lo_world, voxel, offset, node
 
 
 @nb.njit(cache=True, parallel=True)
-def drop_voxels(bricks, local, offset, node_body, dropped, changed):
-    """Inside voxels of the bodies flagged in ``dropped`` become outside (|value|); changed[s]
-    says whether brick s had any."""
+def drop_voxels(bricks, local, offset, node_body, dropped):
+    """Inside voxels of the bodies flagged in ``dropped`` become outside (|value|)."""
     for s in nb.prange(bricks.shape[0]):
-        hit = False
         for i in range(B):
             for j in range(B):
                 for k in range(B):
                     q = local[s, i, j, k]
                     if q >= 0 and dropped[node_body[offset[s] + q]]:
                         bricks[s, i, j, k] = abs(bricks[s, i, j, k])
-                        hit = True
-        changed[s] = hit

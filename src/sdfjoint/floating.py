@@ -166,31 +166,22 @@ def _gap(piece: _Body, other: _Body, k: int = 8):
         margin *= 2.0
 
 
-def _drop_bodies(grid: SparseGrid, comps: Components, drop: np.ndarray) -> np.ndarray:
-    """Set the inside voxels and inside tiles of bodies ``drop`` outside, in place (then compact).
-
-    Returns the mask (brick lattice) of the bricks whose values changed.
-    """
+def _drop_bodies(grid: SparseGrid, comps: Components, drop: np.ndarray) -> None:
+    """Set the inside voxels and inside tiles of bodies ``drop`` outside, in place (then compact)."""
     from . import _label_kernels as _lk
 
-    changed_at = np.zeros(grid.index.shape, dtype=bool)
     if len(drop) == 0:
-        return changed_at
+        return
     dropped = np.zeros(comps.count, dtype=np.bool_)
     dropped[drop] = True
-    changed = np.zeros(grid.n_bricks, dtype=np.bool_)
     if grid.n_bricks:
-        _lk.drop_voxels(grid.bricks, comps.local, comps.offset, comps.node_body.astype(np.int64),
-                        dropped, changed)
-    c = grid.coords[changed]
-    changed_at[c[:, 0], c[:, 1], c[:, 2]] = True
+        _lk.drop_voxels(grid.bricks, comps.local, comps.offset, comps.node_body.astype(np.int64), dropped)
     tiles = comps.tile_node >= 0
     if tiles.any():
         kill = tiles.copy()
         kill[tiles] = dropped[comps.node_body[comps.tile_node[tiles]]]
         grid.tile[kill] = 1
     grid.compact()
-    return changed_at
 
 
 def _capsule_bricks(grid: SparseGrid, a: np.ndarray, b: np.ndarray, reach: float) -> np.ndarray:
