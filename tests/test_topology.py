@@ -62,3 +62,62 @@ def test_many_small_bodies_across_brick_faces_match_dense_labelling():
     lab, n = ndimage.label(g.dense((0, 0, 0), g.shape) < 0)
     assert n > 50 and comp.count == n
     assert sorted(comp.voxels.tolist()) == sorted(np.bincount(lab.ravel())[1:].tolist())
+
+
+def _dense_bodies(comp):
+    """Body of every voxel of the grid's lattice from the components' labels (-1 outside)."""
+    g = comp.grid
+    B = g.bricks.shape[1]
+    out = np.full(tuple(np.array(g.index.shape) * B), -1, dtype=np.int64)
+    for a, b, c in np.argwhere(comp.tile_node >= 0):
+        out[a * B:(a + 1) * B, b * B:(b + 1) * B, c * B:(c + 1) * B] = comp.node_body[comp.tile_node[a, b, c]]
+    for s, (a, b, c) in enumerate(g.coords):
+        lab = comp.local[s].astype(np.int64)
+        out[a * B:(a + 1) * B, b * B:(b + 1) * B, c * B:(c + 1) * B] = np.where(
+            lab >= 0, comp.node_body[comp.offset[s] + lab], -1)
+    return out
+
+
+def _same_partition(bodies, lab):
+    inside = lab > 0
+    assert ((bodies >= 0) == inside).all()
+    pairs = np.unique(np.stack([bodies[inside], lab[inside]]), axis=1)
+    assert len(np.unique(pairs[0])) == len(np.unique(pairs[1])) == pairs.shape[1]  # one to one
+
+
+def test_rough_noise_many_components_per_brick_voxel_by_voxel():
+    """Barely smoothed noise: bricks holding more than a handful of components (runs joined in
+    every direction), every voxel in the body of its dense label, sizes included."""
+    rng = np.random.default_rng(3)
+    v = ndimage.gaussian_filter(rng.standard_normal((40, 33, 27)), 0.7)
+    g = SparseGrid.from_dense((0.05 - v) * 4, (0, 0, 0), 0.25, 0.75)
+    comp = components(g)
+    n_local = len(comp.node_body) - int((comp.tile_node >= 0).sum())
+    per_brick = np.diff(np.append(comp.offset, n_local))
+    assert per_brick.max() > 4  # the path that counts sizes from the labels
+    dense = g.dense((0, 0, 0), g.shape) < 0
+    lab, n = ndimage.label(dense)
+    assert comp.count == n
+    bodies = _dense_bodies(comp)[:dense.shape[0], :dense.shape[1], :dense.shape[2]]
+    _same_partition(bodies, lab)
+    assert (comp.voxels == np.bincount(bodies[bodies >= 0])).all()
+
+
+def test_reused_labels_equal_a_fresh_labelling():
+    """``reuse``: bricks outside the changed mask keep their labels; the result is the fresh one."""
+    sdf, vox = balls([(10, 10, 10), (26, 26, 26), (20, 20, 8)], [6, 7, 4])
+    g = SparseGrid.from_dense(sdf, (0, 0, 0), vox, 3 * vox)
+    before = components(g).detached()
+    cut = (0.6 - np.abs(np.arange(sdf.shape[0]) * vox - 11.0))[:, None, None]  # splits the first ball
+    g2 = SparseGrid.from_dense(np.maximum(sdf, cut), (0, 0, 0), vox, 3 * vox)
+    changed = np.zeros(g2.index.shape, dtype=bool)
+    for s, (a, b, c) in enumerate(g2.coords):
+        t = before.grid.index[a, b, c]
+        if t < 0 or not np.array_equal(g.bricks[t], g2.bricks[s]):
+            changed[a, b, c] = True
+    assert 0 < changed.sum() < len(g2.coords)
+    again = components(g2, reuse=(before, changed))
+    fresh = components(g2)
+    assert fresh.count == again.count > components(g).count
+    for name in ("local", "offset", "tile_node", "node_body", "voxels", "local_size"):
+        assert np.array_equal(getattr(fresh, name), getattr(again, name)), name

@@ -39,72 +39,146 @@ def _union(parent, a, b):
             parent[ra] = rb
 
 
+def _run_table():
+    """Runs of set bits of every byte: ``RUNS[m, r] = (first, last)`` bit of run r, ``NRUN[m]`` runs."""
+    runs = np.zeros((256, 4, 2), dtype=np.int8)
+    nrun = np.zeros(256, dtype=np.int8)
+    for m in range(256):
+        k = 0
+        while k < 8:
+            if m >> k & 1:
+                k0 = k
+                while k < 8 and m >> k & 1:
+                    k += 1
+                runs[m, nrun[m]] = (k0, k - 1)
+                nrun[m] += 1
+            else:
+                k += 1
+    return runs, nrun
+
+
+RUNS, NRUN = _run_table()
+
+
 @nb.njit(cache=True, inline="always")
-def _label_brick(br, level, out):
+def _label_brick(br, level, out, runs_t, nrun_t, rlo, rhi, par, lab, rstart, lsize):
     """Local components (0..n-1) of the inside voxels of one brick into ``out``, -1 outside; n.
 
-    A brick wholly inside or wholly outside (about half of a fabrication
-    grid's) is one component or none, without the union-find.
+    The inside voxels of every row (i, j, 0..B-1) are a byte of bits whose
+    runs (``runs_t``) are the nodes of a union-find over at most ``B**3 / 2``
+    runs: a run joins the overlapping runs of rows (i, j-1) and (i-1, j).
+    Components are numbered in the order of their first voxel (i, j, k), and
+    ``lsize[l]`` gets the voxels of component l (l < len(lsize)). A brick
+    wholly inside or wholly outside (about half of a fabrication grid's) is
+    one component or none, without the union-find.
     """
-    n_in = 0
+    nr = 0
+    full = True
+    empty = True
     for i in range(B):
         for j in range(B):
+            m = 0
             for k in range(B):
-                if br[i, j, k] < level:
-                    n_in += 1
-    if n_in == 0 or n_in == B3:
-        fill = -1 if n_in == 0 else 0
+                m |= (1 if br[i, j, k] < level else 0) << k
+            r = i * B + j
+            rstart[r] = nr
+            if m != 255:
+                full = False
+            if m != 0:
+                empty = False
+            for t in range(nrun_t[m]):
+                rlo[nr] = runs_t[m, t, 0]
+                rhi[nr] = runs_t[m, t, 1]
+                par[nr] = nr
+                nr += 1
+    rstart[B * B] = nr
+    if empty or full:
+        fill = -1 if empty else 0
         for i in range(B):
             for j in range(B):
                 for k in range(B):
                     out[i, j, k] = fill
-        return 0 if n_in == 0 else 1
-    parent = np.empty(B3, dtype=np.int32)
-    for q in range(B3):
-        parent[q] = q
-    for i in range(B):
-        for j in range(B):
-            for k in range(B):
-                if br[i, j, k] >= level:
+        if full and lsize.shape[0] > 0:
+            lsize[0] = B3
+        return 0 if empty else 1
+    for r in range(B * B):
+        a1 = rstart[r + 1]
+        if rstart[r] == a1:
+            continue
+        for nbr in range(2):
+            if nbr == 0:
+                if r % B == 0:
                     continue
-                q = (i * B + j) * B + k
-                if i + 1 < B and br[i + 1, j, k] < level:
-                    _union(parent, q, q + B * B)
-                if j + 1 < B and br[i, j + 1, k] < level:
-                    _union(parent, q, q + B)
-                if k + 1 < B and br[i, j, k + 1] < level:
-                    _union(parent, q, q + 1)
-    remap = np.full(B3, -1, dtype=np.int32)
+                q = r - 1  # row (i, j-1)
+            else:
+                if r < B:
+                    continue
+                q = r - B  # row (i-1, j)
+            a = rstart[r]
+            b = rstart[q]
+            b1 = rstart[q + 1]
+            while a < a1 and b < b1:
+                if rhi[a] < rlo[b]:
+                    a += 1
+                elif rhi[b] < rlo[a]:
+                    b += 1
+                else:
+                    _union(par, a, b)
+                    if rhi[a] < rhi[b]:
+                        a += 1
+                    else:
+                        b += 1
     n = 0
-    for i in range(B):
-        for j in range(B):
-            for k in range(B):
-                q = (i * B + j) * B + k
-                if br[i, j, k] >= level:
-                    out[i, j, k] = -1
-                    continue
-                r = _find(parent, q)
-                if remap[r] < 0:
-                    remap[r] = n
-                    n += 1
-                out[i, j, k] = remap[r]
+    for t in range(nr):
+        lab[t] = -1
+    for r in range(B * B):
+        i = r // B
+        j = r % B
+        for k in range(B):
+            out[i, j, k] = -1
+        for t in range(rstart[r], rstart[r + 1]):
+            root = _find(par, t)
+            if lab[root] < 0:
+                lab[root] = n
+                if n < lsize.shape[0]:
+                    lsize[n] = 0
+                n += 1
+            lt = lab[root]
+            if lt < lsize.shape[0]:
+                lsize[lt] += rhi[t] - rlo[t] + 1
+            for k in range(rlo[t], rhi[t] + 1):
+                out[i, j, k] = lt
     return n
 
 
+#: Components per brick whose sizes :func:`local_labels` keeps (more: counted by :func:`node_sizes`).
+NSIZE = 4
+
+
 @nb.njit(cache=True, parallel=True)
-def local_labels(bricks, level, out, counts, src, prev_local, prev_counts):
+def local_labels(bricks, level, out, counts, src, prev_local, prev_counts, sizes, runs_t, nrun_t):
     """out[s] = local component (0..n-1) of each inside voxel of brick s, -1 outside.
 
     Where ``src[s] >= 0`` brick s holds the same values as brick ``src[s]`` of
     an earlier labelling: its labels ``prev_local[src[s]]`` are copied.
+    Otherwise ``sizes[s, l]`` gets the voxels of component l < NSIZE.
     """
-    for s in nb.prange(bricks.shape[0]):
-        t = src[s]
-        if t >= 0:
-            out[s] = prev_local[t]
-            counts[s] = prev_counts[t]
-        else:
-            counts[s] = _label_brick(bricks[s], level, out[s])
+    K = bricks.shape[0]
+    nch = max(1, min(256, K // 64))
+    for ch in nb.prange(nch):
+        rlo = np.empty(B3 // 2, dtype=np.int32)
+        rhi = np.empty(B3 // 2, dtype=np.int32)
+        par = np.empty(B3 // 2, dtype=np.int32)
+        lab = np.empty(B3 // 2, dtype=np.int32)
+        rstart = np.empty(B * B + 1, dtype=np.int32)
+        for s in range(ch * K // nch, (ch + 1) * K // nch):
+            t = src[s]
+            if t >= 0:
+                out[s] = prev_local[t]
+                counts[s] = prev_counts[t]
+            else:
+                counts[s] = _label_brick(bricks[s], level, out[s], runs_t, nrun_t, rlo, rhi, par, lab, rstart,
+                                         sizes[s])
 
 
 @nb.njit(cache=True, inline="always")
@@ -179,76 +253,102 @@ def body_of_mesh_faces(verts, faces, origin, voxel, index, tile, local, offset, 
 
 
 @nb.njit(cache=True, inline="always")
-def _face_pairs(index, tile, local, offset, tile_node, s, a, b, c, axis, side, pairs, n, write):
-    """Node pairs joined across one face of brick s (consecutive repeats dropped); returns n."""
-    nb0, nb1, nb2 = index.shape
-    na = a + (1 if (axis == 0 and side == 1) else (-1 if (axis == 0 and side == 0) else 0))
-    nbb = b + (1 if (axis == 1 and side == 1) else (-1 if (axis == 1 and side == 0) else 0))
-    nc = c + (1 if (axis == 2 and side == 1) else (-1 if (axis == 2 and side == 0) else 0))
-    if na < 0 or nbb < 0 or nc < 0 or na >= nb0 or nbb >= nb1 or nc >= nb2:
+def _brick_pairs(index, local, offset, counts, tile_node, coords, s, pairs, n, write, seen):
+    """Node pairs joined across the faces of brick s: with the brick beyond each upper face, and with
+    the inside tile beyond any face; each distinct pair once per face (``seen``: scratch of B*B
+    pairs). Returns n plus the pairs written (``pairs[n:]`` when ``write``)."""
+    if counts[s] == 0:
         return n
-    if index[na, nbb, nc] < 0:
-        if tile_node[na, nbb, nc] < 0:
-            return n  # outside tile beyond this face
-    elif side == 0:
-        return n  # brick beyond a lower face: joined from that brick
-    fixed = B - 1 if side == 1 else 0
-    step = 1 if side == 1 else -1
-    a0 = a * B
-    b0 = b * B
-    c0 = c * B
-    last_a = -1
-    last_b = -1
-    for u in range(B):
-        for v in range(B):
-            if axis == 0:
-                li, lj, lk = fixed, u, v
-                gi, gj, gk = a0 + fixed + step, b0 + u, c0 + v
-            elif axis == 1:
-                li, lj, lk = u, fixed, v
-                gi, gj, gk = a0 + u, b0 + fixed + step, c0 + v
-            else:
-                li, lj, lk = u, v, fixed
-                gi, gj, gk = a0 + u, b0 + v, c0 + fixed + step
-            lab = local[s, li, lj, lk]
-            if lab < 0:
+    nb0, nb1, nb2 = index.shape
+    a = coords[s, 0]
+    b = coords[s, 1]
+    c = coords[s, 2]
+    o = offset[s]
+    one = counts[s] == 1
+    for axis in range(3):
+        for side in range(2):
+            d = 1 if side == 1 else -1
+            na = a + (d if axis == 0 else 0)
+            nbb = b + (d if axis == 1 else 0)
+            nc = c + (d if axis == 2 else 0)
+            if na < 0 or nbb < 0 or nc < 0 or na >= nb0 or nbb >= nb1 or nc >= nb2:
                 continue
-            o = _node(index, tile, local, offset, tile_node, gi, gj, gk)
-            if o < 0:
-                continue
-            me = offset[s] + lab
-            if me == last_a and o == last_b:
-                continue
-            last_a = me
-            last_b = o
-            if write:
-                pairs[n, 0] = me
-                pairs[n, 1] = o
-            n += 1
+            t = index[na, nbb, nc]
+            tn = -1
+            if t < 0:
+                tn = tile_node[na, nbb, nc]
+                if tn < 0:
+                    continue  # outside tile beyond this face
+            elif side == 0 or counts[t] == 0:
+                continue  # brick beyond a lower face: joined from that brick
+            fixed = B - 1 if side == 1 else 0
+            other = 0 if side == 1 else B - 1
+            ot = offset[t] if t >= 0 else 0
+            stop = one and (t < 0 or counts[t] == 1)  # at most one pair
+            ns = 0
+            for u in range(B):
+                for v in range(B):
+                    if axis == 0:
+                        lab = local[s, fixed, u, v]
+                    elif axis == 1:
+                        lab = local[s, u, fixed, v]
+                    else:
+                        lab = local[s, u, v, fixed]
+                    if lab < 0:
+                        continue
+                    if t < 0:
+                        nd = tn
+                    else:
+                        if axis == 0:
+                            lb = local[t, other, u, v]
+                        elif axis == 1:
+                            lb = local[t, u, other, v]
+                        else:
+                            lb = local[t, u, v, other]
+                        if lb < 0:
+                            continue
+                        nd = ot + lb
+                    me = o + lab
+                    dup = False
+                    for e in range(ns):
+                        if seen[e, 0] == me and seen[e, 1] == nd:
+                            dup = True
+                            break
+                    if dup:
+                        continue
+                    seen[ns, 0] = me
+                    seen[ns, 1] = nd
+                    ns += 1
+                    if write:
+                        pairs[n, 0] = me
+                        pairs[n, 1] = nd
+                    n += 1
+                    if stop:
+                        break
+                if stop and ns:
+                    break
     return n
 
 
 @nb.njit(cache=True, parallel=True)
-def face_pair_counts(index, tile, local, offset, tile_node, coords, counts):
+def face_pair_counts(index, local, offset, counts, tile_node, coords, out):
     dummy = np.empty((0, 2), dtype=np.int64)
-    for s in nb.prange(coords.shape[0]):
-        n = 0
-        for axis in range(3):
-            for side in range(2):
-                n = _face_pairs(index, tile, local, offset, tile_node, s, coords[s, 0], coords[s, 1],
-                                coords[s, 2], axis, side, dummy, n, False)
-        counts[s] = n
+    K = coords.shape[0]
+    nch = max(1, min(256, K // 64))
+    for ch in nb.prange(nch):
+        seen = np.empty((B * B, 2), dtype=np.int64)
+        for s in range(ch * K // nch, (ch + 1) * K // nch):
+            out[s] = _brick_pairs(index, local, offset, counts, tile_node, coords, s, dummy, 0, False, seen)
 
 
 @nb.njit(cache=True, parallel=True)
-def face_pair_fill(index, tile, local, offset, tile_node, coords, starts, pairs):
-    for s in nb.prange(coords.shape[0]):
-        view = pairs[starts[s]:]
-        n = 0
-        for axis in range(3):
-            for side in range(2):
-                n = _face_pairs(index, tile, local, offset, tile_node, s, coords[s, 0], coords[s, 1],
-                                coords[s, 2], axis, side, view, n, True)
+def face_pair_fill(index, local, offset, counts, tile_node, coords, starts, pairs):
+    K = coords.shape[0]
+    nch = max(1, min(256, K // 64))
+    for ch in nb.prange(nch):
+        seen = np.empty((B * B, 2), dtype=np.int64)
+        for s in range(ch * K // nch, (ch + 1) * K // nch):
+            _brick_pairs(index, local, offset, counts, tile_node, coords, s, pairs[starts[s]:], 0, True, seen)
 
 
 @nb.njit(cache=True)
@@ -271,35 +371,48 @@ def union_pairs_and_tiles(pairs, tile_node, parent):
                     _union(parent, t, tile_node[a, b, c + 1])
 
 
-def global_union_parallel(index, tile, local, offset, tile_node, coords, parent):
+def global_union_parallel(index, local, offset, counts, tile_node, coords, parent):
     """Join the brick-local labels into bodies: across every brick face (scanned in
     parallel as pairs of nodes to join, repeats dropped) and between neighbouring inside
     tiles; only the unions themselves are serial."""
-    counts = np.zeros(len(coords), dtype=np.int64)
-    if len(coords):
-        face_pair_counts(index, tile, local, offset, tile_node, coords, counts)
-    starts = np.zeros(len(coords) + 1, dtype=np.int64)
-    np.cumsum(counts, out=starts[1:])
+    K = len(coords)
+    n_pairs = np.zeros(K, dtype=np.int64)
+    if K:
+        face_pair_counts(index, local, offset, counts, tile_node, coords, n_pairs)
+    starts = np.zeros(K + 1, dtype=np.int64)
+    np.cumsum(n_pairs, out=starts[1:])
     pairs = np.empty((int(starts[-1]), 2), dtype=np.int64)
-    if len(coords):
-        face_pair_fill(index, tile, local, offset, tile_node, coords, starts[:-1], pairs)
+    if K:
+        face_pair_fill(index, local, offset, counts, tile_node, coords, starts[:-1], pairs)
     union_pairs_and_tiles(pairs, tile_node, parent)
 
 
 @nb.njit(cache=True, parallel=True)
-def node_sizes(local, offset, n_nodes):
-    """Inside voxels of every brick-local node (tiles not included)."""
+def node_sizes(local, offset, counts, src, sizes, prev_size, prev_offset, n_nodes):
+    """Inside voxels of every brick-local node (tiles not included): those :func:`local_labels` kept
+    (``sizes``), those of an earlier labelling for its copied bricks (``prev_size`` at
+    ``prev_offset``), the others counted."""
     size = np.zeros(n_nodes, dtype=np.int64)
     K = local.shape[0]
     for s in nb.prange(K):
-        br = local[s]
         o = offset[s]
-        for i in range(B):
-            for j in range(B):
-                for k in range(B):
-                    lab = br[i, j, k]
-                    if lab >= 0:
-                        size[o + lab] += 1  # nodes of brick s are its own: no race
+        n = counts[s]
+        t = src[s]
+        if t >= 0:
+            po = prev_offset[t]
+            for q in range(n):
+                size[o + q] = prev_size[po + q]
+        elif n <= NSIZE:
+            for q in range(n):
+                size[o + q] = sizes[s, q]
+        else:
+            br = local[s]
+            for i in range(B):
+                for j in range(B):
+                    for k in range(B):
+                        lab = br[i, j, k]
+                        if lab >= 0:
+                            size[o + lab] += 1  # nodes of brick s are its own: no race
     return size
 
 

@@ -35,6 +35,8 @@ class Components:
     node_body: np.ndarray
     count: int
     voxels: np.ndarray
+    #: Inside voxels of every brick-local node (offset[s] + local label), for a later ``reuse``.
+    local_size: np.ndarray | None = None
 
     def detached(self) -> "Components":
         """The same labels on a snapshot of the grid's layout (no values): the grid may change after."""
@@ -42,7 +44,7 @@ class Components:
         snap = SparseGrid(g.voxel, g.origin.copy(), g.band, g.index.copy(), g.tile.copy(),
                           np.zeros((0,) + g.bricks.shape[1:], dtype=g.bricks.dtype), g.coords.copy())
         return Components(snap, self.local, self.offset, self.tile_node, self.node_body, self.count,
-                          self.voxels)
+                          self.voxels, self.local_size)
 
     def body_of_surface_points(self, points: np.ndarray) -> np.ndarray:
         """Body of the inside corners of the voxel cell holding each point (mesh vertices), -1 if none."""
@@ -102,18 +104,20 @@ def components(grid: SparseGrid, *, level: float = 0.0,
     K = grid.n_bricks
     local = np.empty((K,) + (grid.bricks.shape[1:]), dtype=np.int16)
     counts = np.zeros(K, dtype=np.int64)
+    sizes = np.empty((K, _k.NSIZE), dtype=np.int32)
     src = np.full(K, -1, dtype=np.int64)
     prev_local, prev_counts = local[:0], counts[:0]
-    if reuse is not None and K:
+    prev_size, prev_offset = counts[:0], counts[:0]
+    if reuse is not None and K and reuse[0].local_size is not None:
         prev, changed = reuse
         c = grid.coords
         pi = prev.grid.index[c[:, 0], c[:, 1], c[:, 2]].astype(np.int64)
         src = np.where(changed[c[:, 0], c[:, 1], c[:, 2]], -1, pi)
-        prev_local = prev.local
-        n_prev_local = len(prev.node_body) - int((prev.tile_node >= 0).sum())
-        prev_counts = np.diff(np.append(prev.offset, n_prev_local))
+        prev_local, prev_size, prev_offset = prev.local, prev.local_size, prev.offset
+        prev_counts = np.diff(np.append(prev.offset, len(prev.local_size)))
     if K:
-        _k.local_labels(grid.bricks, np.float32(level), local, counts, src, prev_local, prev_counts)
+        _k.local_labels(grid.bricks, np.float32(level), local, counts, src, prev_local, prev_counts, sizes,
+                        _k.RUNS, _k.NRUN)
     offset = np.zeros(K, dtype=np.int64)
     if K:
         offset[1:] = np.cumsum(counts)[:-1]
@@ -123,12 +127,12 @@ def components(grid: SparseGrid, *, level: float = 0.0,
     nt = int(inside_tiles.sum())
     tile_node[inside_tiles] = n_local + np.arange(nt)
     parent = np.arange(n_local + nt, dtype=np.int64)
-    _k.global_union_parallel(grid.index, grid.tile, local, offset, tile_node, grid.coords.astype(np.int64),
-                             parent)
+    _k.global_union_parallel(grid.index, local, offset, counts, tile_node, grid.coords.astype(np.int64), parent)
     root = np.empty_like(parent)
     _k.roots(parent, root)
     # voxel count per node
-    size = _k.node_sizes(local, offset, n_local + nt)
+    size = _k.node_sizes(local, offset, counts, src, sizes, prev_size, prev_offset, n_local + nt)
+    del sizes
     size[n_local:] = grid.bricks.shape[1] ** 3
     uniq, inv = np.unique(root, return_inverse=True)
     body_size = np.bincount(inv, weights=size).astype(np.int64)
@@ -136,4 +140,5 @@ def components(grid: SparseGrid, *, level: float = 0.0,
     rank = np.empty_like(order)
     rank[order] = np.arange(len(order))
     node_body = rank[inv]
-    return Components(grid, local, offset, tile_node, node_body, int(len(uniq)), body_size[order])
+    return Components(grid, local, offset, tile_node, node_body, int(len(uniq)), body_size[order],
+                      size[:n_local].copy())
