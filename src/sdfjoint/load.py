@@ -32,8 +32,7 @@ import math
 import os
 import struct
 import urllib.parse
-import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -202,19 +201,81 @@ def _read_document(path: Path) -> _Document:
     if problem:
         raise InputError(f"{name} is not a valid glTF 2.0 file: {problem}")
 
-    import pygltflib  # heavy import kept local
-
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            # animations are not read (the rest pose is): decoding their hundreds of
-            # accessors' dataclasses is most of pygltflib's time on animated characters
-            if "animations" in raw:
-                text = json.dumps({k: v for k, v in raw.items() if k != "animations"})
-            gltf = pygltflib.GLTF2.from_json(text)
-    except Exception as exc:  # pygltflib raises whatever its decoder hits
+        gltf = _model(raw)
+    except Exception as exc:  # a pygltflib constructor refusing what it is given
         raise InputError(f"{name} is not a valid glTF 2.0 file ({type(exc).__name__}: {exc})") from None
     return _Document(path=path, name=name, gltf=gltf, raw=raw, glb_bin=glb_bin)
+
+
+def _model(raw: dict) -> Any:
+    """The pygltflib model (``GLTF2``) of the parts of `raw` the loader reads.
+
+    That is the scenes, nodes, meshes, skins, accessors, buffer views and
+    buffers: the rest pose of §3.1.  Materials, textures, images, cameras and
+    animations are never read and stay out of the model (their JSON is still in
+    ``_Document.raw``).  The objects are built with the pygltflib dataclasses'
+    own constructors from the parsed JSON, the way ``GLTF2.from_json`` builds
+    them (a property absent from the JSON takes the class's default, unknown
+    properties are dropped, primitive attributes become
+    ``pygltflib.Attributes``) but without dataclasses_json's per-field type
+    introspection, which cost ~0.3 s for RobotExpressive's 520 accessors and 520
+    buffer views.  The values are the JSON's own (integers in a list of numbers
+    stay integers; the loader reads such lists as float64), and
+    :func:`_structure_problem` has checked the type of every property read.
+    """
+    import pygltflib  # heavy import kept local
+
+    def objects(cls: type, items: Any, build: Any = None) -> list:
+        return [build(item) if build else _dataclass(cls, item) for item in items or []]
+
+    def accessor(item: dict) -> Any:
+        acc = _dataclass(pygltflib.Accessor, item)
+        sparse = item.get("sparse")
+        if sparse is not None:
+            acc.sparse = _dataclass(pygltflib.Sparse, sparse)
+            if sparse.get("indices") is not None:
+                acc.sparse.indices = _dataclass(pygltflib.AccessorSparseIndices, sparse["indices"])
+            if sparse.get("values") is not None:
+                acc.sparse.values = _dataclass(pygltflib.AccessorSparseValues, sparse["values"])
+        return acc
+
+    def primitive(item: dict) -> Any:
+        prim = _dataclass(pygltflib.Primitive, item)
+        attributes = item.get("attributes")
+        if attributes:  # as GLTF2.from_json: a non-empty attribute table becomes Attributes
+            prim.attributes = pygltflib.Attributes(**attributes)
+        return prim
+
+    def mesh(item: dict) -> Any:
+        m = _dataclass(pygltflib.Mesh, item)
+        m.primitives = objects(pygltflib.Primitive, item.get("primitives"), primitive)
+        return m
+
+    return pygltflib.GLTF2(
+        asset=_dataclass(pygltflib.Asset, raw["asset"]),
+        extensionsUsed=raw.get("extensionsUsed") or [],
+        extensionsRequired=raw.get("extensionsRequired") or [],
+        scene=raw.get("scene"),
+        scenes=objects(pygltflib.Scene, raw.get("scenes")),
+        nodes=objects(pygltflib.Node, raw.get("nodes")),
+        meshes=objects(pygltflib.Mesh, raw.get("meshes"), mesh),
+        skins=objects(pygltflib.Skin, raw.get("skins")),
+        accessors=objects(pygltflib.Accessor, raw.get("accessors"), accessor),
+        bufferViews=objects(pygltflib.BufferView, raw.get("bufferViews")),
+        buffers=objects(pygltflib.Buffer, raw.get("buffers")),
+    )
+
+
+_FIELDS: dict[type, frozenset[str]] = {}
+
+
+def _dataclass(cls: type, item: dict) -> Any:
+    """``cls(**item)`` with only the properties `cls` declares (a pygltflib dataclass)."""
+    names = _FIELDS.get(cls)
+    if names is None:
+        names = _FIELDS[cls] = frozenset(f.name for f in fields(cls) if f.init)
+    return cls(**{k: v for k, v in item.items() if k in names})
 
 
 # Shape of the JSON properties sdfjoint reads: "int" (not bool), "num", "str",
@@ -504,6 +565,8 @@ class _Loader:
             a = np.asarray(values, dtype=np.float64)
         except (TypeError, ValueError):
             raise self.fail(f"{what} is not a list of numbers") from None
+        except OverflowError:  # a JSON integer beyond the float range
+            raise self.fail(f"{what} holds a number too large for a float") from None
         if a.shape != (n,):
             raise self.fail(f"{what} has {a.size} numbers, expected {n}")
         if not np.all(np.isfinite(a)):
