@@ -121,3 +121,31 @@ def test_reused_labels_equal_a_fresh_labelling():
     assert fresh.count == again.count > components(g).count
     for name in ("local", "offset", "tile_node", "node_body", "voxels", "local_size"):
         assert np.array_equal(getattr(fresh, name), getattr(again, name)), name
+
+
+def test_dropping_bodies_relabels_as_a_fresh_labelling():
+    """drop_bodies (labels moved in place as the pool compacts, only the crumbs' bricks labelled
+    again) gives the labels of :func:`components` of the grid with those bodies removed."""
+    from sdfjoint.floating import _drop_bodies
+    from sdfjoint.topology import drop_bodies
+
+    rng = np.random.default_rng(5)
+    small = [(2.0 + 4 * a, 2.0 + 4 * b, 26.0 + 4 * c) for a in range(0, 8, 2) for b in range(0, 8, 3)
+             for c in range(2)]
+    sdf, vox = balls([(12, 12, 10)] + small, [8] + list(rng.uniform(0.6, 1.4, len(small))))
+    g = SparseGrid.from_dense(sdf * 100, (0, 0, 0), vox, 3 * vox)  # ±band but at the surfaces
+    g.compact()
+    comp = components(g)
+    assert comp.count > 20 and (comp.tile_node >= 0).any()
+    drop = np.arange(3, comp.count, 2)  # every other small body
+    ref_grid = g.copy()
+    _drop_bodies(ref_grid, components(ref_grid), drop)
+    fresh = components(ref_grid)
+    n_before = g.n_bricks
+    again = drop_bodies(g, comp, drop)
+    assert np.shares_memory(again.local, comp.local)  # written over the earlier labels
+    assert g.n_bricks < n_before  # some bricks held only dropped bodies: compacted away
+    assert np.array_equal(g.bricks, ref_grid.bricks) and np.array_equal(g.index, ref_grid.index)
+    assert again.count == fresh.count == comp.count - len(drop)
+    for name in ("local", "offset", "tile_node", "node_body", "voxels", "local_size"):
+        assert np.array_equal(getattr(fresh, name), getattr(again, name)), name

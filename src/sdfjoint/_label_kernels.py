@@ -61,7 +61,7 @@ RUNS, NRUN = _run_table()
 
 
 @nb.njit(cache=True, inline="always")
-def _label_brick(br, level, out, runs_t, nrun_t, rlo, rhi, par, lab, rstart, lsize):
+def _label_brick(br, level, out, runs_t, nrun_t, rlo, rhi, par, lab, rstart, lsize, inside):
     """Local components (0..n-1) of the inside voxels of one brick into ``out``, -1 outside; n.
 
     The inside voxels of every row (i, j, 0..B-1) are a byte of bits whose
@@ -70,37 +70,34 @@ def _label_brick(br, level, out, runs_t, nrun_t, rlo, rhi, par, lab, rstart, lsi
     Components are numbered in the order of their first voxel (i, j, k), and
     ``lsize[l]`` gets the voxels of component l (l < len(lsize)). A brick
     wholly inside or wholly outside (about half of a fabrication grid's) is
-    one component or none, without the union-find.
+    one component or none, without the union-find. ``inside``: scratch of B**3.
     """
-    nr = 0
-    full = True
-    empty = True
-    for i in range(B):
-        for j in range(B):
-            m = 0
-            for k in range(B):
-                m |= (1 if br[i, j, k] < level else 0) << k
-            r = i * B + j
-            rstart[r] = nr
-            if m != 255:
-                full = False
-            if m != 0:
-                empty = False
-            for t in range(nrun_t[m]):
-                rlo[nr] = runs_t[m, t, 0]
-                rhi[nr] = runs_t[m, t, 1]
-                par[nr] = nr
-                nr += 1
-    rstart[B * B] = nr
-    if empty or full:
-        fill = -1 if empty else 0
-        for i in range(B):
-            for j in range(B):
-                for k in range(B):
-                    out[i, j, k] = fill
-        if full and lsize.shape[0] > 0:
+    flat = br.reshape(B3)
+    oflat = out.reshape(B3)
+    for q in range(B3):  # compares apart from the bits: vectorised
+        inside[q] = flat[q] < level
+    n_in = 0
+    for q in range(B3):
+        n_in += inside[q]
+    if n_in == 0 or n_in == B3:
+        fill = -1 if n_in == 0 else 0
+        for q in range(B3):
+            oflat[q] = fill
+        if n_in == B3 and lsize.shape[0] > 0:
             lsize[0] = B3
-        return 0 if empty else 1
+        return 0 if n_in == 0 else 1
+    nr = 0
+    for r in range(B * B):
+        m = 0
+        for k in range(B):
+            m |= inside[r * B + k] << k
+        rstart[r] = nr
+        for t in range(nrun_t[m]):
+            rlo[nr] = runs_t[m, t, 0]
+            rhi[nr] = runs_t[m, t, 1]
+            par[nr] = nr
+            nr += 1
+    rstart[B * B] = nr
     for r in range(B * B):
         a1 = rstart[r + 1]
         if rstart[r] == a1:
@@ -131,11 +128,9 @@ def _label_brick(br, level, out, runs_t, nrun_t, rlo, rhi, par, lab, rstart, lsi
     n = 0
     for t in range(nr):
         lab[t] = -1
+    for q in range(B3):
+        oflat[q] = -1
     for r in range(B * B):
-        i = r // B
-        j = r % B
-        for k in range(B):
-            out[i, j, k] = -1
         for t in range(rstart[r], rstart[r + 1]):
             root = _find(par, t)
             if lab[root] < 0:
@@ -146,8 +141,8 @@ def _label_brick(br, level, out, runs_t, nrun_t, rlo, rhi, par, lab, rstart, lsi
             lt = lab[root]
             if lt < lsize.shape[0]:
                 lsize[lt] += rhi[t] - rlo[t] + 1
-            for k in range(rlo[t], rhi[t] + 1):
-                out[i, j, k] = lt
+            for k in range(r * B + rlo[t], r * B + rhi[t] + 1):
+                oflat[k] = lt
     return n
 
 
@@ -155,13 +150,24 @@ def _label_brick(br, level, out, runs_t, nrun_t, rlo, rhi, par, lab, rstart, lsi
 NSIZE = 4
 
 
+@nb.njit(cache=True)
+def move_labels(local, src):
+    """``local[s] = local[src[s]]`` in place, s increasing, where ``src[s] >= s`` (a compacted pool:
+    every slot read before it is written)."""
+    for s in range(src.shape[0]):
+        t = src[s]
+        if t > s:
+            local[s] = local[t]
+
+
 @nb.njit(cache=True, parallel=True)
-def local_labels(bricks, level, out, counts, src, prev_local, prev_counts, sizes, runs_t, nrun_t):
+def local_labels(bricks, level, out, counts, src, prev_local, prev_counts, sizes, runs_t, nrun_t, copy=True):
     """out[s] = local component (0..n-1) of each inside voxel of brick s, -1 outside.
 
     Where ``src[s] >= 0`` brick s holds the same values as brick ``src[s]`` of
-    an earlier labelling: its labels ``prev_local[src[s]]`` are copied.
-    Otherwise ``sizes[s, l]`` gets the voxels of component l < NSIZE.
+    an earlier labelling: its labels ``prev_local[src[s]]`` are copied (not when
+    ``copy`` is False: :func:`move_labels` put them there). Otherwise
+    ``sizes[s, l]`` gets the voxels of component l < NSIZE.
     """
     K = bricks.shape[0]
     nch = max(1, min(256, K // 64))
@@ -171,14 +177,16 @@ def local_labels(bricks, level, out, counts, src, prev_local, prev_counts, sizes
         par = np.empty(B3 // 2, dtype=np.int32)
         lab = np.empty(B3 // 2, dtype=np.int32)
         rstart = np.empty(B * B + 1, dtype=np.int32)
+        inside = np.empty(B3, dtype=np.uint8)
         for s in range(ch * K // nch, (ch + 1) * K // nch):
             t = src[s]
             if t >= 0:
-                out[s] = prev_local[t]
+                if copy:
+                    out[s] = prev_local[t]
                 counts[s] = prev_counts[t]
             else:
                 counts[s] = _label_brick(bricks[s], level, out[s], runs_t, nrun_t, rlo, rhi, par, lab, rstart,
-                                         sizes[s])
+                                         sizes[s], inside)
 
 
 @nb.njit(cache=True, inline="always")
@@ -330,25 +338,40 @@ def _brick_pairs(index, local, offset, counts, tile_node, coords, s, pairs, n, w
     return n
 
 
+#: Pairs per brick that :func:`face_pair_counts` keeps for :func:`face_pair_fill` (more: found again).
+PCAP = 8
+
+
 @nb.njit(cache=True, parallel=True)
-def face_pair_counts(index, local, offset, counts, tile_node, coords, out):
-    dummy = np.empty((0, 2), dtype=np.int64)
+def face_pair_counts(index, local, offset, counts, tile_node, coords, out, keep):
+    """out[s]: the pairs of brick s (:func:`_brick_pairs`); the first PCAP of them into ``keep[s]``."""
+    K = coords.shape[0]
+    nch = max(1, min(256, K // 64))
+    for ch in nb.prange(nch):
+        seen = np.empty((B * B, 2), dtype=np.int64)
+        buf = np.empty((6 * B * B, 2), dtype=np.int64)
+        for s in range(ch * K // nch, (ch + 1) * K // nch):
+            n = _brick_pairs(index, local, offset, counts, tile_node, coords, s, buf, 0, True, seen)
+            out[s] = n
+            for e in range(min(n, PCAP)):
+                keep[s, e, 0] = buf[e, 0]
+                keep[s, e, 1] = buf[e, 1]
+
+
+@nb.njit(cache=True, parallel=True)
+def face_pair_fill(index, local, offset, counts, tile_node, coords, starts, n_pairs, keep, pairs):
     K = coords.shape[0]
     nch = max(1, min(256, K // 64))
     for ch in nb.prange(nch):
         seen = np.empty((B * B, 2), dtype=np.int64)
         for s in range(ch * K // nch, (ch + 1) * K // nch):
-            out[s] = _brick_pairs(index, local, offset, counts, tile_node, coords, s, dummy, 0, False, seen)
-
-
-@nb.njit(cache=True, parallel=True)
-def face_pair_fill(index, local, offset, counts, tile_node, coords, starts, pairs):
-    K = coords.shape[0]
-    nch = max(1, min(256, K // 64))
-    for ch in nb.prange(nch):
-        seen = np.empty((B * B, 2), dtype=np.int64)
-        for s in range(ch * K // nch, (ch + 1) * K // nch):
-            _brick_pairs(index, local, offset, counts, tile_node, coords, s, pairs[starts[s]:], 0, True, seen)
+            w = starts[s]
+            if n_pairs[s] <= PCAP:
+                for e in range(n_pairs[s]):
+                    pairs[w + e, 0] = keep[s, e, 0]
+                    pairs[w + e, 1] = keep[s, e, 1]
+            else:
+                _brick_pairs(index, local, offset, counts, tile_node, coords, s, pairs[w:], 0, True, seen)
 
 
 @nb.njit(cache=True)
@@ -377,13 +400,15 @@ def global_union_parallel(index, local, offset, counts, tile_node, coords, paren
     tiles; only the unions themselves are serial."""
     K = len(coords)
     n_pairs = np.zeros(K, dtype=np.int64)
+    keep = np.empty((K, PCAP, 2), dtype=np.int64)
     if K:
-        face_pair_counts(index, local, offset, counts, tile_node, coords, n_pairs)
+        face_pair_counts(index, local, offset, counts, tile_node, coords, n_pairs, keep)
     starts = np.zeros(K + 1, dtype=np.int64)
     np.cumsum(n_pairs, out=starts[1:])
     pairs = np.empty((int(starts[-1]), 2), dtype=np.int64)
     if K:
-        face_pair_fill(index, local, offset, counts, tile_node, coords, starts[:-1], pairs)
+        face_pair_fill(index, local, offset, counts, tile_node, coords, starts[:-1], n_pairs, keep, pairs)
+    del keep
     union_pairs_and_tiles(pairs, tile_node, parent)
 
 
@@ -451,8 +476,21 @@ def surface_voxel_fill(bricks, local, near, start, lo_world, voxel, offset, node
 
 @nb.njit(cache=True, parallel=True)
 def drop_voxels(bricks, local, offset, node_body, dropped):
-    """Inside voxels of the bodies flagged in ``dropped`` become outside (|value|)."""
-    for s in nb.prange(bricks.shape[0]):
+    """Inside voxels of the bodies flagged in ``dropped`` become outside (|value|).
+
+    A brick none of whose nodes is dropped (its nodes: ``offset[s]`` up to the
+    next brick's) is not read.
+    """
+    K = bricks.shape[0]
+    for s in nb.prange(K):
+        if s + 1 < K:
+            hit = False
+            for q in range(offset[s], offset[s + 1]):
+                if dropped[node_body[q]]:
+                    hit = True
+                    break
+            if not hit:
+                continue
         for i in range(B):
             for j in range(B):
                 for k in range(B):

@@ -93,21 +93,25 @@ class Components:
 
 
 def components(grid: SparseGrid, *, level: float = 0.0,
-               reuse: "tuple[Components, np.ndarray] | None" = None) -> Components:
+               reuse: "tuple[Components, np.ndarray] | None" = None, in_place: bool = False) -> Components:
     """Label the connected bodies of ``grid``'s solid {value < level}.
 
     ``reuse=(earlier, changed)``: ``earlier`` labels (same level) of a grid whose
     bricks hold the same values as ``grid``'s except where the brick-lattice
     mask ``changed`` is set (a carve's touched bricks): the other bricks' local
-    labels are copied instead of recomputed.
+    labels are copied instead of recomputed. ``in_place``: the new labels are
+    written over ``earlier``'s (no second label array; ``earlier`` is spent),
+    which works when ``grid``'s pool is ``earlier``'s compacted (every kept
+    brick at or before its earlier slot, :meth:`SparseGrid.compact`);
+    otherwise they are copied.
     """
     K = grid.n_bricks
-    local = np.empty((K,) + (grid.bricks.shape[1:]), dtype=np.int16)
     counts = np.zeros(K, dtype=np.int64)
     sizes = np.empty((K, _k.NSIZE), dtype=np.int32)
     src = np.full(K, -1, dtype=np.int64)
-    prev_local, prev_counts = local[:0], counts[:0]
+    prev_local, prev_counts = np.empty((0,) + grid.bricks.shape[1:], dtype=np.int16), counts[:0]
     prev_size, prev_offset = counts[:0], counts[:0]
+    local = None
     if reuse is not None and K and reuse[0].local_size is not None:
         prev, changed = reuse
         c = grid.coords
@@ -115,9 +119,16 @@ def components(grid: SparseGrid, *, level: float = 0.0,
         src = np.where(changed[c[:, 0], c[:, 1], c[:, 2]], -1, pi)
         prev_local, prev_size, prev_offset = prev.local, prev.local_size, prev.offset
         prev_counts = np.diff(np.append(prev.offset, len(prev.local_size)))
+        kept = np.flatnonzero(src >= 0)
+        if in_place and K <= len(prev.local) and bool((src[kept] >= kept).all()):
+            local = prev.local[:K]
+            _k.move_labels(local, src)
+    copy = local is None
+    if copy:
+        local = np.empty((K,) + (grid.bricks.shape[1:]), dtype=np.int16)
     if K:
         _k.local_labels(grid.bricks, np.float32(level), local, counts, src, prev_local, prev_counts, sizes,
-                        _k.RUNS, _k.NRUN)
+                        _k.RUNS, _k.NRUN, copy)
     offset = np.zeros(K, dtype=np.int64)
     if K:
         offset[1:] = np.cumsum(counts)[:-1]
@@ -142,3 +153,32 @@ def components(grid: SparseGrid, *, level: float = 0.0,
     node_body = rank[inv]
     return Components(grid, local, offset, tile_node, node_body, int(len(uniq)), body_size[order],
                       size[:n_local].copy())
+
+
+def drop_bodies(grid: SparseGrid, comps: Components, drop: np.ndarray) -> Components:
+    """Set bodies ``drop`` of ``comps`` (the labels of ``grid``) outside, in place, and label again.
+
+    Only the bricks that held a dropped body are labelled from their values;
+    the others keep their labels, moved in place as the grid's pool is
+    compacted (``comps`` is spent). The same result as :func:`components` of
+    the changed grid: removing whole bodies neither joins nor splits the rest.
+    """
+    from .floating import _drop_bodies
+
+    drop = np.asarray(drop, dtype=np.int64)
+    if len(drop) == 0:
+        return comps
+    if comps.local_size is None or comps.grid is not grid:
+        _drop_bodies(grid, comps, drop)
+        return components(grid)
+    dropped = np.zeros(comps.count, dtype=np.bool_)
+    dropped[drop] = True
+    n_local = len(comps.local_size)
+    per_brick = np.diff(np.append(comps.offset, n_local))
+    slots = np.repeat(np.arange(len(per_brick)), per_brick)[dropped[comps.node_body[:n_local]]]
+    changed = np.zeros(grid.index.shape, dtype=np.bool_)
+    c = grid.coords[slots]
+    changed[c[:, 0], c[:, 1], c[:, 2]] = True
+    earlier = comps.detached()  # the layout before compacting
+    _drop_bodies(grid, comps, drop)
+    return components(grid, reuse=(earlier, changed), in_place=True)
