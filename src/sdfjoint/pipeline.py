@@ -274,11 +274,10 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     with timer.stage("carve"):
         crumbs = _find_crumbs(carved_parts, accepted, settings.voxel)
         if len(crumbs):
-            from .floating import _drop_bodies
+            from .topology import drop_bodies
 
-            _drop_bodies(carved, carved_parts, crumbs)
-            del carved_parts  # its labels go before the new ones are made: no third label array
-            carved_parts = components(carved)
+            # relabelled over the carved labels (no third label array), only the bricks that held a crumb
+            carved_parts = drop_bodies(carved, carved_parts, crumbs)
     # which fabrication body each carved body came from; then drop the labels
     fab_of_body = fab_comp.body_of_points(carved_parts.representative_points())
     del fab_comp
