@@ -120,3 +120,24 @@ def test_per_part_counts_and_samples_match_numpy():
         faces = order[bounds[k]:bounds[k + 1]]
         ref = faces[ranks[k]] if len(faces) else faces
         assert np.array_equal(got[off[k]:off[k + 1]], ref), k
+
+
+@pytest.mark.parametrize("nch", [1, 2, 3, 5])
+def test_shells_over_face_ranges_equal_the_serial_count(nch):
+    """vertex_shells: components of every face range joined at shared vertices = one union-find."""
+    rng = np.random.default_rng(nch)
+    v, f = ball()
+    # balls shuffled into one mesh (faces interleaved so that every range holds pieces of each),
+    # plus random triangles over a small vertex set (many shells, shared vertices, unused ones)
+    parts, off = [], 0
+    for _ in range(4):
+        parts.append(f + off)
+        off += len(v)
+    faces = np.concatenate(parts)[rng.permutation(4 * len(f))].astype(np.int32)
+    assert _ak.vertex_shells(faces, off, nch) == _fk.vertex_connected_shells(faces, off) == 4
+    assert _ak.vertex_shells(faces, off + 10, nch) == 4  # unused vertices are no shell
+    for _ in range(50):
+        n = int(rng.integers(1, 80))
+        tri = rng.integers(0, n, size=(int(rng.integers(0, 60)), 3)).astype(np.int32)
+        assert _ak.vertex_shells(tri, n, nch) == _fk.vertex_connected_shells(tri, n)
+    assert _ak.shells(faces, off) == 4

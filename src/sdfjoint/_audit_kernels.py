@@ -85,20 +85,22 @@ def nonmanifold_vertices(faces, off, vf, bad):
 # --------------------------------------------------------------------------- #
 @nb.njit(cache=True, parallel=True)
 def _chunk_counts(faces, nv, nch):
-    """cnt[v, ch]: corners at vertex v among the faces of chunk ch (contiguous face ranges)."""
+    """cnt[ch, v]: corners at vertex v among the faces of chunk ch (contiguous face ranges; a row per
+    chunk, so that the chunks' counters share no cache line)."""
     n = faces.shape[0]
-    cnt = np.zeros((nv, nch), dtype=np.int32)
+    cnt = np.zeros((nch, nv), dtype=np.int32)
     for ch in nb.prange(nch):
+        c_ = cnt[ch]
         for q in range(ch * n // nch, (ch + 1) * n // nch):
             for c in range(3):
-                cnt[faces[q, c], ch] += 1
+                c_[faces[q, c]] += 1
     return cnt
 
 
 @nb.njit(cache=True, parallel=True)
 def _chunk_offsets(cnt, off):
-    """off: CSR offsets of the vertex degrees; cnt[v, ch] becomes the exclusive prefix over chunks."""
-    nv, nch = cnt.shape
+    """off: CSR offsets of the vertex degrees; cnt[ch, v] becomes the exclusive prefix over chunks."""
+    nch, nv = cnt.shape
     nb_ = max(1, min(256, nv // 16384))
     tot = np.zeros(nb_ + 1, dtype=np.int64)
     for b in nb.prange(nb_):
@@ -106,8 +108,8 @@ def _chunk_offsets(cnt, off):
         for v in range(b * nv // nb_, (b + 1) * nv // nb_):
             acc = 0
             for ch in range(nch):
-                c = cnt[v, ch]
-                cnt[v, ch] = acc
+                c = cnt[ch, v]
+                cnt[ch, v] = acc
                 acc += c
             off[v + 1] = acc
             s += acc
@@ -125,13 +127,14 @@ def _chunk_offsets(cnt, off):
 @nb.njit(cache=True, parallel=True)
 def _chunk_fill(faces, off, cnt, vf):
     n = faces.shape[0]
-    nch = cnt.shape[1]
+    nch = cnt.shape[0]
     for ch in nb.prange(nch):
+        c_ = cnt[ch]
         for q in range(ch * n // nch, (ch + 1) * n // nch):
             for c in range(3):
                 v = faces[q, c]
-                vf[off[v] + cnt[v, ch]] = q
-                cnt[v, ch] += 1
+                vf[off[v] + c_[v]] = q
+                c_[v] += 1
 
 
 def vertex_faces_csr(faces, nv):
@@ -378,3 +381,96 @@ def part_face_counts_chunked(face_part, n_parts, nch):
             if p >= 0 and p < n_parts:
                 out[ch, p] += 1
     return out
+
+
+# --------------------------------------------------------------------------- #
+# connected surfaces of the print mesh, in parallel over contiguous face ranges
+# --------------------------------------------------------------------------- #
+@nb.njit(cache=True, inline="always")
+def _find_c(parent, x):
+    root = x
+    while parent[root] != root:
+        root = parent[root]
+    while parent[x] != root:
+        nxt = parent[x]
+        parent[x] = root
+        x = nxt
+    return root
+
+
+@nb.njit(cache=True, parallel=True)
+def vertex_shells(faces, nv, nch):
+    """Number of connected surfaces (faces joined through shared vertices), as
+    :func:`sdfjoint._fab_kernels.vertex_connected_shells` counts them.
+
+    Each of ``nch`` contiguous face ranges joins its vertices in a union-find
+    of its own (vertex v of range ch is node ``ch * nv + v`` of one forest);
+    the surfaces are the ranges' components, less one for every join of two
+    of them at a vertex that both ranges use. ``nch * nv`` must fit int32.
+    """
+    m = faces.shape[0]
+    par = np.empty(nch * nv, dtype=np.int32)
+    used = np.zeros((nch, nv), dtype=np.bool_)
+    for ch in nb.prange(nch):
+        o = ch * nv
+        u = used[ch]
+        for v in range(nv):
+            par[o + v] = o + v
+        for q in range(ch * m // nch, (ch + 1) * m // nch):
+            a = faces[q, 0]
+            u[a] = True
+            ra = _find_c(par, o + a)
+            for c in range(1, 3):
+                b = faces[q, c]
+                u[b] = True
+                rb = _find_c(par, o + b)
+                if ra != rb:
+                    if ra < rb:
+                        par[rb] = ra
+                    else:
+                        par[ra] = rb
+                        ra = rb
+    nbk = max(1, min(256, nv // 8192))
+    part = np.zeros(nbk, dtype=np.int64)
+    shared = np.zeros(nbk, dtype=np.int64)
+    for bk in nb.prange(nbk):
+        n = 0
+        sh = 0
+        for v in range(bk * nv // nbk, (bk + 1) * nv // nbk):
+            k = 0
+            for ch in range(nch):
+                if used[ch, v]:
+                    k += 1
+                    if par[ch * nv + v] == ch * nv + v:
+                        n += 1
+            sh += k > 1
+        part[bk] = n
+        shared[bk] = sh
+    n = part.sum()
+    if shared.sum() == 0:
+        return n
+    for v in range(nv):  # join the ranges' components at the vertices they share
+        first = -1
+        for ch in range(nch):
+            if not used[ch, v]:
+                continue
+            if first < 0:
+                first = ch * nv + v
+                continue
+            ra = _find_c(par, first)
+            rb = _find_c(par, ch * nv + v)
+            if ra != rb:
+                if ra < rb:
+                    par[rb] = ra
+                else:
+                    par[ra] = rb
+                n -= 1
+    return n
+
+
+def shells(faces, nv):
+    """:func:`vertex_shells` over as many face ranges as threads (at most 4)."""
+    nch = int(max(1, min(nb.get_num_threads(), 4, len(faces) // 65536)))
+    while nch > 1 and nch * nv >= 2**31 - 1:
+        nch -= 1
+    return int(vertex_shells(faces, nv, nch))

@@ -243,7 +243,6 @@ def split_parts(mesh, carved_components, fab_of_body: np.ndarray):
     from, and the number of connected surfaces of the mesh.
     """
     from . import _audit_kernels as _ak
-    from . import _fab_kernels as _fk
     from . import _label_kernels as _lk
 
     if not len(mesh.faces):
@@ -259,7 +258,7 @@ def split_parts(mesh, carved_components, fab_of_body: np.ndarray):
     body = np.empty(len(mesh.faces), dtype=np.int64)
     counts = _ak.face_bodies(mesh.faces, vbody, body, c.count + 1)
     del vbody
-    n_shells = int(_fk.vertex_connected_shells(mesh.faces, nv))
+    n_shells = _ak.shells(mesh.faces, nv)  # in parallel over face ranges
     present = np.flatnonzero(counts)  # body + 1 (-1: no inside sample), ascending
     remap = np.full(c.count + 1, -1, dtype=np.int64)
     remap[present] = np.arange(len(present))
