@@ -222,6 +222,41 @@ def test_dilate_in_plane_is_two_cross_dilations():
     assert np.array_equal(zk.dilate_in_plane(mask), ndimage.binary_dilation(mask, cross, iterations=2))
 
 
+@pytest.mark.parametrize("case", ["straight", "elbow", "grows", "too wide"])
+def test_zone_piece_is_the_labelled_component_on_any_number_of_threads(bodies, case, monkeypatch):
+    """The fill's piece, status and rho_max do not depend on how many threads share it (the
+    stacks split and rebalance; a point reached by two threads at once is sampled twice):
+    with 1 to 4 threads it is the 6-connected component of {F < 0, rho <= reach} that
+    ``ndimage.label`` finds, and its largest rho."""
+    body, c, n, r_max, section, loop, kind = CASES[case]
+    grid = bodies[body]
+    j = design_joint(JointSpec(type=kind), r_max, D, a_min=0.0)
+    calls = []
+    piece = zk.zone_piece
+    monkeypatch.setattr(zk, "zone_piece", lambda *a: calls.append(a) or piece(*a))
+    outcome(build_zone, grid, _loc(c, n, r_max, section, loop), j)
+    assert calls
+    for a in calls:
+        index, tile, bricks, band, origin, voxel, c0, nn, u, v, zs, ax, rho, reach, far, k0, m = a
+        pts = (c0 + zs[:, None, None, None] * nn + ax[None, :, None, None] * u
+               + ax[None, None, :, None] * v).reshape(-1, 3)
+        inside = (grid.sample(pts) < 0).reshape(len(zs), len(ax), len(ax)) & (rho <= reach)
+        lab, _ = ndimage.label(inside)
+        ref = lab == lab[k0, m, m]
+        wide = bool((ref & (rho > far)).any())
+        for threads in (1, 2, 3, 4):
+            got, status, rho_max = zk._zone_piece(*a, threads)
+            if wide:
+                assert status == zk.PIECE_TOO_WIDE
+                assert not (got & ~ref).any()  # the part found before the stop
+            else:
+                assert status == zk.PIECE_OK
+                assert np.array_equal(got, ref)
+                assert rho_max == rho[np.nonzero(ref)[1:]].max()
+    if case == "too wide":
+        assert wide
+
+
 def test_inside_test_is_the_sign_of_the_trilinear_sample(bodies):
     """zone_piece's sampling: exactly grid.sample(p) < 0, near bricks, in tiles and off the grid."""
     grid = bodies["elbow"]

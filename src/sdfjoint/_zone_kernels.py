@@ -41,7 +41,9 @@ def _inside(index, tile, bricks, band, origin, voxel, x, y, z):
     """F(x, y, z) < 0 with F trilinear in the voxel centres (``sample_trilinear``'s arithmetic).
 
     When the 2×2×2 stencil lies in one tile, F there is ``tile · band`` times
-    weights summing to one, so its sign is the tile's and the lookups are skipped.
+    weights summing to one, so its sign is the tile's and the lookups are
+    skipped; when it lies in one brick, its eight values are read from that
+    brick directly (the sum of ``trilinear_vox``, term by term in its order).
     """
     fx = (x - origin[0]) / voxel
     fy = (y - origin[1]) / voxel
@@ -53,54 +55,69 @@ def _inside(index, tile, bricks, band, origin, voxel, x, y, z):
         a = i0 // B
         b = j0 // B
         c = k0 // B
+        li = i0 - a * B
+        lj = j0 - b * B
+        lk = k0 - c * B
         if (a < index.shape[0] and b < index.shape[1] and c < index.shape[2]
-                and i0 - a * B < B - 1 and j0 - b * B < B - 1 and k0 - c * B < B - 1
-                and index[a, b, c] < 0):
-            return tile[a, b, c] < 0
+                and li < B - 1 and lj < B - 1 and lk < B - 1):
+            s = index[a, b, c]
+            if s < 0:
+                return tile[a, b, c] < 0
+            tx = fx - i0
+            ty = fy - j0
+            tz = fz - k0
+            acc = 0.0
+            for di in range(2):
+                wx = tx if di == 1 else 1.0 - tx
+                for dj in range(2):
+                    wy = ty if dj == 1 else 1.0 - ty
+                    for dk in range(2):
+                        wz = tz if dk == 1 else 1.0 - tz
+                        acc += wx * wy * wz * bricks[s, li + di, lj + dj, lk + dk]
+            return acc < 0
     return trilinear_vox(index, tile, bricks, band, fx, fy, fz) < 0
 
 
+#: pops the fill makes on one thread before it splits its stack between the threads
+_SERIAL_POPS = 2048
+#: a thread runs at least this many pops before it stops for a thread that ran dry
+_MIN_POPS = 512
+
+
 @nb.njit(cache=True)
-def zone_piece(index, tile, bricks, band, origin, voxel, c, n, u, v, zs, ax, rho, reach, far, k0, m):
-    """The piece of the body around the joint on the zone lattice (module docstring).
+def _fill(index, tile, bricks, band, origin, voxel, base, vx, rho, reach, far, m, state, stack, tail,
+          budget, idle, wide, rmax, t, bits):
+    """Depth-first fill from ``stack[:tail]`` (one thread's part of :func:`zone_piece`).
 
-    Lattice point (k, i, j) is ``c + zs[k] n + ax[i] u + ax[j] v`` (world mm);
-    ``rho[i, j]`` its distance from the axis. A point belongs to the piece when
-    F < 0 there, ``rho <= reach`` and it is 6-connected to (k0, m, m) through
-    such points. The fill stops as soon as a point of the piece has
-    ``rho > far``.
+    A lattice point joins the piece (``state`` 2, pushed) when ``rho <= reach``
+    and F < 0 there, else it is marked 1. Stops when the stack is empty (then
+    sets ``idle``), after ``budget`` pops, after ``_MIN_POPS`` pops once another
+    thread is idle, or when ``wide`` is set; a point with ``rho > far`` sets it.
+    ``rmax[t]`` keeps the largest ``rho`` this thread added. Stack entries are
+    ``(k << 2 bits) | (i << bits) | j`` (shifts, not divisions). Returns the tail.
 
-    Returns
-    -------
-    piece : (K, M, M) bool ndarray
-    status : int
-        PIECE_OK, PIECE_CENTRE_OUTSIDE or PIECE_TOO_WIDE.
-    rho_max : float
-        Largest ``rho`` over the piece (mm).
+    Several threads may run this on one ``state`` at once: a point that two of
+    them reach together is sampled by both, with the same outcome, so the
+    marks do not depend on the interleaving.
     """
-    K = zs.shape[0]
-    M = ax.shape[0]
-    # 0 not yet looked at, 1 not in the piece, 2 in the piece
-    state = np.zeros((K, M, M), dtype=np.uint8)
-    queue = np.empty(K * M * M, dtype=np.int32)
-    rho_max = 0.0
-    x = c[0] + zs[k0] * n[0] + ax[m] * u[0] + ax[m] * v[0]
-    y = c[1] + zs[k0] * n[1] + ax[m] * u[1] + ax[m] * v[1]
-    z = c[2] + zs[k0] * n[2] + ax[m] * u[2] + ax[m] * v[2]
-    if not (rho[m, m] <= reach and _inside(index, tile, bricks, band, origin, voxel, x, y, z)):
-        return state == 2, PIECE_CENTRE_OUTSIDE, rho_max
-    state[k0, m, m] = 2
-    if rho[m, m] > far:
-        return state == 2, PIECE_TOO_WIDE, rho[m, m]
-    rho_max = rho[m, m]
-    queue[0] = (k0 * M + m) * M + m
-    tail = 1
-    while tail > 0:  # depth first: a piece that is too wide is found sooner
+    K = state.shape[0]
+    M = state.shape[1]
+    pops = 0
+    rm = rmax[t]
+    mask = (1 << bits) - 1
+    while tail > 0 and pops < budget and wide[0] == 0:
+        if pops >= _MIN_POPS and idle[0] != 0:
+            break
         tail -= 1
-        q = queue[tail]
-        k = q // (M * M)
-        i = (q // M) % M
-        j = q % M
+        pops += 1
+        q = stack[tail]
+        k = q >> (2 * bits)
+        i = (q >> bits) & mask
+        j = q & mask
+        # in-plane moves away from the axis go last, so they are popped first: a
+        # piece that is too wide is found sooner
+        si = 1 if i >= m else -1
+        sj = 1 if j >= m else -1
         for e in range(6):
             kk = k
             ii = i
@@ -110,13 +127,13 @@ def zone_piece(index, tile, bricks, band, origin, voxel, c, n, u, v, zs, ax, rho
             elif e == 1:
                 kk += 1
             elif e == 2:
-                ii -= 1
+                ii -= si
             elif e == 3:
-                ii += 1
+                jj -= sj
             elif e == 4:
-                jj -= 1
+                ii += si
             else:
-                jj += 1
+                jj += sj
             if kk < 0 or kk >= K or ii < 0 or ii >= M or jj < 0 or jj >= M:
                 continue
             if state[kk, ii, jj] != 0:
@@ -124,20 +141,119 @@ def zone_piece(index, tile, bricks, band, origin, voxel, c, n, u, v, zs, ax, rho
             r = rho[ii, jj]
             ok = r <= reach
             if ok:
-                x = c[0] + zs[kk] * n[0] + ax[ii] * u[0] + ax[jj] * v[0]
-                y = c[1] + zs[kk] * n[1] + ax[ii] * u[1] + ax[jj] * v[1]
-                z = c[2] + zs[kk] * n[2] + ax[ii] * u[2] + ax[jj] * v[2]
+                x = base[kk, ii, 0] + vx[jj, 0]
+                y = base[kk, ii, 1] + vx[jj, 1]
+                z = base[kk, ii, 2] + vx[jj, 2]
                 ok = _inside(index, tile, bricks, band, origin, voxel, x, y, z)
             if not ok:
                 state[kk, ii, jj] = 1
                 continue
             state[kk, ii, jj] = 2
+            rm = max(rm, r)
             if r > far:
-                return state == 2, PIECE_TOO_WIDE, max(rho_max, r)
-            rho_max = max(rho_max, r)
-            queue[tail] = (kk * M + ii) * M + jj
+                wide[0] = 1
+                break
+            stack[tail] = (kk << (2 * bits)) | (ii << bits) | jj
             tail += 1
-    return state == 2, PIECE_OK, rho_max
+    if tail == 0:
+        idle[0] = 1
+    rmax[t] = rm
+    return tail
+
+
+def zone_piece(index, tile, bricks, band, origin, voxel, c, n, u, v, zs, ax, rho, reach, far, k0, m):
+    """The piece of the body around the joint on the zone lattice (module docstring).
+
+    Lattice point (k, i, j) is ``c + zs[k] n + ax[i] u + ax[j] v`` (world mm);
+    ``rho[i, j]`` its distance from the axis. A point belongs to the piece when
+    F < 0 there, ``rho <= reach`` and it is 6-connected to (k0, m, m) through
+    such points. The fill stops as soon as a point of the piece has
+    ``rho > far``.
+
+    The fill is depth first: on one thread for its first ``_SERIAL_POPS``
+    points, then on all, each thread on its own stack over the shared marks,
+    the stacks rebalanced whenever one runs dry. The piece, the status and, for
+    PIECE_OK, ``rho_max`` do not depend on the order in which points are
+    visited (the piece is the connected component; with PIECE_TOO_WIDE the
+    piece returned is the part found before the stop).
+
+    Returns
+    -------
+    piece : (K, M, M) bool ndarray
+    status : int
+        PIECE_OK, PIECE_CENTRE_OUTSIDE or PIECE_TOO_WIDE.
+    rho_max : float
+        Largest ``rho`` over the piece (mm).
+    """
+    return _zone_piece(index, tile, bricks, band, origin, voxel, c, n, u, v, zs, ax, rho, reach, far, k0, m,
+                       nb.get_num_threads())
+
+
+@nb.njit(cache=True, parallel=True)
+def _zone_piece(index, tile, bricks, band, origin, voxel, c, n, u, v, zs, ax, rho, reach, far, k0, m, T):
+    """:func:`zone_piece` on ``T`` threads."""
+    K = zs.shape[0]
+    M = ax.shape[0]
+    # 0 not yet looked at, 1 not in the piece, 2 in the piece
+    state = np.zeros((K, M, M), dtype=np.uint8)
+    # world coordinates as c + zs[k] n + ax[i] u + ax[j] v, summed in that order
+    base = np.empty((K, M, 3))
+    vx = np.empty((M, 3))
+    for j in range(M):
+        for d in range(3):
+            vx[j, d] = ax[j] * v[d]
+    for k in range(K):
+        for i in range(M):
+            for d in range(3):
+                base[k, i, d] = c[d] + zs[k] * n[d] + ax[i] * u[d]
+    x = base[k0, m, 0] + vx[m, 0]
+    y = base[k0, m, 1] + vx[m, 1]
+    z = base[k0, m, 2] + vx[m, 2]
+    if not (rho[m, m] <= reach and _inside(index, tile, bricks, band, origin, voxel, x, y, z)):
+        return state == 2, PIECE_CENTRE_OUTSIDE, 0.0
+    state[k0, m, m] = 2
+    if rho[m, m] > far:
+        return state == 2, PIECE_TOO_WIDE, rho[m, m]
+    stacks = np.empty((T, K * M * M), dtype=np.int64)  # a thread pushes a point at most once
+    bits = 1
+    while (1 << bits) < M:
+        bits += 1
+    tails = np.zeros(T, dtype=np.int64)
+    rmax = np.full(T, rho[m, m])
+    idle = np.zeros(1, dtype=np.int64)
+    wide = np.zeros(1, dtype=np.int64)
+    stacks[0, 0] = (k0 << (2 * bits)) | (m << bits) | m
+    tails[0] = _fill(index, tile, bricks, band, origin, voxel, base, vx, rho, reach, far, m, state,
+                     stacks[0], 1, _SERIAL_POPS, idle, wide, rmax, 0, bits)
+    while wide[0] == 0:
+        total = 0
+        for t in range(T):
+            total += tails[t]
+        if total == 0:
+            break
+        # hand the top half of the longest stack to each thread that ran dry
+        for t in range(T):
+            if tails[t] == 0:
+                s = 0
+                for w in range(T):
+                    if tails[w] > tails[s]:
+                        s = w
+                h = tails[s] // 2
+                if h > 0:
+                    stacks[t, :h] = stacks[s, tails[s] - h:tails[s]]
+                    tails[s] -= h
+                    tails[t] = h
+        # a thread left without points counts as dry: the others stop soon to share theirs
+        idle[0] = 0
+        for t in range(T):
+            if tails[t] == 0:
+                idle[0] = 1
+        for t in nb.prange(T):
+            if tails[t] > 0:
+                tails[t] = _fill(index, tile, bricks, band, origin, voxel, base, vx, rho, reach, far, m,
+                                 state, stacks[t], tails[t], K * M * M, idle, wide, rmax, t, bits)
+    rho_max = rmax.max()
+    return state == 2, PIECE_TOO_WIDE if wide[0] != 0 else PIECE_OK, rho_max
 
 
 @nb.njit(cache=True, parallel=True)
@@ -185,13 +301,19 @@ def dilate_in_plane(piece):
 
 
 @nb.njit(cache=True, inline="always")
-def _envelope(f, n, w2, v, zb, out):
-    """out[q] = min_p f[p] + w2 (q − p)² (Felzenszwalb–Huttenlocher); f ≥ _INF means no feature."""
+def _envelope(f, n, w2, v, zb, out, hq):
+    """out[q] = min_p f[p] + w2 (q − p)² (Felzenszwalb–Huttenlocher); f ≥ _INF means no feature.
+
+    ``hq[q]`` holds f[q] + w2 q², computed once per feature (the same sum each
+    intersection used to recompute).
+    """
     k = -1
     for q in range(n):
         fq = f[q]
         if fq >= _INF:
             continue
+        h = fq + w2 * q * q
+        hq[q] = h
         if k < 0:
             k = 0
             v[0] = q
@@ -200,7 +322,7 @@ def _envelope(f, n, w2, v, zb, out):
             continue
         while True:
             p = v[k]
-            s = ((fq + w2 * q * q) - (f[p] + w2 * p * p)) / (2.0 * w2 * (q - p))
+            s = (h - hq[p]) / (2.0 * w2 * (q - p))
             if s <= zb[k]:
                 k -= 1
             else:
@@ -229,7 +351,8 @@ def _sq_edt(feature, want, s0, s1, s2, root):
 
     Axis 0 by two sweeps (rows of planes, in parallel over i), then axes 2 and 1
     by lower envelopes within each plane k (in parallel over k), so that every
-    pass reads memory that is contiguous or within one plane.
+    pass reads memory that is contiguous or within one plane; the square root
+    over each plane once its envelopes are done (one contiguous loop).
     """
     K, M0, M1 = feature.shape
     g = np.empty((K, M0, M1))
@@ -255,24 +378,24 @@ def _sq_edt(feature, want, s0, s1, s2, root):
     for k in nb.prange(K):
         f = np.empty(L)
         o = np.empty(L)
+        hq = np.empty(L)
         vv = np.empty(L, dtype=np.int64)
         zb = np.empty(L + 1)
         for i in range(M0):
-            for j in range(M1):
-                f[j] = g[k, i, j]
-            _envelope(f, M1, w2, vv, zb, o)
+            _envelope(g[k, i], M1, w2, vv, zb, o, hq)
             for j in range(M1):
                 g[k, i, j] = o[j]
         for j in range(M1):
             for i in range(M0):
                 f[i] = g[k, i, j]
-            _envelope(f, M0, w1, vv, zb, o)
-            if root:
-                for i in range(M0):
-                    g[k, i, j] = math.sqrt(o[i])
-            else:
-                for i in range(M0):
-                    g[k, i, j] = o[i]
+            _envelope(f, M0, w1, vv, zb, o, hq)
+            for i in range(M0):
+                g[k, i, j] = o[i]
+        if root:
+            gk = g[k]
+            for i in range(M0):
+                for j in range(M1):
+                    gk[i, j] = math.sqrt(gk[i, j])
     return g
 
 

@@ -462,6 +462,8 @@ def grid_resolver(grid, specs: Sequence, *, d: float, a_min: float,
     cannot be cut (:class:`~sdfjoint.carve.ZoneError`) counts as infeasible.
     Collisions are :func:`hulls_collide` (the criterion of
     :func:`~sdfjoint.carve.joints_collide`, coarse to fine) with inflation d/2.
+    A hull's inflated bounding box and parameter row are computed once and
+    kept for every test it takes part in (a hull does not change once built).
     Returns a dict of keyword arguments (``make`` needs ``hulls`` bound: pass
     it as ``make=kw["make_for"](hulls)``).
     """
@@ -469,6 +471,16 @@ def grid_resolver(grid, specs: Sequence, *, d: float, a_min: float,
 
     from .carve import JointHull, ZoneError
     from .joints import design_joint
+
+    # id(hull) -> (hull, its box inflated by d/2, its parameter row); the hull is
+    # kept in the entry so that its id is not reused while the entry lives
+    memo: dict[int, tuple] = {}
+
+    def of(h):
+        e = memo.get(id(h))
+        if e is None or e[0] is not h:
+            e = memo[id(h)] = (h, h.aabb(margin=d / 2), h.params())
+        return e
 
     def make_for(hulls):
         def make(i: int, r_max: float):
@@ -483,11 +495,14 @@ def grid_resolver(grid, specs: Sequence, *, d: float, a_min: float,
         return make
 
     def bound(h):
-        lo, hi = h.aabb(margin=d / 2)
+        lo, hi = of(h)[1]
         return (lo + hi) / 2, float(np.linalg.norm(hi - lo) / 2)
 
-    return {"make_for": make_for, "bound": bound,
-            "collide": lambda a, b: hulls_collide(grid, a, b, inflate=d / 2),
+    def collide(a, b):
+        ea, eb = of(a), of(b)
+        return hulls_collide(grid, a, b, inflate=d / 2, boxes=(ea[1], eb[1]), params=(ea[2], eb[2]))
+
+    return {"make_for": make_for, "bound": bound, "collide": collide,
             "strength": lambda h: h.joint.min_area, "radius": lambda h: h.location.r_max}
 
 
@@ -520,7 +535,22 @@ def naive_on_grid(grid, hulls: Sequence, specs: Sequence, *, d: float) -> list[i
 _LIPSCHITZ = 1.5
 
 
-def hulls_collide(grid, a, b, *, inflate: float) -> bool:
+def _box_overlap(box_a, box_b) -> tuple[np.ndarray, np.ndarray] | None:
+    """:func:`sdfjoint.carve.overlap_box` on boxes already inflated: their intersection,
+    or None when the boxes or their bounding spheres keep them apart."""
+    (lo_a, hi_a), (lo_b, hi_b) = box_a, box_b
+    lo = np.maximum(lo_a, lo_b)
+    hi = np.minimum(hi_a, hi_b)
+    if (lo > hi).any():
+        return None
+    ra = np.linalg.norm(hi_a - lo_a) / 2
+    rb = np.linalg.norm(hi_b - lo_b) / 2
+    if np.linalg.norm((lo_a + hi_a) / 2 - (lo_b + hi_b) / 2) > ra + rb:
+        return None
+    return lo, hi
+
+
+def hulls_collide(grid, a, b, *, inflate: float, boxes=None, params=None) -> bool:
     """True when two joint volumes (hull ∪ S(c, r_max)), inflated, overlap inside the body (§5.4).
 
     The criterion is that of :func:`sdfjoint.carve.joints_collide`: on a lattice
@@ -534,10 +564,13 @@ def hulls_collide(grid, a, b, *, inflate: float) -> bool:
     the coarsest ones) and the walk stops at the first hit, so the cost grows with
     the volume near both hulls' surfaces instead of the boxes', and an overlap is
     found without refining all of it.
+
+    ``boxes`` (the two hulls' ``aabb(margin=inflate)``) and ``params`` (their
+    ``params()``), when given, save recomputing them.
     """
     from .carve import overlap_box
 
-    box = overlap_box(a, b, inflate)
+    box = overlap_box(a, b, inflate) if boxes is None else _box_overlap(*boxes)
     if box is None:
         return False
     lo, hi = box
@@ -562,9 +595,10 @@ def hulls_collide(grid, a, b, *, inflate: float) -> bool:
         thr_l[lv], ftol_l[lv] = thr + rho, tol + rho + 2 * hv
         size /= 2
         off_l[lv] = 0.5 * size
+    pa, pb = (a.params(), b.params()) if params is None else params
     return bool(_collide_walk(grid.index, grid.tile, grid.bricks, np.float32(grid.band), grid.origin,
                               grid.voxel, roots, level, thr_l, ftol_l, off_l, lo - 1e-9, hi + 1e-9,
-                              a.params(), a.zone.sdf, b.params(), b.zone.sdf))
+                              pa, a.zone.sdf, pb, b.zone.sdf))
 
 
 import numba as _nb  # noqa: E402
