@@ -348,3 +348,84 @@ def test_lone_open_triangle_is_no_solid():
     fg = build_fabrication_grid([[0, 0, 0], [5, 0, 0], [0, 5, 1]], [[0, 1, 2]], voxel=VOX)
     assert fg.n_faces_used == 0 and fg.n_bricks == 0
     assert (fg.grid.tile == 1).all()
+
+
+# --------------------------------------------------------------------------- #
+# binned rays: the bins and the pieces' candidate lists miss no covering triangle
+# --------------------------------------------------------------------------- #
+def _overlapping_soup():
+    """Three overlapping, randomly turned boxes and a sphere (voxel units)."""
+    rng = np.random.default_rng(3)
+    parts = [trimesh.creation.icosphere(subdivisions=2, radius=9.0)]
+    for _ in range(3):
+        b = trimesh.creation.box(extents=rng.uniform(6.0, 20.0, 3))
+        b.apply_transform(trimesh.transformations.random_rotation_matrix(rng.random(3)))
+        b.apply_translation(rng.uniform(-6.0, 6.0, 3))
+        parts.append(b)
+    m = trimesh.util.concatenate(parts)
+    tv = np.ascontiguousarray(m.vertices[m.faces] + 40.0)
+    return tv, np.array([81, 81, 81])
+
+
+def test_binned_totals_match_one_bin_holding_every_triangle():
+    from sdfjoint import _fab_kernels as fk
+    from sdfjoint.fabrication import _Bins, _bin_size
+
+    tv, nvox = _overlapping_soup()
+    rng = np.random.default_rng(4)
+    # points on the triangles (where the classification probes) and anywhere
+    f = rng.integers(0, len(tv), 4000)
+    a, b = rng.random((2, len(f)))
+    s = np.sqrt(a)
+    on = tv[f, 0] * (1 - s)[:, None] + tv[f, 1] * (s * (1 - b))[:, None] + tv[f, 2] * (s * b)[:, None]
+    pts = np.ascontiguousarray(np.concatenate([on, rng.uniform(20.0, 60.0, (4000, 3))]))
+    ref = np.empty(len(pts), dtype=np.int64)
+    fk.point_totals(pts, tv, *_Bins(tv, nvox, 1e4).args(), ref)  # one bin per axis plane
+    for h in (_bin_size(tv, nvox), 1.0, 0.37):
+        got = np.empty(len(pts), dtype=np.int64)
+        bins = _Bins(tv, nvox, h)
+        fk.point_totals(pts, tv, *bins.args(), got)
+        assert np.array_equal(got, ref)
+        # the bins list a triangle only where its projection can reach: far fewer
+        # entries than its bounding box's bins
+        if h < 1.5:
+            assert sum(len(t) for t in bins.tri) < 0.8 * sum(
+                ((np.floor(tv[:, :, [(x + 1) % 3, (x + 2) % 3]].max(1) / h)
+                  - np.floor(tv[:, :, [(x + 1) % 3, (x + 2) % 3]].min(1) / h) + 1).prod(1).sum())
+                for x in range(3))
+
+
+def test_piece_candidate_lists_give_the_binned_answer():
+    from sdfjoint import _fab_kernels as fk
+    from sdfjoint.fabrication import _Bins, _bin_size, _split4
+
+    tv, nvox = _overlapping_soup()
+    bins = _Bins(tv, nvox, _bin_size(tv, nvox))
+    pieces = tv
+    for _ in range(3):
+        pieces = _split4(pieces)
+    pieces = np.ascontiguousarray(pieces)
+    cls = np.empty(len(pieces), dtype=np.int8)
+    fk.classify(pieces, tv, 1e-5, *bins.args(), cls)
+    assert (cls == 1).sum() > 50  # the pieces along the creases are mixed
+    bound = np.empty(len(pieces), dtype=np.int64)
+    fk.candidate_bounds(pieces, cls, bins.h, bins.nbs, bins.off[0], bins.off[1], bins.off[2], bound)
+    start = np.concatenate([[0], np.cumsum(bound)[:-1]])
+    lst = np.empty(int(bound.sum()), dtype=np.int32)
+    aoff = np.empty((len(pieces), 4), dtype=np.int64)
+    fk.candidate_lists(pieces, cls, tv, *bins.args(), start, lst, aoff)
+    rng = np.random.default_rng(5)
+    n_sep = [0, 0]
+    for f in np.flatnonzero(cls == 1)[:300]:
+        assert np.all(np.diff(aoff[f]) >= 0) and aoff[f, 3] - aoff[f, 0] <= bound[f]
+        nrm = np.cross(pieces[f, 1] - pieces[f, 0], pieces[f, 2] - pieces[f, 0])
+        nrm *= 1e-5 / np.linalg.norm(nrm)
+        for _ in range(10):
+            a, b = rng.random(2)
+            s = np.sqrt(a)
+            p = pieces[f, 0] * (1 - s) + pieces[f, 1] * s * (1 - b) + pieces[f, 2] * s * b
+            want = fk._separates(*p, *nrm, tv, *bins.args())
+            got = fk._separates_listed(*p, *nrm, tv, bins.h, bins.nbs, lst, aoff[f])
+            assert got == want
+            n_sep[int(want)] += 1
+    assert min(n_sep) > 100  # both answers occur on mixed pieces

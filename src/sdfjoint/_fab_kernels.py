@@ -270,14 +270,16 @@ def _edge_halfplane(pu, pw, qu, qw, orient, band):
 
 @nb.njit(cache=True, parallel=True)
 def rasterise(bricks, coords, boff, btri, tv, band, voxel, cls, eps,
-              tvw, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
+              tvw, h, nbs, clst, caoff, vcache):
     """Pass 2: per brick, min over its triangles of the exact point-triangle
     distance, for voxels in the slab ``|n . x - c| <= band`` of each triangle's
     plane (dominant normal axis as the slab axis); mm, clamped at ``band``.
 
     For triangles that cross another piece (``cls == 1``) a closest point only
-    counts if it separates inside from outside of the mesh ``tvw`` (binned),
-    i.e. if it is not buried.
+    counts if it separates inside from outside of the mesh ``tvw``, i.e. if it
+    is not buried (six-ray totals over the piece's candidates ``clst``,
+    ``caoff`` from :func:`candidate_lists`); ``vcache[f, v]`` (0 unknown, 1
+    separates, 2 buried) remembers the answer at vertex v of piece f.
     """
     band2 = band * band
     band_mm = np.float32(band * voxel)
@@ -402,13 +404,29 @@ def rasterise(bricks, coords, boff, btri, tv, band, voxel, cls, eps,
                         lk = gz - base2
                         if dd < d2[li, lj, lk]:
                             if check:
-                                # pull off edges/vertices into the face, then probe
-                                qx += 1e-3 * (gx3 - qx)
-                                qy += 1e-3 * (gy3 - qy)
-                                qz += 1e-3 * (gz3 - qz)
-                                if not _separates(qx, qy, qz, enx, eny, enz, tvw, h, nbs,
-                                                  boff0, btri0, boff1, btri1, boff2, btri2):
-                                    continue
+                                # a closest point at a vertex is the same point for
+                                # every voxel of the vertex's region: probe it once
+                                vert = -1
+                                if qx == ax and qy == ay and qz == az:
+                                    vert = 0
+                                elif qx == bx and qy == by and qz == bz:
+                                    vert = 1
+                                elif qx == cx and qy == cy and qz == cz:
+                                    vert = 2
+                                if vert >= 0 and vcache[f, vert] != 0:
+                                    if vcache[f, vert] == 2:
+                                        continue
+                                else:
+                                    # pull off edges/vertices into the face, then probe
+                                    qx += 1e-3 * (gx3 - qx)
+                                    qy += 1e-3 * (gy3 - qy)
+                                    qz += 1e-3 * (gz3 - qz)
+                                    sep = _separates_listed(qx, qy, qz, enx, eny, enz, tvw, h, nbs,
+                                                            clst, caoff[f])
+                                    if vert >= 0:
+                                        vcache[f, vert] = 1 if sep else 2
+                                    if not sep:
+                                        continue
                             d2[li, lj, lk] = dd
         for i in range(B):
             for j in range(B):
@@ -678,20 +696,81 @@ def _bin_range(tv, f, d, h, n):
     return lo, hi
 
 
+@nb.njit(cache=True, inline="always")
+def _bin_outside(pu, pw, qu, qw, sg, lu, lw, hu, hw):
+    """Is the box [lu, hu] x [lw, hw] strictly outside the half-plane of edge
+    p->q that a triangle of orientation ``sg`` covers (``sg * edge >= 0``)?
+    The edge function is affine, so its largest value over the box is at a
+    corner. Edges shorter than 1e-3 voxel never exclude (rounding)."""
+    du = qu - pu
+    dw = qw - pw
+    if abs(du) + abs(dw) < 1e-3:
+        return False
+    m = -np.inf
+    for c in range(4):
+        xu = lu if (c & 1) == 0 else hu
+        xw = lw if (c & 2) == 0 else hw
+        e = sg * (du * (xw - pw) - dw * (xu - pu))
+        if e > m:
+            m = e
+    return m < 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def _tri_box(tv, f, u, w, lu, lw, hu, hw):
+    """Can the projection of triangle f on the (u, w) plane cover a point of the
+    box [lu, hu] x [lw, hw]? Conservative (edge half-planes against the box's
+    corners; a triangle whose projection has zero area covers nothing, as in
+    :func:`_cover`)."""
+    au = tv[f, 0, u]
+    aw = tv[f, 0, w]
+    bu = tv[f, 1, u]
+    bw = tv[f, 1, w]
+    cu = tv[f, 2, u]
+    cw = tv[f, 2, w]
+    area = (bu - au) * (cw - aw) - (bw - aw) * (cu - au)
+    if area == 0.0:
+        return False
+    sg = 1.0 if area > 0.0 else -1.0
+    if _bin_outside(au, aw, bu, bw, sg, lu, lw, hu, hw):
+        return False
+    if _bin_outside(bu, bw, cu, cw, sg, lu, lw, hu, hw):
+        return False
+    if _bin_outside(cu, cw, au, aw, sg, lu, lw, hu, hw):
+        return False
+    return True
+
+
+@nb.njit(cache=True, inline="always")
+def _tri_bin(tv, f, u, w, h, iu, iw):
+    """Can a point of bin (iu, iw) (the (u, w) plane, edge ``h``) be covered by
+    the projection of triangle f? (:func:`_tri_box` on the bin grown by 1e-6
+    voxel.)"""
+    return _tri_box(tv, f, u, w, iu * h - 1e-6, iw * h - 1e-6,
+                    (iu + 1) * h + 1e-6, (iw + 1) * h + 1e-6)
+
+
 @nb.njit(cache=True, parallel=True)
 def count_bins(tv, axis, h, nbu, nbw, counts):
-    """Bins of the (u, w) plane of ``axis`` overlapped by each triangle's projection."""
+    """Bins of the (u, w) plane of ``axis`` that the projection of each triangle
+    may cover (bounding box, then the three edge half-planes: exact up to a
+    1e-6 voxel margin, so every covered point's bin lists the triangle)."""
     u = (axis + 1) % 3
     w = (axis + 2) % 3
     for f in nb.prange(tv.shape[0]):
         u0, u1 = _bin_range(tv, f, u, h, nbu)
         w0, w1 = _bin_range(tv, f, w, h, nbw)
-        n = (u1 - u0 + 1) * (w1 - w0 + 1)
-        counts[f] = n if n > 0 else 0
+        n = 0
+        for iu in range(u0, u1 + 1):
+            for iw in range(w0, w1 + 1):
+                if _tri_bin(tv, f, u, w, h, iu, iw):
+                    n += 1
+        counts[f] = n
 
 
 @nb.njit(cache=True, parallel=True)
 def fill_bins(tv, axis, h, nbu, nbw, toff, key, val):
+    """Write the (bin, triangle) pairs counted by :func:`count_bins`."""
     u = (axis + 1) % 3
     w = (axis + 2) % 3
     for f in nb.prange(tv.shape[0]):
@@ -700,9 +779,10 @@ def fill_bins(tv, axis, h, nbu, nbw, toff, key, val):
         k = toff[f]
         for iu in range(u0, u1 + 1):
             for iw in range(w0, w1 + 1):
-                key[k] = iu * nbw + iw
-                val[k] = f
-                k += 1
+                if _tri_bin(tv, f, u, w, h, iu, iw):
+                    key[k] = iu * nbw + iw
+                    val[k] = f
+                    k += 1
 
 
 @nb.njit(cache=True)
@@ -750,12 +830,245 @@ def point_totals(pts, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2, out)
 
 
 @nb.njit(cache=True, inline="always")
+def _axis_count(boff, btri, bb, tv, u, w, axis, pa, pu, pw):
+    """Signed crossings of the rays +-axis from one point, over bin ``bb``."""
+    tot = 0
+    for k in range(boff[bb], boff[bb + 1]):
+        f = btri[k]
+        sg, la, lb, lc = _cover(tv, f, u, w, pu, pw)
+        if sg == 0:
+            continue
+        t = la * tv[f, 0, axis] + lb * tv[f, 1, axis] + lc * tv[f, 2, axis]
+        if t > pa:
+            tot += sg
+        elif t < pa:
+            tot -= sg
+    return tot
+
+
+@nb.njit(cache=True)
+def _point_total_pair(x, y, z, x2, y2, z2, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
+    """:func:`_point_total` at two points, walking each bin once when both
+    points fall in it (the two probes of :func:`_separates` are 2e-5 voxel
+    apart)."""
+    t1 = 0
+    t2 = 0
+    for axis in range(3):
+        u = (axis + 1) % 3
+        w = (axis + 2) % 3
+        if axis == 0:
+            boff, btri = boff0, btri0
+            pa, pu, pw = x, y, z
+            qa, qu, qw = x2, y2, z2
+        elif axis == 1:
+            boff, btri = boff1, btri1
+            pa, pu, pw = y, z, x
+            qa, qu, qw = y2, z2, x2
+        else:
+            boff, btri = boff2, btri2
+            pa, pu, pw = z, x, y
+            qa, qu, qw = z2, x2, y2
+        pu += DELTA_U
+        pw += DELTA_W
+        qu += DELTA_U
+        qw += DELTA_W
+        iu = int(np.floor(pu / h))
+        iw = int(np.floor(pw / h))
+        ju = int(np.floor(qu / h))
+        jw = int(np.floor(qw / h))
+        ok1 = not (iu < 0 or iw < 0 or iu >= nbs[u] or iw >= nbs[w])
+        ok2 = not (ju < 0 or jw < 0 or ju >= nbs[u] or jw >= nbs[w])
+        if ok1 and ok2 and iu == ju and iw == jw:
+            bb = iu * nbs[w] + iw
+            for k in range(boff[bb], boff[bb + 1]):
+                f = btri[k]
+                sg, la, lb, lc = _cover(tv, f, u, w, pu, pw)
+                if sg != 0:
+                    t = la * tv[f, 0, axis] + lb * tv[f, 1, axis] + lc * tv[f, 2, axis]
+                    if t > pa:
+                        t1 += sg
+                    elif t < pa:
+                        t1 -= sg
+                sg, la, lb, lc = _cover(tv, f, u, w, qu, qw)
+                if sg != 0:
+                    t = la * tv[f, 0, axis] + lb * tv[f, 1, axis] + lc * tv[f, 2, axis]
+                    if t > qa:
+                        t2 += sg
+                    elif t < qa:
+                        t2 -= sg
+        else:
+            if ok1:
+                t1 += _axis_count(boff, btri, iu * nbs[w] + iw, tv, u, w, axis, pa, pu, pw)
+            if ok2:
+                t2 += _axis_count(boff, btri, ju * nbs[w] + jw, tv, u, w, axis, qa, qu, qw)
+    return t1, t2
+
+
+@nb.njit(cache=True, inline="always")
 def _separates(x, y, z, nx, ny, nz, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
     """Is one of x + n and x - n inside (six-ray winding > 1/2) and the other
     outside (< 1/2)? A side with w = 1/2 exactly (an open sheet inside a
     closed piece, or a card outside everything) does not count."""
-    tp = _point_total(x + nx, y + ny, z + nz, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2)
-    tm = _point_total(x - nx, y - ny, z - nz, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2)
+    tp, tm = _point_total_pair(x + nx, y + ny, z + nz, x - nx, y - ny, z - nz, tv, h, nbs,
+                               boff0, btri0, boff1, btri1, boff2, btri2)
+    return (tp > 3 and tm < 3) or (tp < 3 and tm > 3)
+
+
+#: Margin (voxels) of the box around a piece's probe points (they lie within
+#: the piece, ``eps`` in front of or behind it, plus the rays' shift).
+_PIECE_MARGIN = 1e-4
+
+
+@nb.njit(cache=True, inline="always")
+def _span(lo, hi, shift, h, n):
+    """Bins [i0, i1] (clamped to [0, n)) that shifted coordinates in [lo, hi] fall in."""
+    return max(int(np.floor((lo + shift) / h)), 0), min(int(np.floor((hi + shift) / h)), n - 1)
+
+
+@nb.njit(cache=True, inline="always")
+def _piece_box(pieces, f, lo, hi):
+    """Bounding box of piece f grown by ``_PIECE_MARGIN`` (into lo, hi)."""
+    for d in range(3):
+        lo[d] = min(pieces[f, 0, d], min(pieces[f, 1, d], pieces[f, 2, d])) - _PIECE_MARGIN
+        hi[d] = max(pieces[f, 0, d], max(pieces[f, 1, d], pieces[f, 2, d])) + _PIECE_MARGIN
+
+
+@nb.njit(cache=True)
+def _piece_bound(pieces, f, h, nbs, boff0, boff1, boff2):
+    """Entries of the bins spanned by piece f's box: an upper bound of its
+    candidates (:func:`_piece_fill`)."""
+    lo = np.empty(3)
+    hi = np.empty(3)
+    _piece_box(pieces, f, lo, hi)
+    total = 0
+    for axis in range(3):
+        u = (axis + 1) % 3
+        w = (axis + 2) % 3
+        boff = boff0 if axis == 0 else (boff1 if axis == 1 else boff2)
+        iu0, iu1 = _span(lo[u], hi[u], DELTA_U, h, nbs[u])
+        iw0, iw1 = _span(lo[w], hi[w], DELTA_W, h, nbs[w])
+        for iu in range(iu0, iu1 + 1):
+            for iw in range(iw0, iw1 + 1):
+                bb = iu * nbs[w] + iw
+                total += boff[bb + 1] - boff[bb]
+    return total
+
+
+@nb.njit(cache=True)
+def _piece_fill(pieces, f, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2, lst, k, aoff):
+    """Per axis, the triangles of ``tv`` whose projection may cover a probe
+    point near piece f (a point of its box, :func:`_piece_box`): the union of
+    the bins the box spans, each triangle once, filtered by :func:`_tri_box`
+    against the box. Axis ``a``'s are written to ``lst[aoff[a]:aoff[a + 1]]``
+    from ``lst[k]`` on. A point of the box gets the same six-ray total from
+    them as from its bin (they hold every triangle that covers it, once)."""
+    lo = np.empty(3)
+    hi = np.empty(3)
+    _piece_box(pieces, f, lo, hi)
+    aoff[0] = k
+    for axis in range(3):
+        u = (axis + 1) % 3
+        w = (axis + 2) % 3
+        if axis == 0:
+            boff, btri = boff0, btri0
+        elif axis == 1:
+            boff, btri = boff1, btri1
+        else:
+            boff, btri = boff2, btri2
+        iu0, iu1 = _span(lo[u], hi[u], DELTA_U, h, nbs[u])
+        iw0, iw1 = _span(lo[w], hi[w], DELTA_W, h, nbs[w])
+        lu = lo[u] + DELTA_U
+        lw = lo[w] + DELTA_W
+        hu = hi[u] + DELTA_U
+        hw = hi[w] + DELTA_W
+        a0 = k
+        for iu in range(iu0, iu1 + 1):
+            for iw in range(iw0, iw1 + 1):
+                bb = iu * nbs[w] + iw
+                for e in range(boff[bb], boff[bb + 1]):
+                    t = btri[e]
+                    if _tri_box(tv, t, u, w, lu, lw, hu, hw):
+                        lst[k] = t
+                        k += 1
+        if (iu1 > iu0 or iw1 > iw0) and k - a0 > 1:
+            # a triangle listed in several of the spanned bins: keep it once
+            lst[a0:k].sort()
+            m = a0 + 1
+            for e in range(a0 + 1, k):
+                if lst[e] != lst[m - 1]:
+                    lst[m] = lst[e]
+                    m += 1
+            k = m
+        aoff[axis + 1] = k
+
+
+@nb.njit(cache=True, parallel=True)
+def candidate_bounds(pieces, cls, h, nbs, boff0, boff1, boff2, bound):
+    """:func:`_piece_bound` of each mixed piece (``cls == 1``; 0 for the others)."""
+    for f in nb.prange(pieces.shape[0]):
+        bound[f] = _piece_bound(pieces, f, h, nbs, boff0, boff1, boff2) if cls[f] == 1 else 0
+
+
+@nb.njit(cache=True, parallel=True)
+def candidate_lists(pieces, cls, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2,
+                    start, lst, aoff):
+    """:func:`_piece_fill` of each mixed piece f from ``lst[start[f]]`` on (an
+    empty range for the others)."""
+    for f in nb.prange(pieces.shape[0]):
+        if cls[f] == 1:
+            _piece_fill(pieces, f, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2,
+                        lst, start[f], aoff[f])
+        else:
+            for a in range(4):
+                aoff[f, a] = start[f]
+
+
+@nb.njit(cache=True, inline="always")
+def _list_count(lst, a0, a1, tv, u, w, axis, pa, pu, pw):
+    """Signed crossings of the rays +-axis from one point, over ``lst[a0:a1]``."""
+    tot = 0
+    for e in range(a0, a1):
+        f = lst[e]
+        sg, la, lb, lc = _cover(tv, f, u, w, pu, pw)
+        if sg == 0:
+            continue
+        t = la * tv[f, 0, axis] + lb * tv[f, 1, axis] + lc * tv[f, 2, axis]
+        if t > pa:
+            tot += sg
+        elif t < pa:
+            tot -= sg
+    return tot
+
+
+@nb.njit(cache=True)
+def _separates_listed(x, y, z, nx, ny, nz, tv, h, nbs, lst, off):
+    """:func:`_separates` with a piece's candidates ``lst[off[a]:off[a + 1]]``
+    from :func:`candidate_lists` (x +- n must lie in the piece's box)."""
+    tp = 0
+    tm = 0
+    for axis in range(3):
+        u = (axis + 1) % 3
+        w = (axis + 2) % 3
+        if axis == 0:
+            pa, pu, pw, da, du, dw = x, y, z, nx, ny, nz
+        elif axis == 1:
+            pa, pu, pw, da, du, dw = y, z, x, ny, nz, nx
+        else:
+            pa, pu, pw, da, du, dw = z, x, y, nz, nx, ny
+        for side in range(2):
+            sgn = 1.0 if side == 0 else -1.0
+            qa = pa + sgn * da
+            qu = pu + sgn * du + DELTA_U
+            qw = pw + sgn * dw + DELTA_W
+            iu = int(np.floor(qu / h))
+            iw = int(np.floor(qw / h))
+            if iu < 0 or iw < 0 or iu >= nbs[u] or iw >= nbs[w]:
+                continue
+            c = _list_count(lst, off[axis], off[axis + 1], tv, u, w, axis, qa, qu, qw)
+            if side == 0:
+                tp += c
+            else:
+                tm += c
     return (tp > 3 and tm < 3) or (tp < 3 and tm > 3)
 
 

@@ -472,6 +472,14 @@ def build_fabrication_grid(
         cur, cur_src = cur[c == 1], cur_src[c == 1]
     tvd = np.ascontiguousarray(np.concatenate(parts)) if len(parts) > 1 else parts[0]
     clsd = np.concatenate(parts_cls) if len(parts_cls) > 1 else parts_cls[0]
+    if np.any(clsd == 1):
+        # boundary pieces before mixed ones: pass 2 takes the min over a brick's
+        # triangles in their order, so the boundary distances are in place when
+        # the mixed pieces come and fewer of their voxels need the buried check
+        o = np.concatenate([np.flatnonzero(clsd != 1), np.flatnonzero(clsd == 1)])
+        tvd = np.ascontiguousarray(tvd[o])
+        clsd = clsd[o]
+        del o
     n_used = int(len(np.unique(np.concatenate(used)))) if len(used) > 1 \
         else (n_clean if used[0] is None else len(used[0]))
     del parts, parts_cls, used, cur, cur_src
@@ -536,14 +544,25 @@ def build_fabrication_grid(
     _report(progress, "distance", 0.0)
     t0 = time.perf_counter()
     grid.new_bricks(len(coords))  # spare slots for the carve's new bricks (untouched: free)
+    # the mixed pieces' ray candidates, once per piece (a piece meets several bricks)
+    cbound = np.empty(len(tvd), dtype=np.int64)
+    _fk.candidate_bounds(tvd, clsd, bins.h, bins.nbs, bins.off[0], bins.off[1], bins.off[2], cbound)
+    cstart = np.zeros(len(tvd), dtype=np.int64)
+    if len(tvd) > 1:
+        np.cumsum(cbound[:-1], out=cstart[1:])
+    clst = np.empty(int(cbound.sum()), dtype=np.int32)
+    caoff = np.empty((len(tvd), 4), dtype=np.int64)
+    _fk.candidate_lists(tvd, clsd, tv, *bins.args(), cstart, clst, caoff)
+    del cbound, cstart
+    vcache = np.zeros((len(tvd), 3), dtype=np.int8)
     if n_full:
         _fk.rasterise(grid.bricks[:n_full], grid.coords[:n_full], boff[:n_full + 1], btri, tvd,
-                      band_voxels, voxel, clsd, _CLASSIFY_EPS, tv, *bins.args())
+                      band_voxels, voxel, clsd, _CLASSIFY_EPS, tv, bins.h, bins.nbs, clst, caoff, vcache)
     if n_full < len(coords):
         near = min(band_voxels, _SPECK_VOXELS + 0.5)
         _fk.rasterise(grid.bricks[n_full:], grid.coords[n_full:], boff[n_full:], btri, tvd,
-                      near, voxel, clsd, _CLASSIFY_EPS, tv, *bins.args())
-    del boff, btri, bins, tvd, clsd
+                      near, voxel, clsd, _CLASSIFY_EPS, tv, bins.h, bins.nbs, clst, caoff, vcache)
+    del boff, btri, bins, tvd, clsd, clst, caoff, vcache
     timings["distance"] = time.perf_counter() - t0
     if n_full < len(coords):
         log.info("fabrication grid: full band in %d of %d bricks", n_full, len(coords))
