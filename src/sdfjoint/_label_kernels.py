@@ -339,13 +339,15 @@ def _brick_pairs(index, local, offset, counts, tile_node, coords, s, pairs, n, w
 
 
 #: Pairs per brick that :func:`face_pair_counts` keeps for :func:`face_pair_fill` (more: found again).
-PCAP = 8
+PCAP = 6
 
 
 @nb.njit(cache=True, parallel=True)
 def face_pair_counts(index, local, offset, counts, tile_node, coords, out, keep):
-    """out[s]: the pairs of brick s (:func:`_brick_pairs`); the first PCAP of them into ``keep[s]``."""
+    """out[s]: the pairs of brick s (:func:`_brick_pairs`); the first ``keep.shape[1]`` of them into
+    ``keep[s]`` (int32 node ids)."""
     K = coords.shape[0]
+    cap = keep.shape[1]
     nch = max(1, min(256, K // 64))
     for ch in nb.prange(nch):
         seen = np.empty((B * B, 2), dtype=np.int64)
@@ -353,7 +355,7 @@ def face_pair_counts(index, local, offset, counts, tile_node, coords, out, keep)
         for s in range(ch * K // nch, (ch + 1) * K // nch):
             n = _brick_pairs(index, local, offset, counts, tile_node, coords, s, buf, 0, True, seen)
             out[s] = n
-            for e in range(min(n, PCAP)):
+            for e in range(min(n, cap)):
                 keep[s, e, 0] = buf[e, 0]
                 keep[s, e, 1] = buf[e, 1]
 
@@ -361,12 +363,13 @@ def face_pair_counts(index, local, offset, counts, tile_node, coords, out, keep)
 @nb.njit(cache=True, parallel=True)
 def face_pair_fill(index, local, offset, counts, tile_node, coords, starts, n_pairs, keep, pairs):
     K = coords.shape[0]
+    cap = keep.shape[1]
     nch = max(1, min(256, K // 64))
     for ch in nb.prange(nch):
         seen = np.empty((B * B, 2), dtype=np.int64)
         for s in range(ch * K // nch, (ch + 1) * K // nch):
             w = starts[s]
-            if n_pairs[s] <= PCAP:
+            if n_pairs[s] <= cap:
                 for e in range(n_pairs[s]):
                     pairs[w + e, 0] = keep[s, e, 0]
                     pairs[w + e, 1] = keep[s, e, 1]
@@ -400,7 +403,7 @@ def global_union_parallel(index, local, offset, counts, tile_node, coords, paren
     tiles; only the unions themselves are serial."""
     K = len(coords)
     n_pairs = np.zeros(K, dtype=np.int64)
-    keep = np.empty((K, PCAP, 2), dtype=np.int64)
+    keep = np.empty((K, PCAP if len(parent) < 2**31 - 1 else 0, 2), dtype=np.int32)  # node ids as int32
     if K:
         face_pair_counts(index, local, offset, counts, tile_node, coords, n_pairs, keep)
     starts = np.zeros(K + 1, dtype=np.int64)
