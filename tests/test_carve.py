@@ -242,3 +242,25 @@ def test_max_of_at_surface_equals_the_dense_edge_scan():
         best = max(best, float(fv.max()))
     assert g.max_of_at_surface(f) == pytest.approx(best, abs=1e-5)
     assert best > 0.1  # the offset sphere pokes out: a real maximum, not the trivial 0
+
+
+@pytest.mark.parametrize("bumps", [False, True])
+def test_carve_equals_max_of_grid_and_minus_hull_voxel_by_voxel(cylinder, bumps):
+    """The carve kernel's shortcuts (voxels at +band, the ball's zone read only
+    where it can matter, bumps only near dimples) give exactly
+    clamp(max(F, -H), band) at every voxel."""
+    grid, _ = cylinder
+    loc = JointLocation(0, np.array([0, 0, 9.0]), np.array([0.3, 0.1, 1.0]) / np.linalg.norm([0.3, 0.1, 1.0]),
+                        r_max=RADIUS, section_radius=RADIUS + 2 * VOX, loop_radius=RADIUS)
+    j = optimize_ball_socket(RADIUS, D, a_min=0, bump_radius=0.7 if bumps else 0.0)
+    hulls = [JointHull.build(grid, loc, j), hull_at(grid, 17.0)]
+    out = carve(grid, hulls)
+    vals = grid.dense((0, 0, 0), grid.shape).astype(np.float64)
+    ijk = np.indices(grid.shape).reshape(3, -1).T
+    pts = grid.origin + grid.voxel * ijk
+    ref = vals.reshape(-1).copy()
+    for h in hulls:
+        ref = np.maximum(ref, np.minimum(-h.sdf(pts), grid.band)).astype(np.float32).astype(np.float64)
+    got = out.dense((0, 0, 0), out.shape).reshape(-1)
+    assert np.array_equal(got.astype(np.float32), ref.astype(np.float32))
+    assert (got != vals.reshape(-1)).sum() > 10000  # the carve changed the grid

@@ -271,6 +271,19 @@ def ball_hull_sdf_point(prm, zone, x, y, z):
 
     Negative inside the hull. See carve.py for the regions.
     """
+    return ball_hull_sdf_above(prm, zone, x, y, z, -np.inf)
+
+
+@nb.njit(cache=True, inline="always")
+def ball_hull_sdf_above(prm, zone, x, y, z, t):
+    """:func:`ball_hull_sdf_point` where ``-H > t`` may hold; elsewhere a value
+    ``H'`` with ``-H' <= t`` (the zone is not read there).
+
+    ``H = max(zone, -pk, -ck)``, so ``-H <= min(pk, ck, -slab)`` with the
+    zone's z slab ``slab <= zone``: when that bound is at most ``t`` the
+    carve's ``max(F, -H)`` with ``F >= t`` cannot change, and the zone's
+    trilinear look-up is skipped. With ``t = -inf`` it is ``H`` everywhere.
+    """
     qx = x - prm[CX]
     qy = y - prm[CY]
     qz = z - prm[CZ]
@@ -299,10 +312,13 @@ def ball_hull_sdf_point(prm, zone, x, y, z):
     zt0 = (h + d) / math.cos(beta)
     ck = min(rr - rp, cone_sdf(rho, zz, prm[BX_SA], prm[BX_CA]) + d)
     ck = min(ck, cone_sdf(rho, zz - zt0, prm[BX_STB], prm[BX_CTB]))
+    slab = max(prm[ZLO] - zz, zz - prm[ZTOP])
+    if min(min(pk, ck), -slab) <= t:
+        return max(slab, max(-pk, -ck))
     a = qx * prm[UX] + qy * prm[UY] + qz * prm[UZ]
     b = qx * prm[VX] + qy * prm[VY] + qz * prm[VZ]
     side = zone_lookup(prm, zone, a, b, zz)
-    zn = max(side, max(prm[ZLO] - zz, zz - prm[ZTOP]))
+    zn = max(side, slab)
     return max(zn, max(-pk, -ck))
 
 
@@ -333,9 +349,12 @@ def carve_bricks(bricks, slots, lo_world, voxel, band, prm, zone):
     """bricks[s] = max(bricks[s], -hull) voxel by voxel, clamped to [-band, band].
 
     Bricks farther than the band from every friction bump's dimple skip the
-    bumps (:func:`bumps_reach`: the clamped result is the same).
+    bumps (:func:`bumps_reach`: the clamped result is the same). Voxels already
+    at +band are left alone, and a ball joint's zone is read only where the
+    rest of its hull could still raise the value (:func:`ball_hull_sdf_above`).
     """
     half_diag = 0.5 * math.sqrt(3.0) * (B - 1) * voxel
+    ball = prm[TYPE] != TYPE_HINGE
     for q in nb.prange(slots.shape[0]):
         s = slots[q]
         cx = lo_world[q, 0] + 0.5 * (B - 1) * voxel
@@ -348,11 +367,16 @@ def carve_bricks(bricks, slots, lo_world, voxel, band, prm, zone):
                 y = lo_world[q, 1] + j * voxel
                 for k in range(B):
                     zc = lo_world[q, 2] + k * voxel
+                    cur = bricks[s, i, j, k]
+                    if cur >= band:
+                        continue  # the clamped -H is at most band: no change
                     if with_bumps:
                         v = -hull_sdf_point(prm, zone, x, y, zc)
+                    elif ball:
+                        v = -ball_hull_sdf_above(prm, zone, x, y, zc, cur)
                     else:
                         v = -type_hull_sdf_point(prm, zone, x, y, zc)
                     if v > band:
                         v = band
-                    if v > bricks[s, i, j, k]:
+                    if v > cur:
                         bricks[s, i, j, k] = v
