@@ -66,6 +66,7 @@ from __future__ import annotations
 
 import logging
 import math
+import weakref
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
@@ -472,14 +473,16 @@ def grid_resolver(grid, specs: Sequence, *, d: float, a_min: float,
     from .carve import JointHull, ZoneError
     from .joints import design_joint
 
-    # id(hull) -> (hull, its box inflated by d/2, its parameter row); the hull is
-    # kept in the entry so that its id is not reused while the entry lives
+    # id(hull) -> (weak reference to it, its box inflated by d/2, its parameter row);
+    # an entry goes with its hull (a shrunk joint's old hull is not kept alive)
     memo: dict[int, tuple] = {}
 
     def of(h):
-        e = memo.get(id(h))
-        if e is None or e[0] is not h:
-            e = memo[id(h)] = (h, h.aabb(margin=d / 2), h.params())
+        key = id(h)
+        e = memo.get(key)
+        if e is None or e[0]() is not h:
+            e = memo[key] = (weakref.ref(h, lambda _, key=key: memo.pop(key, None)), h.aabb(margin=d / 2),
+                             h.params())
         return e
 
     def make_for(hulls):
