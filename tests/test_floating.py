@@ -172,3 +172,27 @@ def test_drop_and_attach_piece_with_inside_tiles():
     out, pieces = handle_floating(g, mode="attach", strut_radius=0.5)
     assert components(out).count == 1
     assert pieces[0].distance_mm == pytest.approx(np.linalg.norm(big2[0]) - 6.0 - 3.2, abs=0.3)
+
+
+def test_floating_kernels_match_numpy():
+    """The gap search's grouping (a stable sort by body), boxes and box queries."""
+    from sdfjoint import _floating_kernels as fk
+
+    rng = np.random.default_rng(7)
+    body = rng.choice(5, 20000, p=[0.7, 0.1, 0.1, 0.1, 0.0]).astype(np.int64)
+    pts = rng.normal(size=(len(body), 3)) * 10
+    vals = rng.random(len(body))
+    order, cuts = fk.group_by_body(body, 5)
+    assert np.array_equal(order, np.argsort(body, kind="stable"))
+    assert np.array_equal(cuts, np.searchsorted(body[order], np.arange(6)))
+    gp, gv = np.empty_like(pts), np.empty_like(vals)
+    lo, hi = np.empty((5, 3)), np.empty((5, 3))
+    fk.gather_boxes(pts, vals, order, cuts, gp, gv, lo, hi)
+    assert np.array_equal(gp, pts[order]) and np.array_equal(gv, vals[order])
+    for i in range(4):
+        assert np.array_equal(lo[i], gp[cuts[i]:cuts[i + 1]].min(axis=0))
+        assert np.array_equal(hi[i], gp[cuts[i]:cuts[i + 1]].max(axis=0))
+    assert np.all(np.isinf(lo[4])) and cuts[4] == cuts[5]  # an empty body
+    a, b = np.array([-3.0, -5.0, -1.0]), np.array([4.0, 2.0, 6.0])
+    want = np.flatnonzero(((pts >= a) & (pts <= b)).all(axis=1))
+    assert len(want) > 100 and np.array_equal(fk.in_box(pts, a, b), want)

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from . import _floating_kernels as _fk
 from .errors import SettingsError
 from .grid import BRICK, SparseGrid
 from .topology import Components, components
@@ -97,7 +98,9 @@ def _surface_voxels(grid: SparseGrid, comps: Components):
     if n:
         _lk.surface_voxel_fill(grid.bricks, comps.local, near, start, np.ascontiguousarray(lo),
                                float(grid.voxel), comps.offset, comps.node_body.astype(np.int64), P, V, Bd)
-    missing = np.setdiff1d(np.arange(comps.count), Bd)
+    present = np.zeros(comps.count, dtype=bool)
+    present[Bd] = True
+    missing = np.flatnonzero(~present)  # ascending, as np.setdiff1d (no sort of Bd)
     if len(missing):  # fall back to all inside brick voxels, then to a representative point
         extra_p, extra_v, extra_b = [], [], []
         for s0 in range(0, K, _CHUNK):
@@ -121,11 +124,11 @@ def _surface_voxels(grid: SparseGrid, comps: Components):
 class _Body:
     """Surface voxels of one body, with a lazily built KD-tree."""
 
-    def __init__(self, pts: np.ndarray, vals: np.ndarray):
+    def __init__(self, pts: np.ndarray, vals: np.ndarray, lo: np.ndarray, hi: np.ndarray):
         self.pts = pts
         self.vals = vals
-        self.lo = pts.min(axis=0)
-        self.hi = pts.max(axis=0)
+        self.lo = lo  # the box of pts
+        self.hi = hi
         self._tree: cKDTree | None = None
 
     @property
@@ -150,7 +153,7 @@ def _gap(piece: _Body, other: _Body, k: int = 8):
     margin = max(1.0, 2.0 * piece.box_gap(other) + 1.0)
     span = float(np.linalg.norm(np.maximum(other.hi, piece.hi) - np.minimum(other.lo, piece.lo))) + 1.0
     while True:
-        sel = np.flatnonzero(((other.pts >= piece.lo - margin) & (other.pts <= piece.hi + margin)).all(axis=1))
+        sel = _fk.in_box(other.pts, piece.lo - margin, piece.hi + margin)
         if len(sel):
             kk = min(k, len(piece.pts))
             d, j = piece.tree.query(other.pts[sel], k=kk, distance_upper_bound=margin)
@@ -279,9 +282,12 @@ def handle_floating(grid: SparseGrid, *, mode: str = "keep", strut_radius: float
         return grid, []
 
     P, V, Bd = _surface_voxels(grid, comps)
-    order = np.argsort(Bd, kind="stable")
-    cuts = np.searchsorted(Bd[order], np.arange(comps.count + 1))
-    bodies = [_Body(P[order[cuts[i]:cuts[i + 1]]], V[order[cuts[i]:cuts[i + 1]]])
+    order, cuts = _fk.group_by_body(Bd, comps.count)  # a stable sort by body
+    Pg, Vg = np.empty_like(P), np.empty_like(V)
+    lo, hi = np.empty((comps.count, 3)), np.empty((comps.count, 3))
+    _fk.gather_boxes(P, V, order, cuts, Pg, Vg, lo, hi)
+    del P, V, Bd, order
+    bodies = [_Body(Pg[cuts[i]:cuts[i + 1]], Vg[cuts[i]:cuts[i + 1]], lo[i], hi[i])
               for i in range(comps.count)]
     centres = comps.representative_points()
 
