@@ -99,7 +99,8 @@ def _chunk_counts(faces, nv, nch):
 
 @nb.njit(cache=True, parallel=True)
 def _chunk_offsets(cnt, off):
-    """off: CSR offsets of the vertex degrees; cnt[ch, v] becomes the exclusive prefix over chunks."""
+    """off: CSR offsets of the vertex degrees; cnt[ch, v] becomes the exclusive prefix over chunks, plus
+    ``off[v]`` when every offset fits int32 (returned: the fill's positions are then ``cnt`` alone)."""
     nch, nv = cnt.shape
     nb_ = max(1, min(256, nv // 16384))
     tot = np.zeros(nb_ + 1, dtype=np.int64)
@@ -116,16 +117,21 @@ def _chunk_offsets(cnt, off):
         tot[b + 1] = s
     for b in range(nb_):
         tot[b + 1] += tot[b]
+    absolute = tot[nb_] < 2**31 - 1
     off[0] = 0
     for b in nb.prange(nb_):
         s = tot[b]
         for v in range(b * nv // nb_, (b + 1) * nv // nb_):
+            if absolute:
+                for ch in range(nch):
+                    cnt[ch, v] += s
             s += off[v + 1]
             off[v + 1] = s
+    return absolute
 
 
 @nb.njit(cache=True, parallel=True)
-def _chunk_fill(faces, off, cnt, vf):
+def _chunk_fill(faces, off, cnt, vf, absolute):
     n = faces.shape[0]
     nch = cnt.shape[0]
     for ch in nb.prange(nch):
@@ -133,8 +139,9 @@ def _chunk_fill(faces, off, cnt, vf):
         for q in range(ch * n // nch, (ch + 1) * n // nch):
             for c in range(3):
                 v = faces[q, c]
-                vf[off[v] + c_[v]] = q
-                c_[v] += 1
+                w = c_[v]
+                vf[w if absolute else off[v] + w] = q
+                c_[v] = w + 1
 
 
 def vertex_faces_csr(faces, nv):
@@ -144,9 +151,9 @@ def vertex_faces_csr(faces, nv):
     nch = int(max(1, min(nb.get_num_threads(), 4, len(faces) // 65536)))
     cnt = _chunk_counts(faces, nv, nch)
     off = np.empty(nv + 1, dtype=np.int64)
-    _chunk_offsets(cnt, off)
+    absolute = bool(_chunk_offsets(cnt, off))
     vf = np.empty(int(off[nv]), dtype=np.int32 if len(faces) < 2**31 - 1 else np.int64)
-    _chunk_fill(faces, off, cnt, vf)
+    _chunk_fill(faces, off, cnt, vf, absolute)
     return off, vf
 
 
