@@ -263,14 +263,22 @@ def test_inside_test_is_the_sign_of_the_trilinear_sample(bodies):
     rng = np.random.default_rng(5)
     lo, hi = grid.origin - 1.0, grid.origin + np.array(grid.shape) * grid.voxel + 1.0
     pts = rng.uniform(lo, hi, (3000, 3))
-    # points on the lattice's brick boundaries, where the stencil spans two bricks
+    # points on the lattice's brick boundaries, where the stencil spans two bricks or tiles
     edge = grid.origin + grid.voxel * (BRICK * rng.integers(0, 3, (1000, 3)) + BRICK - 1 + rng.random((1000, 3)))
-    pts = np.concatenate([pts, edge])
+    # ... all over the grid: between inside tiles, outside tiles, bricks and tiles
+    nb = np.array(grid.index.shape)
+    across = grid.origin + grid.voxel * (BRICK * rng.integers(0, nb, (4000, 3)) + BRICK - 1
+                                         + rng.random((4000, 3)))
+    pts = np.concatenate([pts, edge, across])
     ref = grid.sample(pts) < 0
     got = np.array([zk._inside(grid.index, grid.tile, grid.bricks, np.float32(grid.band), grid.origin,
                                grid.voxel, *p) for p in pts])
     assert ref.any() and not ref.all()
     assert np.array_equal(got, ref)
+    # the samples did cross inside tiles and brick/tile boundaries
+    cells = np.floor((across - grid.origin) / grid.voxel).astype(np.int64) // BRICK
+    inside_tile = (grid.index[tuple(cells.T)] < 0) & (grid.tile[tuple(cells.T)] < 0)
+    assert inside_tile.sum() > 50 and (grid.index[tuple(cells.T)] >= 0).sum() > 50
 
 
 # ------------------------------------------------------------------ a real model

@@ -40,10 +40,11 @@ _INF = 1e300
 def _inside(index, tile, bricks, band, origin, voxel, x, y, z):
     """F(x, y, z) < 0 with F trilinear in the voxel centres (``sample_trilinear``'s arithmetic).
 
-    When the 2×2×2 stencil lies in one tile, F there is ``tile · band`` times
-    weights summing to one, so its sign is the tile's and the lookups are
-    skipped; when it lies in one brick, its eight values are read from that
-    brick directly (the sum of ``trilinear_vox``, term by term in its order).
+    When the 2×2×2 stencil lies in one tile, or in unallocated tiles of one
+    sign, F there is ``tile · band`` times weights summing to one, so its sign
+    is the tiles' and the lookups are skipped; when it lies in one brick, its
+    eight values are read from that brick directly (the sum of
+    ``trilinear_vox``, term by term in its order).
     """
     fx = (x - origin[0]) / voxel
     fy = (y - origin[1]) / voxel
@@ -75,6 +76,22 @@ def _inside(index, tile, bricks, band, origin, voxel, x, y, z):
                         wz = tz if dk == 1 else 1.0 - tz
                         acc += wx * wy * wz * bricks[s, li + di, lj + dj, lk + dk]
             return acc < 0
+        # a stencil across tiles that are all unallocated with one sign has that sign
+        a1 = (i0 + 1) // B
+        b1 = (j0 + 1) // B
+        c1 = (k0 + 1) // B
+        if a1 < index.shape[0] and b1 < index.shape[1] and c1 < index.shape[2]:
+            t0 = tile[a, b, c]
+            uniform = True
+            for q in range(8):
+                aa = a1 if q & 4 else a
+                bb = b1 if q & 2 else b
+                cc = c1 if q & 1 else c
+                if index[aa, bb, cc] >= 0 or tile[aa, bb, cc] != t0:
+                    uniform = False
+                    break
+            if uniform:
+                return t0 < 0
     return trilinear_vox(index, tile, bricks, band, fx, fy, fz) < 0
 
 
