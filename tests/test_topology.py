@@ -149,3 +149,33 @@ def test_dropping_bodies_relabels_as_a_fresh_labelling():
     assert again.count == fresh.count == comp.count - len(drop)
     for name in ("local", "offset", "tile_node", "node_body", "voxels", "local_size"):
         assert np.array_equal(getattr(fresh, name), getattr(again, name)), name
+
+
+def test_marching_cubes_vertices_take_the_body_of_their_edges_inside_end():
+    """body_of_vertices: every vertex of the grid's marching cubes surface in the body (by dense
+    labels) of the inside sample of the lattice edge it lies on."""
+    from sdfjoint import _label_kernels as _lk
+    from sdfjoint.extract import extract_mesh
+
+    sdf, vox = balls([(10, 10, 10), (22, 10, 10), (16, 24, 20)], [5.5, 5.5, 4])
+    g = SparseGrid.from_dense(sdf, (0, 0, 0), vox, 3 * vox)
+    comp = components(g)
+    mesh = extract_mesh(g)
+    vb = np.empty(len(mesh.vertices), dtype=np.int64)
+    _lk.body_of_vertices(mesh.vertices, g.origin.astype(np.float64), float(g.voxel), g.index, comp.local,
+                         comp.offset, comp.tile_node, comp.node_body, vb)
+    dense = g.dense((0, 0, 0), g.shape)
+    lab, n = ndimage.label(dense < 0)
+    assert comp.count == n == 3 and (vb >= 0).all()
+    f = g.world_to_voxel(mesh.vertices)
+    axis = np.argmax(np.abs(f - np.round(f)), axis=1)
+    lo = np.round(f).astype(np.int64)
+    lo[np.arange(len(f)), axis] = np.floor(f[np.arange(len(f)), axis]).astype(np.int64)
+    hi = lo.copy()
+    hi[np.arange(len(f)), axis] += 1
+    inside_lo = dense[lo[:, 0], lo[:, 1], lo[:, 2]] < 0
+    end = np.where(inside_lo[:, None], lo, hi)
+    dl = lab[end[:, 0], end[:, 1], end[:, 2]]
+    assert (dl > 0).all()
+    pairs = np.unique(np.stack([vb, dl]), axis=1)
+    assert pairs.shape[1] == 3 == len(np.unique(pairs[0])) == len(np.unique(pairs[1]))

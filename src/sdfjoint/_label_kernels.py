@@ -215,26 +215,52 @@ def roots(parent, out):
         out[x] = _find(parent, x)
 
 
+#: log2 of the brick edge (voxel -> brick by shifts where the voxel is known >= 0).
+SHIFT = B.bit_length() - 1
+assert 1 << SHIFT == B
+
+
+@nb.njit(cache=True, inline="always")
+def _node_nonneg(index, local, offset, tile_node, i, j, k):
+    """:func:`_node` by shifts and masks (the same node)."""
+    if i < 0 or j < 0 or k < 0:
+        return -1
+    a = i >> SHIFT
+    b = j >> SHIFT
+    c = k >> SHIFT
+    if a >= index.shape[0] or b >= index.shape[1] or c >= index.shape[2]:
+        return -1
+    s = index[a, b, c]
+    if s < 0:
+        return tile_node[a, b, c]
+    lab = local[s, i & (B - 1), j & (B - 1), k & (B - 1)]
+    if lab < 0:
+        return -1
+    return offset[s] + lab
+
+
 @nb.njit(cache=True, parallel=True)
-def body_of_mesh_faces(verts, faces, origin, voxel, index, tile, local, offset, tile_node, node_body, out):
-    """Body of every marching cubes face: the inside end of the lattice edge its first vertex lies on.
+def body_of_vertices(verts, origin, voxel, index, local, offset, tile_node, node_body, out):
+    """Body of every marching cubes vertex: the inside end of the lattice edge it lies on.
 
     A marching cubes vertex has two integral voxel coordinates and one
     fractional (the edge's axis); of the edge's two samples the inside one
     names the body. Vertices not on an edge fall back to the inside corners of
     the cell holding them. -1 where no inside sample is found.
     """
-    for q in nb.prange(faces.shape[0]):
-        v = faces[q, 0]
+    for v in nb.prange(verts.shape[0]):
         f0 = (verts[v, 0] - origin[0]) / voxel
         f1 = (verts[v, 1] - origin[1]) / voxel
         f2 = (verts[v, 2] - origin[2]) / voxel
-        r0 = abs(f0 - np.floor(f0 + 0.5))
-        r1 = abs(f1 - np.floor(f1 + 0.5))
-        r2 = abs(f2 - np.floor(f2 + 0.5))
-        i = int(np.floor(f0 + 0.5))
-        j = int(np.floor(f1 + 0.5))
-        k = int(np.floor(f2 + 0.5))
+        n0 = np.floor(f0 + 0.5)
+        n1 = np.floor(f1 + 0.5)
+        n2 = np.floor(f2 + 0.5)
+        r0 = abs(f0 - n0)
+        r1 = abs(f1 - n1)
+        r2 = abs(f2 - n2)
+        i = int(n0)
+        j = int(n1)
+        k = int(n2)
         i1, j1, k1 = i, j, k
         if r0 >= r1 and r0 >= r2:
             i = int(np.floor(f0))
@@ -245,19 +271,19 @@ def body_of_mesh_faces(verts, faces, origin, voxel, index, tile, local, offset, 
         else:
             k = int(np.floor(f2))
             k1 = k + 1
-        node = _node(index, tile, local, offset, tile_node, i, j, k)
+        node = _node_nonneg(index, local, offset, tile_node, i, j, k)
         if node < 0:
-            node = _node(index, tile, local, offset, tile_node, i1, j1, k1)
+            node = _node_nonneg(index, local, offset, tile_node, i1, j1, k1)
         if node < 0:
             ci = int(np.floor(f0))
             cj = int(np.floor(f1))
             ck = int(np.floor(f2))
             for c in range(8):
-                node = _node(index, tile, local, offset, tile_node, ci + (c >> 2), cj + ((c >> 1) & 1),
-                             ck + (c & 1))
+                node = _node_nonneg(index, local, offset, tile_node, ci + (c >> 2), cj + ((c >> 1) & 1),
+                                    ck + (c & 1))
                 if node >= 0:
                     break
-        out[q] = node_body[node] if node >= 0 else -1
+        out[v] = node_body[node] if node >= 0 else -1
 
 
 @nb.njit(cache=True, inline="always")

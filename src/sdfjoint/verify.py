@@ -249,12 +249,11 @@ def split_parts(mesh, carved_components, fab_of_body: np.ndarray):
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), 0
     c = carved_components
     g = c.grid
-    # the body of every vertex once (as the first corner of a one-corner face), then of each face
+    # the body of every vertex once, then of each face (its first vertex's)
     nv = len(mesh.vertices)
     vbody = np.empty(nv, dtype=np.int64)
-    _lk.body_of_mesh_faces(mesh.vertices, np.arange(nv, dtype=mesh.faces.dtype).reshape(-1, 1),
-                           np.asarray(g.origin, dtype=np.float64), float(g.voxel),
-                           g.index, g.tile, c.local, c.offset, c.tile_node, c.node_body, vbody)
+    _lk.body_of_vertices(mesh.vertices, np.asarray(g.origin, dtype=np.float64), float(g.voxel),
+                         g.index, c.local, c.offset, c.tile_node, c.node_body, vbody)
     body = np.empty(len(mesh.faces), dtype=np.int64)
     counts = _ak.face_bodies(mesh.faces, vbody, body, c.count + 1)
     del vbody
