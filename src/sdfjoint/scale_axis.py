@@ -15,8 +15,10 @@ Algorithm (lattice approximation)
    (about 20 bytes a point kept, some 50 bytes a point at the peak while the
    lattice is built, plus 4 bytes a block slot), not with the bounding box. A point is inside where the grid's value at it is negative.
 2. **Exact distance.** ``d(x)`` and the closest surface point ``q(x)`` come
-   from ``query.closest`` (exact distance to the mesh; the grid is clamped at
-   its band), in chunks; the unit feature vector ``f(x) = (x - q) / d``.
+   from ``query.closest_grouped`` (exact distance to the mesh, the same as
+   ``query.closest`` bit for bit; the grid is clamped at its band), one
+   lattice block per group (it gathers the triangles near each block once), in
+   chunks of whole blocks; the unit feature vector ``f(x) = (x - q) / d``.
 3. **Medial points (ridges).** ``x`` is medial when some face neighbour
    ``y = x ± h e`` inside the solid has ``d(y) <= d(x)`` and a feature vector
    turned by at least ``phi`` (``f(x)·f(y) <= cos phi``): the closest points
@@ -136,9 +138,10 @@ def _mark_blocks(index, tile, k, act):
 
 
 @nb.njit(cache=True, parallel=True)
-def _inside_mask(index, tile, bricks, band, k, nl, bcoords, out):
-    """out[slot, u, v, w] = 1 where the lattice point is inside (grid value < 0)."""
+def _inside_mask(index, tile, bricks, band, k, nl, bcoords, out, cnt):
+    """out[slot, u, v, w] = 1 where the lattice point is inside (grid value < 0); cnt[slot]: how many."""
     for s in nb.prange(bcoords.shape[0]):
+        c = 0
         for u in range(_LB):
             I = bcoords[s, 0] * _LB + u
             for v in range(_LB):
@@ -150,6 +153,66 @@ def _inside_mask(index, tile, bricks, band, k, nl, bcoords, out):
                         if voxel_value(index, tile, bricks, band, k * I, k * J, k * K) < 0:
                             inside = 1
                     out[s, u, v, w] = inside
+                    c += inside
+        cnt[s] = c
+
+
+@nb.njit(cache=True, parallel=True)
+def _number_samples(pid, bcoords, poff, lat):
+    """Number the inside lattice points in block order, (u, v, w) within a block.
+
+    pid (from :func:`_inside_mask`) becomes each point's number (-1 outside),
+    lat[number] its lattice coordinates; block ``s`` numbers ``poff[s]`` on.
+    """
+    for s in nb.prange(bcoords.shape[0]):
+        i = poff[s]
+        for u in range(_LB):
+            for v in range(_LB):
+                for w in range(_LB):
+                    if pid[s, u, v, w]:
+                        pid[s, u, v, w] = i
+                        lat[i, 0] = bcoords[s, 0] * _LB + u
+                        lat[i, 1] = bcoords[s, 1] * _LB + v
+                        lat[i, 2] = bcoords[s, 2] * _LB + w
+                        i += 1
+                    else:
+                        pid[s, u, v, w] = -1
+
+
+@nb.njit(cache=True, parallel=True)
+def _count_negative(bricks):
+    """Number of values below zero in ``bricks`` (NaN not counted)."""
+    n = 0
+    for b in nb.prange(bricks.shape[0]):
+        c = 0
+        for u in range(bricks.shape[1]):
+            for v in range(bricks.shape[2]):
+                for w in range(bricks.shape[3]):
+                    if bricks[b, u, v, w] < 0:
+                        c += 1
+        n += c
+    return n
+
+
+@nb.njit(cache=True, parallel=True)
+def _lattice_points(lat, origin, h, out):
+    """out = origin + h * lat (world positions of lattice points, as numpy would round them)."""
+    for i in nb.prange(lat.shape[0]):
+        for a in range(3):
+            out[i, a] = origin[a] + h * np.float64(lat[i, a])
+
+
+@nb.njit(cache=True, parallel=True)
+def _features(x, q, dist, d, f):
+    """d = dist (0 where not finite), f = (x - q) / max(d, 1e-300) as float32."""
+    for i in nb.prange(x.shape[0]):
+        di = dist[i]
+        if not np.isfinite(di):
+            di = 0.0
+        d[i] = di
+        den = max(di, 1e-300)
+        for a in range(3):
+            f[i, a] = np.float32((x[i, a] - q[i, a]) / den)
 
 
 @nb.njit(cache=True, inline="always")
@@ -168,89 +231,127 @@ def _lookup(bidx, pid, I, J, K):
 
 
 @nb.njit(cache=True, parallel=True)
-def _medial(bidx, pid, lat, d, f, cosphi, dmin, out):
+def _medial(bidx, pid, bcoords, d, f, cosphi, dmin, out):
     """Ridge test: a face neighbour no deeper, with closest points turned by >= phi.
 
     Points (and neighbours) within ``dmin`` of the surface take no part: there
-    the grid's sign and the mesh may disagree by a sliver.
+    the grid's sign and the mesh may disagree by a sliver. Runs block by block
+    (neighbours inside the block read directly, others through ``bidx``).
     """
-    for i in nb.prange(lat.shape[0]):
-        out[i] = False
-        if not d[i] > dmin:
-            continue
-        for e in range(6):
-            ax = e >> 1
-            sg = 1 if (e & 1) == 0 else -1
-            I = lat[i, 0] + (sg if ax == 0 else 0)
-            J = lat[i, 1] + (sg if ax == 1 else 0)
-            K = lat[i, 2] + (sg if ax == 2 else 0)
-            j = _lookup(bidx, pid, I, J, K)
-            if j < 0 or not d[j] > dmin:
-                continue
-            if d[j] > d[i] or (d[j] == d[i] and j < i):
-                continue
-            dot = f[i, 0] * f[j, 0] + f[i, 1] * f[j, 1] + f[i, 2] * f[j, 2]
-            if dot <= cosphi:
-                out[i] = True
-                break
+    for s in nb.prange(bcoords.shape[0]):
+        for u in range(_LB):
+            for v in range(_LB):
+                for w in range(_LB):
+                    i = pid[s, u, v, w]
+                    if i < 0:
+                        continue
+                    out[i] = False
+                    if not d[i] > dmin:
+                        continue
+                    for e in range(6):
+                        ax = e >> 1
+                        sg = 1 if (e & 1) == 0 else -1
+                        uu = u + (sg if ax == 0 else 0)
+                        vv = v + (sg if ax == 1 else 0)
+                        ww = w + (sg if ax == 2 else 0)
+                        if 0 <= uu < _LB and 0 <= vv < _LB and 0 <= ww < _LB:
+                            j = pid[s, uu, vv, ww]
+                        else:
+                            j = _lookup(bidx, pid, bcoords[s, 0] * _LB + uu, bcoords[s, 1] * _LB + vv,
+                                        bcoords[s, 2] * _LB + ww)
+                        if j < 0 or not d[j] > dmin:
+                            continue
+                        if d[j] > d[i] or (d[j] == d[i] and j < i):
+                            continue
+                        dot = f[i, 0] * f[j, 0] + f[i, 1] * f[j, 1] + f[i, 2] * f[j, 2]
+                        if dot <= cosphi:
+                            out[i] = True
+                            break
 
 
 @nb.njit(cache=True, parallel=True)
-def _uncovered(cen, rad, cblk, boff, order, bmax, bidx, block_w, origin, s, rmax, out):
-    """out[i] = no other grown ball B(c_j, s r_j) contains B(c_i, s r_i).
+def _cover_blocks(mslot, rmin, bmax, bcoords, bidx, block_w, s, rmax, fill, off, out):
+    """Blocks whose medial balls may contain a grown ball of medial block ``m``, largest first.
 
-    Medial points are grouped by lattice block (CSR ``boff``/``order``, each
-    block's points by decreasing radius); ``bmax`` is each block's largest
-    radius. B_i lies in B_j iff |c_i - c_j| <= s (r_j - r_i).
+    For the ``m``-th block holding medial points (slot ``mslot[m]``, least
+    radius ``rmin[m]``): the blocks ``j`` with ``bmax[j] > rmin[m]`` and a gap
+    to it of at most ``s (bmax[j] - rmin[m])`` (any ball of ``j`` containing
+    the grown ball of a point of ``m`` passes). With ``fill`` false only the
+    counts go to ``off[m + 1]``; with it the slots go to ``out[off[m]:off[m + 1]]``,
+    by decreasing ``bmax``.
     """
     n0, n1, n2 = bidx.shape
-    for i in nb.prange(cen.shape[0]):
-        ri = rad[i]
-        reach = s * (rmax - ri)
-        nr = int(math.ceil(reach / block_w)) + 1
-        a0 = cblk[i, 0]
-        b0 = cblk[i, 1]
-        c0 = cblk[i, 2]
-        covered = False
+    for m in nb.prange(mslot.shape[0]):
+        si = mslot[m]
+        a0 = bcoords[si, 0]
+        b0 = bcoords[si, 1]
+        c0 = bcoords[si, 2]
+        rm = rmin[m]
+        nr = int(math.ceil(s * (rmax - rm) / block_w)) + 1
+        k = off[m] if fill else 0
+        k0 = k
         for a in range(max(a0 - nr, 0), min(a0 + nr + 1, n0)):
-            if covered:
-                break
-            lo0 = origin[0] + a * block_w
-            dx = max(lo0 - cen[i, 0], 0.0, cen[i, 0] - (lo0 + block_w))
-            if dx > reach:
-                continue
+            gx = max(abs(a - a0) - 1, 0) * block_w
             for b in range(max(b0 - nr, 0), min(b0 + nr + 1, n1)):
-                if covered:
-                    break
-                lo1 = origin[1] + b * block_w
-                dy = max(lo1 - cen[i, 1], 0.0, cen[i, 1] - (lo1 + block_w))
-                if dx * dx + dy * dy > reach * reach:
-                    continue
+                gy = max(abs(b - b0) - 1, 0) * block_w
                 for c in range(max(c0 - nr, 0), min(c0 + nr + 1, n2)):
                     sl = bidx[a, b, c]
-                    if sl < 0:
+                    if sl < 0 or not bmax[sl] > rm:
                         continue
-                    gain = s * (bmax[sl] - ri)
-                    if gain <= 0.0:
+                    gz = max(abs(c - c0) - 1, 0) * block_w
+                    reach = s * (bmax[sl] - rm) * (1.0 + 1e-9) + 1e-9
+                    if gx * gx + gy * gy + gz * gz > reach * reach:
                         continue
-                    lo2 = origin[2] + c * block_w
-                    dz = max(lo2 - cen[i, 2], 0.0, cen[i, 2] - (lo2 + block_w))
-                    lb2 = dx * dx + dy * dy + dz * dz
-                    if lb2 > gain * gain:
-                        continue
-                    for q in range(boff[sl], boff[sl + 1]):
-                        j = order[q]
-                        g = s * (rad[j] - ri)
-                        if g <= 0.0 or g * g < lb2:
-                            break
-                        ex = cen[j, 0] - cen[i, 0]
-                        ey = cen[j, 1] - cen[i, 1]
-                        ez = cen[j, 2] - cen[i, 2]
-                        if ex * ex + ey * ey + ez * ez <= g * g:
-                            covered = True
-                            break
-                    if covered:
-                        break
+                    if fill:
+                        out[k] = sl
+                    k += 1
+        if fill:
+            o = np.argsort(-bmax[out[k0:k]], kind="mergesort")
+            out[k0:k] = out[k0:k][o]
+        else:
+            off[m + 1] = k
+
+
+@nb.njit(cache=True, parallel=True)
+def _uncovered(cen, rad, pm, boff, bmax, bcoords, coff, cslots, block_w, origin, s, out):
+    """out[i] = no other grown ball B(c_j, s r_j) contains B(c_i, s r_i).
+
+    Medial points come grouped by lattice block (block ``b`` holds points
+    ``boff[b] .. boff[b + 1]``, by decreasing radius); ``bmax`` is each block's largest
+    radius; ``cslots[coff[m]:coff[m + 1]]`` the blocks that may cover a point
+    of medial block ``pm[i]`` (:func:`_cover_blocks`, by decreasing ``bmax``).
+    B_i lies in B_j iff |c_i - c_j| <= s (r_j - r_i).
+    """
+    for i in nb.prange(cen.shape[0]):
+        ri = rad[i]
+        m = pm[i]
+        covered = False
+        for t in range(coff[m], coff[m + 1]):
+            sl = cslots[t]
+            gain = s * (bmax[sl] - ri)
+            if gain <= 0.0:
+                break
+            lo0 = origin[0] + bcoords[sl, 0] * block_w
+            dx = max(lo0 - cen[i, 0], 0.0, cen[i, 0] - (lo0 + block_w))
+            lo1 = origin[1] + bcoords[sl, 1] * block_w
+            dy = max(lo1 - cen[i, 1], 0.0, cen[i, 1] - (lo1 + block_w))
+            lo2 = origin[2] + bcoords[sl, 2] * block_w
+            dz = max(lo2 - cen[i, 2], 0.0, cen[i, 2] - (lo2 + block_w))
+            lb2 = dx * dx + dy * dy + dz * dz
+            if lb2 > gain * gain:
+                continue
+            for j in range(boff[sl], boff[sl + 1]):
+                g = s * (rad[j] - ri)
+                if g <= 0.0 or g * g < lb2:
+                    break
+                ex = cen[j, 0] - cen[i, 0]
+                ey = cen[j, 1] - cen[i, 1]
+                ez = cen[j, 2] - cen[i, 2]
+                if ex * ex + ey * ey + ez * ez <= g * g:
+                    covered = True
+                    break
+            if covered:
+                break
         out[i] = not covered
 
 
@@ -260,7 +361,7 @@ def _uncovered(cen, rad, cblk, boff, order, bmax, bidx, block_w, origin, s, rmax
 def _interior_voxels(grid) -> int:
     """Number of inside voxels of the grid (inside tiles and negative brick voxels)."""
     n_tiles = int(np.count_nonzero((grid.index < 0) & (grid.tile < 0)))
-    n_brick = int(np.count_nonzero(grid.bricks < 0)) if grid.n_bricks else 0
+    n_brick = int(_count_negative(grid.bricks)) if grid.n_bricks else 0
     return n_tiles * _GB ** 3 + n_brick
 
 
@@ -273,7 +374,8 @@ def scale_axis(grid, query, *, scale: float = 1.1, step_voxels: int | None = Non
     grid : SparseGrid
         Fabrication grid (negative inside); decides which lattice points are inside.
     query : MeshQuery
-        Exact distance to the fabrication surface (``query.closest``).
+        Exact distance to the fabrication surface (``query.closest_grouped``, or
+        ``query.closest`` where it has none).
     scale : float, keyword-only
         Scale factor ``s >= 1`` of the transform (1 gives the medial axis).
     step_voxels : int, keyword-only
@@ -327,23 +429,16 @@ def scale_axis(grid, query, *, scale: float = 1.1, step_voxels: int | None = Non
     bidx = np.full(nbl, -1, dtype=np.int32)
     bidx[bcoords[:, 0], bcoords[:, 1], bcoords[:, 2]] = np.arange(len(bcoords), dtype=np.int32)
     pid = np.empty((len(bcoords), _LB, _LB, _LB), dtype=np.int32)
+    # the samples are in block order: block b holds samples poff[b] .. poff[b + 1]
+    poff = np.zeros(len(bcoords) + 1, dtype=np.int64)
     if len(bcoords):
-        _inside_mask(grid.index, grid.tile, grid.bricks, np.float32(grid.band), k, nl, bcoords, pid)
-    flat = pid.reshape(-1)
-    inside_flat = np.flatnonzero(flat)
-    n = len(inside_flat)
-    flat[:] = -1
-    flat[inside_flat] = np.arange(n, dtype=np.int32)
-    slot = inside_flat // _LB3
-    loc = inside_flat % _LB3
-    del inside_flat
-    lat = bcoords[slot] * _LB
-    del slot
-    lat[:, 0] += loc // (_LB * _LB)
-    lat[:, 1] += (loc // _LB) % _LB
-    lat[:, 2] += loc % _LB
-    del loc
-    lat = np.ascontiguousarray(lat.astype(np.int32))
+        _inside_mask(grid.index, grid.tile, grid.bricks, np.float32(grid.band), k, nl, bcoords, pid,
+                     poff[1:])
+    np.cumsum(poff, out=poff)
+    n = int(poff[-1])
+    lat = np.empty((n, 3), dtype=np.int32)
+    if len(bcoords):
+        _number_samples(pid, bcoords, poff, lat)
     stats.update(n_blocks=int(len(bcoords)), n_samples=int(n))
     stats["t_lattice"] = time.perf_counter() - t0
     if n == 0:
@@ -353,18 +448,27 @@ def scale_axis(grid, query, *, scale: float = 1.1, step_voxels: int | None = Non
     t0 = time.perf_counter()
     d = np.empty(n, dtype=np.float64)
     f = np.empty((n, 3), dtype=np.float32)
-    for s0 in range(0, n, _CHUNK):
-        x = grid.origin + h * lat[s0:s0 + _CHUNK].astype(np.float64)
-        dist, q, _ = query.closest(x)
-        dist = np.where(np.isfinite(dist), dist, 0.0)
-        d[s0:s0 + len(x)] = dist
-        f[s0:s0 + len(x)] = (x - q) / np.maximum(dist, 1e-300)[:, None]
+    grouped = getattr(query, "closest_grouped", None)
+    origin = np.asarray(grid.origin, dtype=np.float64)
+    b0 = 0
+    while b0 < len(bcoords):
+        # whole blocks, about _CHUNK samples: each block is one group of the query
+        b1 = max(b0 + 1, int(np.searchsorted(poff, poff[b0] + _CHUNK, side="right")) - 1)
+        s0, s1 = int(poff[b0]), int(poff[b1])
+        x = np.empty((s1 - s0, 3))
+        _lattice_points(lat[s0:s1], origin, h, x)
+        if grouped is not None:
+            dist, q, _ = grouped(x, poff[b0:b1 + 1] - s0)
+        else:
+            dist, q, _ = query.closest(x)
+        _features(x, q, dist, d[s0:s1], f[s0:s1])
+        b0 = b1
     stats["t_distance"] = time.perf_counter() - t0
 
     # ----------------------------------------------------------------- medial
     t0 = time.perf_counter()
     med = np.empty(n, dtype=np.bool_)
-    _medial(bidx, pid, lat, d, f, math.cos(phi), 0.5 * grid.voxel, med)
+    _medial(bidx, pid, bcoords, d, f, math.cos(phi), 0.5 * grid.voxel, med)
     del f, pid
     mi = np.flatnonzero(med)
     del med
@@ -390,8 +494,20 @@ def scale_axis(grid, query, *, scale: float = 1.1, step_voxels: int | None = Non
         # blocks' corner: the lattice block (a, b, c) spans world
         # origin + h (8a - 1/2) .. origin + h (8a + 8 - 1/2)
         borigin = grid.origin - 0.5 * h
-        _uncovered(cen, rad, cblk, boff, order, bmax, bidx, _LB * h, borigin, scale,
-                   float(rad.max()), keep)
+        mslot_u = np.flatnonzero(boff[1:] > boff[:-1])  # blocks holding medial points
+        rmin = rad[order[boff[mslot_u + 1] - 1]]  # each block's points by decreasing radius
+        pm = np.empty(len(bcoords), dtype=np.int64)
+        pm[mslot_u] = np.arange(len(mslot_u))
+        coff = np.zeros(len(mslot_u) + 1, dtype=np.int64)
+        rmax = float(rad.max())
+        _cover_blocks(mslot_u, rmin, bmax, bcoords, bidx, _LB * h, scale, rmax, False, coff, coff)
+        np.cumsum(coff, out=coff)
+        cslots = np.empty(int(coff[-1]), dtype=np.int64)
+        _cover_blocks(mslot_u, rmin, bmax, bcoords, bidx, _LB * h, scale, rmax, True, coff, cslots)
+        keep_o = np.empty(len(mi), dtype=np.bool_)
+        _uncovered(np.ascontiguousarray(cen[order]), np.ascontiguousarray(rad[order]), pm[mslot[order]],
+                   boff, bmax, bcoords, coff, cslots, _LB * h, borigin, scale, keep_o)
+        keep[order] = keep_o
     stats["t_scale"] = time.perf_counter() - t0
     stats["n_axis"] = int(keep.sum())
     stats["seconds"] = time.perf_counter() - t_start
