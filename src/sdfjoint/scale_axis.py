@@ -288,12 +288,17 @@ def _cover_blocks(mslot, rmin, bmax, bcoords, bidx, block_w, s, rmax, fill, off,
         c0 = bcoords[si, 2]
         rm = rmin[m]
         nr = int(math.ceil(s * (rmax - rm) / block_w)) + 1
+        far = s * (rmax - rm) * (1.0 + 1e-9) + 1e-9  # no block reaches farther
         k = off[m] if fill else 0
         k0 = k
         for a in range(max(a0 - nr, 0), min(a0 + nr + 1, n0)):
             gx = max(abs(a - a0) - 1, 0) * block_w
+            if gx > far:
+                continue
             for b in range(max(b0 - nr, 0), min(b0 + nr + 1, n1)):
                 gy = max(abs(b - b0) - 1, 0) * block_w
+                if gx * gx + gy * gy > far * far:
+                    continue
                 for c in range(max(c0 - nr, 0), min(c0 + nr + 1, n2)):
                     sl = bidx[a, b, c]
                     if sl < 0 or not bmax[sl] > rm:
@@ -358,11 +363,24 @@ def _uncovered(cen, rad, pm, boff, bmax, bcoords, coff, cslots, block_w, origin,
 # --------------------------------------------------------------------------- #
 # driver
 # --------------------------------------------------------------------------- #
-def _interior_voxels(grid) -> int:
-    """Number of inside voxels of the grid (inside tiles and negative brick voxels)."""
-    n_tiles = int(np.count_nonzero((grid.index < 0) & (grid.tile < 0)))
-    n_brick = int(_count_negative(grid.bricks)) if grid.n_bricks else 0
-    return n_tiles * _GB ** 3 + n_brick
+def _default_step(grid, max_points: int) -> int:
+    """Smallest lattice step ``k >= 2`` (voxels) with inside voxels / k**3 <= ``max_points``.
+
+    The inside voxels are the inside tiles' and the negative brick voxels; they
+    lie between the tiles' count and that plus every brick voxel, so the bricks
+    are counted only when those two bounds give different steps.
+    """
+    def step(n_vox):
+        k = 2
+        while n_vox / k ** 3 > max_points:
+            k += 1
+        return k
+
+    n_tiles = int(np.count_nonzero((grid.index < 0) & (grid.tile < 0))) * _GB ** 3
+    k = step(n_tiles)
+    if grid.n_bricks and step(n_tiles + int(grid.bricks.size)) != k:
+        k = step(n_tiles + int(_count_negative(grid.bricks)))
+    return k
 
 
 def scale_axis(grid, query, *, scale: float = 1.1, step_voxels: int | None = None,
@@ -404,11 +422,8 @@ def scale_axis(grid, query, *, scale: float = 1.1, step_voxels: int | None = Non
     angle = float(angle)
     if not (np.isfinite(angle) and 0.0 <= angle < 180.0):
         raise SettingsError(f"the medial angle must lie in [0, 180) degrees, got {angle}")
-    n_vox = _interior_voxels(grid)
     if step_voxels is None:
-        k = 2
-        while n_vox / k ** 3 > max_points:
-            k += 1
+        k = _default_step(grid, max_points)
     else:
         k = int(step_voxels)
         if k < 1:
