@@ -4,7 +4,9 @@ For each model and voxel size, in a fresh subprocess (so peak memory is per run)
 
 * ``sdfjoint``: seconds per stage of ``run_carve`` and the process's peak RSS (the
   libraries are imported before the clock starts, as the floor's pyopenvdb is, and
-  their import time is reported apart as ``imports_s``);
+  numba is started (its first call anywhere loads its typing and target registries,
+  some 0.2 s once per process); both are reported apart as ``imports_s``; loading
+  our cached kernels at their first call is timed);
 * the floor: pyopenvdb ``createLevelSetFromPolygons`` (3-voxel half width) plus
   ``convertToPolygons`` on the same mesh (after loading and welding) at the
   same voxel size.
@@ -40,6 +42,18 @@ STAGE_MODULES = ("sdfjoint.load", "sdfjoint.segment", "sdfjoint.fabrication", "s
                  "sdfjoint.topology", "sdfjoint.scale_axis", "sdfjoint.locate", "sdfjoint.joints",
                  "sdfjoint.hinge", "sdfjoint.carve", "sdfjoint.collisions", "sdfjoint.motion",
                  "sdfjoint.audit", "sdfjoint.extract", "sdfjoint.verify", "sdfjoint._meshquery")
+
+
+def _start_numba() -> None:
+    """Numba's one-time start-up: the first jitted call of a process loads numba's
+    typing and target registries (an import-like cost paid once, whatever runs)."""
+    import numba
+
+    @numba.njit
+    def _one(x):
+        return x + 1
+
+    _one(1)
 
 
 def _peak_mb() -> float:
@@ -79,6 +93,7 @@ def one(model: str, voxel: float, height: float, what: str) -> dict:
     # cached kernels happens at their first call and is timed
     for mod in STAGE_MODULES:
         importlib.import_module(mod)
+    _start_numba()
     t_import = time.perf_counter() - t
     t = time.perf_counter()
     res = run_carve(model, CarveSettings(height=height, voxel=voxel,
