@@ -261,7 +261,8 @@ def split_parts(mesh, carved_components, fab_of_body: np.ndarray):
     present = np.flatnonzero(counts)  # body + 1 (-1: no inside sample), ascending
     remap = np.full(c.count + 1, -1, dtype=np.int64)
     remap[present] = np.arange(len(present))
-    _ak.remap_bodies(body, remap)
+    if counts[0] or len(present) != c.count:  # otherwise part = body already
+        _ak.remap_bodies(body, remap)
     face_part = body
     bodies = present - 1
     fab = np.array([int(fab_of_body[b]) if b >= 0 else -1 for b in bodies], dtype=np.int64)
