@@ -217,11 +217,20 @@ def test_part_field_core_then_rest_matches_brute_force():
                             other=2, other_above=-0.05, core=(cvox, r_src))
     assert gap == ref_gap < np.inf
     ijk = np.indices(shape).reshape(3, -1).T
-    near = (np.linalg.norm(ijk - cvox, axis=1) <= r_src - radius - 1).reshape(shape)
-    assert near.mean() > 0.15 and np.array_equal(pf[near], ref[near])
+    near_c = (np.linalg.norm(ijk - cvox, axis=1) <= r_src - radius - 1).reshape(shape)
+    assert near_c.mean() > 0.15 and np.array_equal(pf[near_c], ref[near_c])
     assert not np.array_equal(pf, ref)  # (the corners are not filled in yet)
     mk.part_field_rest(vals, part, np.int32(1), np.float32(radius * 0.1), np.float32(0.1), radius, pf, (cvox, r_src))
     assert np.array_equal(pf, ref)
+    # the same from the voxel classes the check keeps (JointParts): classify once, scatter twice
+    pf2 = np.empty(shape, dtype=np.float32)
+    cls, cells, near, _ = mk.classify(part, vals, np.int32(1), np.int32(2), np.float32(-0.05), pf2,
+                                      np.float32(radius * 0.1), True)
+    gap2 = mk.part_field_classified(vals, cls, cells, near, pf2, np.float32(0.1), radius, (cvox, r_src))
+    assert gap2 == ref_gap and np.array_equal(pf2[near_c], ref[near_c])
+    mk.part_field_rest(vals, part, np.int32(1), np.float32(radius * 0.1), np.float32(0.1), radius, pf2, (cvox, r_src),
+                       cls=cls, cells=cells)
+    assert np.array_equal(pf2, ref)
 
 
 def test_the_sweep_reads_only_the_core(ball):
@@ -236,12 +245,24 @@ def test_the_sweep_reads_only_the_core(ball):
     assert parts._pf_whole
 
 
-def test_shell_voxels_is_argwhere():
+def test_voxel_classes_and_shell_voxels_are_numpys():
+    """classify: the part's voxels (their values in the field, ``far`` elsewhere), the other part's shell
+    (its voxels above the threshold, listed as np.argwhere lists them), the cells that hold either."""
     rng = np.random.default_rng(2)
     part = rng.integers(-1, 3, (17, 23, 19)).astype(np.int16)
+    part[:8, :8, :8] = 2  # (a cell of the part alone)
     vals = rng.normal(size=part.shape).astype(np.float32)
-    got = mk.shell_voxels(part, vals, np.int16(1), np.float32(-0.3))
-    assert np.array_equal(got, np.argwhere((part == 1) & (vals > np.float32(-0.3))))
+    pf = np.empty(part.shape, dtype=np.float32)
+    cls, cells, near, n_shell = mk.classify(part, vals, np.int32(2), np.int32(1), np.float32(-0.3), pf,
+                                            np.float32(0.5), True)
+    shell = (part == 1) & (vals > np.float32(-0.3))
+    assert np.array_equal(cls == mk.C_SHELL, shell) and np.array_equal(cls == mk.C_INNER, part == 2)
+    assert np.array_equal(pf, np.where(part == 2, vals, np.float32(0.5)))
+    assert np.array_equal(mk.class_voxels(cls, np.int8(mk.C_SHELL), n_shell), np.argwhere(shell))
+    pad = lambda m: np.pad(m, [(0, (-n) % 8) for n in m.shape])  # noqa: E731
+    per_cell = lambda m: pad(m).reshape(3, 8, 3, 8, 3, 8).any(axis=(1, 3, 5))  # noqa: E731
+    assert np.array_equal(cells, per_cell(part != 2)) and np.array_equal(near, per_cell(part == 1))
+    assert not cells[0, 0, 0]
 
 
 def test_shell_points_and_depths(ball):

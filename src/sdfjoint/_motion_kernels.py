@@ -47,64 +47,85 @@ def part_field(vals, part, which, far, vox, radius, other=-2, other_above=0.0, c
     ``r_src − radius − 1`` of it); the others count for the gap only (where
     the other part is near), and :func:`part_field_rest` adds them later.
     """
-    r, off, dist, lin = _offsets(radius, vox, vals.shape)
     pf = np.empty(vals.shape, dtype=np.float32)
-    # cells of B^3 voxels holding a voxel not of the part (a voxel on the block's face with
-    # none of them within r has nothing to scatter to), and those holding one of ``other``
-    cells, near_other = _other_cells(part, np.int32(which), np.int32(other), pf, np.float32(far))
+    cls, cells, near_other, _ = classify(part, vals, np.int32(which), np.int32(other), np.float32(other_above),
+                                         pf, np.float32(far), True)
+    return pf, part_field_classified(vals, cls, cells, near_other, pf, vox, radius, core)
+
+
+def part_field_classified(vals, cls, cells, near_other, pf, vox, radius, core=None):
+    """:func:`part_field` on the voxel classes of :func:`classify` (``pf`` filled by it): the rest gap (mm)."""
+    r, off, dist, lin = _offsets(radius, vox, vals.shape)
     cvox, r_src = (np.zeros(3), np.inf) if core is None else core
     # slabs of 2r + 1 along x: no two slabs of one parity write the same voxel
     w = 2 * r + 1
     n_slab = (vals.shape[0] + w - 1) // w
     gmin = np.full(n_slab, np.inf)
     for parity in (0, 1):
-        _scatter(vals, part, np.int32(which), off, lin, dist, pf, w, parity, n_slab,
-                 np.int32(other), np.float32(other_above), gmin, cells, r,
+        _scatter(vals, cls, off, lin, dist, pf, w, parity, n_slab, gmin, cells, r,
                  np.asarray(cvox, dtype=np.float64), float(r_src) ** 2, 0 if core is None else 1, near_other)
-    return pf, float(gmin.min()) if n_slab else float("inf")
+    return float(gmin.min()) if n_slab else float("inf")
 
 
-def part_field_rest(vals, part, which, far, vox, radius, pf, core):
-    """Completes a :func:`part_field` made with ``core``: the boundary voxels past ``r_src`` scatter too."""
+def part_field_rest(vals, part, which, far, vox, radius, pf, core, cls=None, cells=None):
+    """Completes a :func:`part_field` made with ``core``: the boundary voxels past ``r_src`` scatter too
+    (``cls``, ``cells``: :func:`classify`'s, where the caller kept them)."""
     r, off, dist, lin = _offsets(radius, vox, vals.shape)
-    cells, near_other = _other_cells(part, np.int32(which), np.int32(-2), pf, np.float32(far), fill=False)
+    if cls is None:
+        cls, cells, _, _ = classify(part, vals, np.int32(which), np.int32(-2), np.float32(0.0), pf,
+                                    np.float32(far), False)
     w = 2 * r + 1
     n_slab = (vals.shape[0] + w - 1) // w
     gmin = np.full(n_slab, np.inf)
     for parity in (0, 1):
-        _scatter(vals, part, np.int32(which), off, lin, dist, pf, w, parity, n_slab, np.int32(-2),
-                 np.float32(0.0), gmin, cells, r, np.asarray(core[0], dtype=np.float64), float(core[1]) ** 2, 2,
-                 near_other)
+        _scatter(vals, cls, off, lin, dist, pf, w, parity, n_slab, gmin, cells, r,
+                 np.asarray(core[0], dtype=np.float64), float(core[1]) ** 2, 2, cells)
     return pf
 
 
+#: voxel classes of :func:`classify`: not of the part, of ``other`` above ``other_above`` (its surface
+#: shell: the rest gap's targets), of the part with no 6-neighbour outside it, of the part with one
+C_OUT, C_SHELL, C_INNER, C_EDGE = 0, 1, 2, 3
+
+
 @nb.njit(cache=True, parallel=True)
-def _other_cells(part, which, other, pf, far, fill=True):
-    """Fill ``pf`` with ``far`` (``fill``); per cell of B^3 voxels of the box, whether it holds a voxel
-    not of ``which``, and whether it holds one of ``other``."""
+def classify(part, vals, which, other, other_above, pf, far, fill):
+    """Per voxel its class (``C_*``); with ``fill``, ``pf`` = the part's values in it and ``far`` outside;
+    per cell of B^3 voxels of the box whether it holds a voxel not of ``which`` and whether it holds
+    one of ``other``; per x layer the number of ``C_SHELL`` voxels."""
     nx, ny, nz = part.shape
     cx = (nx + B - 1) // B
     cy = (ny + B - 1) // B
     cz = (nz + B - 1) // B
+    cls = np.empty(part.shape, dtype=np.int8)
     out = np.zeros((cx, cy, cz), dtype=np.bool_)
     oth = np.zeros((cx, cy, cz), dtype=np.bool_)
+    n_shell = np.zeros(nx, dtype=np.int64)
     for ci in nb.prange(cx):
         for i in range(ci * B, min(ci * B + B, nx)):
+            ns = 0
             for j in range(ny):
-                if fill:
-                    pf[i, j, :] = far
                 for kc in range(cz):
                     a = False
                     b = False
                     for k in range(kc * B, min(kc * B + B, nz)):
                         pq = part[i, j, k]
-                        a |= pq != which
-                        b |= pq == other
+                        v = vals[i, j, k]
+                        isp = pq == which
+                        iso = pq == other
+                        sh = iso & (v > other_above)
+                        if fill:
+                            pf[i, j, k] = v if isp else far
+                        cls[i, j, k] = C_INNER if isp else (C_SHELL if sh else C_OUT)
+                        ns += sh
+                        a |= not isp
+                        b |= iso
                     if a:
                         out[ci, j // B, kc] = True
                     if b:
                         oth[ci, j // B, kc] = True
-    return out, oth
+            n_shell[i] = ns
+    return cls, out, oth, n_shell
 
 
 @nb.njit(cache=True)
@@ -120,22 +141,23 @@ def _any_other_near(cells, i, j, k, r):
 
 
 #: sources are visited in tiles of _TILE x _TILE voxels across a slab (the targets they write stay in cache)
-_TILE = 32
+_TILE = 8
 
 
 @nb.njit(cache=True, parallel=True)
-def _scatter(vals, part, which, off, lin, dist, pf, w, parity, n_slab, other, other_above, gmin, cells, r,
-             cvox, r_src2, select, near_other):
-    """The boundary voxels of one parity's slabs scatter (:func:`part_field`). ``select`` 0: all of
-    them; 1: those within sqrt(``r_src2``) voxels of ``cvox``, the others only for the gap where a
-    cell of ``other`` is near (``near_other``); 2: only the others, no gap."""
+def _scatter(vals, cls, off, lin, dist, pf, w, parity, n_slab, gmin, cells, r, cvox, r_src2, select, near_other):
+    """The boundary voxels of one parity's slabs scatter (:func:`part_field`; voxel classes of
+    :func:`classify`). ``select`` 0: all of them; 1: those within sqrt(``r_src2``) voxels of ``cvox``,
+    the others only for the gap where a cell of ``other`` is near (``near_other``); 2: only the
+    others, no gap. The updates are branch-free: a target of the part keeps its value (the min with
+    +inf), the gap takes the min of the distances to ``C_SHELL`` targets."""
     nx, ny, nz = vals.shape
     n_j = (ny + _TILE - 1) // _TILE
     n_k = (nz + _TILE - 1) // _TILE
-    part_f = part.reshape(-1)
+    cls_f = cls.reshape(-1)
     pf_f = pf.reshape(-1)
-    vals_f = vals.reshape(-1)
     nq = off.shape[0]
+    inf32 = np.float32(np.inf)
     for s in nb.prange((n_slab - parity + 1) // 2):
         g = gmin[2 * s + parity]
         i_lo = (2 * s + parity) * w
@@ -144,21 +166,17 @@ def _scatter(vals, part, which, off, lin, dist, pf, w, parity, n_slab, other, ot
                 for i in range(i_lo, min(i_lo + w, nx)):
                     for j in range(jb * _TILE, min(jb * _TILE + _TILE, ny)):
                         for k in range(kb * _TILE, min(kb * _TILE + _TILE, nz)):
-                            if part[i, j, k] != which:
+                            if cls[i, j, k] < C_INNER:
                                 continue
-                            v = vals[i, j, k]
-                            pf[i, j, k] = v
-                            if not (part[i - 1, j, k] != which if i > 0 else False) and not (
-                                    part[i + 1, j, k] != which if i < nx - 1 else False) and not (
-                                    part[i, j - 1, k] != which if j > 0 else False) and not (
-                                    part[i, j + 1, k] != which if j < ny - 1 else False) and not (
-                                    part[i, j, k - 1] != which if k > 0 else False) and not (
-                                    part[i, j, k + 1] != which if k < nz - 1 else False):
+                            if not ((i > 0 and cls[i - 1, j, k] < C_INNER) or (i < nx - 1 and cls[i + 1, j, k] < C_INNER)
+                                    or (j > 0 and cls[i, j - 1, k] < C_INNER) or (j < ny - 1 and cls[i, j + 1, k] < C_INNER)
+                                    or (k > 0 and cls[i, j, k - 1] < C_INNER) or (k < nz - 1 and cls[i, j, k + 1] < C_INNER)):
                                 # no 6-neighbour of another part: a boundary voxel only on the block's face
                                 if not (i == 0 or i == nx - 1 or j == 0 or j == ny - 1 or k == 0 or k == nz - 1):
                                     continue
                                 if not _any_other_near(cells, i, j, k, r):
                                     continue
+                            v = vals[i, j, k]
                             if select != 0:
                                 d2 = (i - cvox[0]) ** 2 + (j - cvox[1]) ** 2 + (k - cvox[2]) ** 2
                                 if select == 2 and d2 <= r_src2:
@@ -175,7 +193,7 @@ def _scatter(vals, part, which, off, lin, dist, pf, w, parity, n_slab, other, ot
                                             kk = k + off[q, 2]
                                             if ii < 0 or ii >= nx or jj < 0 or jj >= ny or kk < 0 or kk >= nz:
                                                 continue
-                                            if part[ii, jj, kk] == other and vals[ii, jj, kk] > other_above:
+                                            if cls[ii, jj, kk] == C_SHELL:
                                                 g = dq
                                     continue
                             if r <= i < nx - r and r <= j < ny - r and r <= k < nz - r:
@@ -183,15 +201,13 @@ def _scatter(vals, part, which, off, lin, dist, pf, w, parity, n_slab, other, ot
                                 base = (i * ny + j) * nz + k
                                 for q in range(nq):
                                     a = base + lin[q]
-                                    pq = part_f[a]
-                                    if pq == which:
-                                        continue
+                                    c = cls_f[a]
                                     dq = dist[q]
-                                    if pq == other and dq < g and vals_f[a] > other_above:
-                                        g = dq
-                                    u = dq + v
-                                    if u < pf_f[a]:
-                                        pf_f[a] = u
+                                    u = dq + v if c < C_INNER else inf32
+                                    p = pf_f[a]
+                                    pf_f[a] = u if u < p else p
+                                    e = dq if c == C_SHELL else inf32
+                                    g = e if e < g else g
                                 continue
                             for q in range(nq):
                                 ii = i + off[q, 0]
@@ -199,11 +215,11 @@ def _scatter(vals, part, which, off, lin, dist, pf, w, parity, n_slab, other, ot
                                 kk = k + off[q, 2]
                                 if ii < 0 or ii >= nx or jj < 0 or jj >= ny or kk < 0 or kk >= nz:
                                     continue
-                                pq = part[ii, jj, kk]
-                                if pq == which:
+                                c = cls[ii, jj, kk]
+                                if c >= C_INNER:
                                     continue
                                 dq = dist[q]
-                                if pq == other and dq < g and vals[ii, jj, kk] > other_above:
+                                if c == C_SHELL and dq < g:
                                     g = dq
                                 u = dq + v
                                 if u < pf[ii, jj, kk]:
@@ -527,18 +543,10 @@ def safe_reach(table1, bw, vox, cap, diag, rho, depth, shift):
 
 
 @nb.njit(cache=True, parallel=True)
-def shell_voxels(part, vals, which, above):
-    """Indices (N, 3), in C order (as ``np.argwhere``), of the voxels of part ``which`` whose value is
-    above ``above``."""
-    nx, ny, nz = part.shape
-    count = np.zeros(nx, dtype=np.int64)
-    for i in nb.prange(nx):
-        c = 0
-        for j in range(ny):
-            for k in range(nz):
-                if part[i, j, k] == which and vals[i, j, k] > above:
-                    c += 1
-        count[i] = c
+def class_voxels(cls, which, count):
+    """Indices (N, 3), in C order (as ``np.argwhere(cls == which)``), of the voxels of class ``which``
+    (``count``: their number per x layer, :func:`classify`'s for ``C_SHELL``)."""
+    nx, ny, nz = cls.shape
     start = np.zeros(nx + 1, dtype=np.int64)
     for i in range(nx):
         start[i + 1] = start[i] + count[i]
@@ -547,7 +555,7 @@ def shell_voxels(part, vals, which, above):
         c = start[i]
         for j in range(ny):
             for k in range(nz):
-                if part[i, j, k] == which and vals[i, j, k] > above:
+                if cls[i, j, k] == which:
                     out[c, 0] = i
                     out[c, 1] = j
                     out[c, 2] = k

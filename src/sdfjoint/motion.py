@@ -209,13 +209,18 @@ class JointParts:
         self._r_exact = self.half / vox + _CORE
         self._core = (np.ascontiguousarray(blk.coords(self.c[None]).ravel()),
                       self._r_exact + self.far / vox + 1.5)
-        self._pf, self._gap = _mk.part_field(blk.vals, blk.body, np.int32(self.parent),
-                                             np.float32(self.far), np.float32(vox), self.far / vox,
-                                             other=self.child, other_above=-SHELL_VOXELS * vox, core=self._core)
+        self._pf = np.empty(blk.vals.shape, dtype=np.float32)
+        # voxel classes (the parent's edge and inner voxels, the child's shell: its voxels above
+        # −SHELL vox), the parent's values in the field, and the shell's voxels (as np.argwhere)
+        cls, self._cells, near_child, n_shell = _mk.classify(
+            blk.body, blk.vals, np.int32(self.parent), np.int32(self.child), above, self._pf, np.float32(self.far),
+            True)
+        self._cls = cls
+        self._gap = _mk.part_field_classified(blk.vals, cls, self._cells, near_child, self._pf, np.float32(vox),
+                                              self.far / vox, self._core)
         self._pf_whole = False
         self._lo = blk.world(np.zeros(3))
-        # the shell as np.argwhere
-        ijk = _mk.shell_voxels(blk.body, blk.vals, blk.body.dtype.type(self.child), above)
+        ijk = _mk.class_voxels(cls, np.int8(_mk.C_SHELL), n_shell)
         if not len(ijk):
             self._gap = float("nan")
         elif not math.isfinite(self._gap):  # farther than the field reaches
@@ -236,7 +241,8 @@ class JointParts:
         """The parent's field on the whole box (its corners filled in on first use)."""
         if not self._pf_whole:
             _mk.part_field_rest(self.blk.vals, self.blk.body, np.int32(self.parent), np.float32(self.far),
-                                np.float32(self.vox), self.far / self.vox, self._pf, self._core)
+                                np.float32(self.vox), self.far / self.vox, self._pf, self._core,
+                                cls=self._cls, cells=self._cells)
             self._pf_whole = True
         return self._pf
 
