@@ -5,19 +5,26 @@ holds the cells whose lower corner lies in ``B*b .. B*b + B - 1`` (blocks
 ``-1 .. nbr - 1`` along each axis, so that the layer of outside samples at
 ``-1`` and ``n`` closes solids touching the lattice boundary). A block owns the
 lattice edges that start at one of its cells' lower corners, so every edge
-crossing of the level gets exactly one vertex, numbered by its owner:
+crossing of the level gets exactly one vertex, numbered by its owner in the
+order (cell x, y, z; edge axis):
 
-1. ``count_blocks``: crossing edges owned and triangles of every block;
+0. ``brick_bits``: the inside bits of every brick, one byte per row of ``B``
+   samples along z, and whether the brick holds samples on each side (bricks
+   with one sign only, and tiles, are never read again);
+1. ``count_blocks``: from those bytes, every block's ``(B+1)**2`` rows of
+   ``B+1`` bits, the crossing edges of each row as a 24-bit mask (bit
+   ``3 z + axis``) with the row's first rank, and the block's numbers of
+   vertices and triangles;
 2. (prefix sums in numpy give each block its first vertex and triangle);
-3. ``block_vertices``: the owned vertices (linear interpolation along the
-   edge, as Lorensen & Cline 1987) and, for the edges on the block's three
-   lower faces (the ones the -x/-y/-z neighbours' cells also use), their
-   ranks in a small per-block table;
-4. ``block_triangles``: each cell's triangles from the case table, with
-   vertex ids from the block itself or from its neighbour's lower-face table.
+3. ``block_fill``: the owned vertices (linear interpolation along the edge, as
+   Lorensen & Cline 1987) and every cell's triangles; a vertex id is the
+   owner's first vertex + its row's rank + the crossings before it in the row
+   (a popcount), so an edge on an upper face is looked up in the neighbour's
+   row masks directly.
 
-The mesh comes out welded (one vertex per lattice edge), indexed, and
-consistently oriented; no chunk seams, no sort.
+Only cells with corners on both sides are visited (found by bit operations on
+whole rows). The mesh comes out welded (one vertex per lattice edge), indexed,
+and consistently oriented; no chunk seams, no sort.
 
 The case table is the classic 256-case table (``casesClassic`` of Lewiner et
 al. 2003, imported from scikit-image as data). It decides a cube face's
@@ -29,10 +36,13 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
+from llvmlite import ir
+from numba.extending import intrinsic
 
 from ._grid_kernels import B
 
 B1 = B + 1
+assert B == 8, "row masks hold one byte per row"
 
 # Corner offsets (x, y, z) of the classic table's cube corners 0..7.
 _CORNERS = np.array([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0),
@@ -41,6 +51,22 @@ _CORNERS = np.array([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0),
 _EDGES = np.array([(0, 0, 0, 0), (1, 0, 0, 1), (0, 1, 0, 0), (0, 0, 0, 1),
                    (0, 0, 1, 0), (1, 0, 1, 1), (0, 1, 1, 0), (0, 0, 1, 1),
                    (0, 0, 0, 2), (1, 0, 0, 2), (1, 1, 0, 2), (0, 1, 0, 2)], dtype=np.int64)
+
+
+@intrinsic
+def _popc(typingctx, x):
+    """Number of set bits (LLVM ctpop)."""
+    def codegen(context, builder, sig, args):
+        return builder.ctpop(args[0])
+    return x(x), codegen
+
+
+@intrinsic
+def _ctz(typingctx, x):
+    """Index of the lowest set bit (LLVM cttz; x != 0)."""
+    def codegen(context, builder, sig, args):
+        return builder.cttz(args[0], ir.Constant(ir.IntType(1), 1))
+    return x(x), codegen
 
 
 def case_table() -> tuple[np.ndarray, np.ndarray]:
@@ -55,254 +81,315 @@ def case_table() -> tuple[np.ndarray, np.ndarray]:
     return tab, ntri
 
 
-@nb.njit(cache=True, inline="always")
-def _gather(index, tile, bricks, band, level, eps, b0, b1, b2, out):
-    """Samples ``B*b .. B*b + B`` of the block (tiles and outside filled in), nudged off the level."""
-    nb0, nb1, nb2 = index.shape
-    hi = level + eps
-    lo = level - eps
-    for di in range(2):
-        a = b0 + di
-        xs = 0 if di == 0 else B
-        xe = B if di == 0 else B1
-        for dj in range(2):
-            bb = b1 + dj
-            ys = 0 if dj == 0 else B
-            ye = B if dj == 0 else B1
-            for dk in range(2):
-                c = b2 + dk
-                zs = 0 if dk == 0 else B
-                ze = B if dk == 0 else B1
-                s = -1
-                tv = band
-                if a >= 0 and bb >= 0 and c >= 0 and a < nb0 and bb < nb1 and c < nb2:
-                    s = index[a, bb, c]
-                    if s < 0:
-                        tv = band * tile[a, bb, c]
-                for x in range(xs, xe):
-                    for y in range(ys, ye):
-                        for z in range(zs, ze):
-                            v = tv if s < 0 else bricks[s, x - xs, y - ys, z - zs]
-                            if v >= lo and v < hi:
-                                v = hi
-                            out[x, y, z] = v
+_TABLES = None
 
 
-@nb.njit(cache=True, inline="always")
-def _cube_index(v, x, y, z, level):
-    c = 0
-    if v[x, y, z] < level:
-        c |= 1
-    if v[x + 1, y, z] < level:
-        c |= 2
-    if v[x + 1, y + 1, z] < level:
-        c |= 4
-    if v[x, y + 1, z] < level:
-        c |= 8
-    if v[x, y, z + 1] < level:
-        c |= 16
-    if v[x + 1, y, z + 1] < level:
-        c |= 32
-    if v[x + 1, y + 1, z + 1] < level:
-        c |= 64
-    if v[x, y + 1, z + 1] < level:
-        c |= 128
-    return c
+def pair_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The case table indexed by *pair code* ``p`` (two bits, z and z + 1, per corner column).
+
+    ``p`` packs the inside bits of a cell's corner columns (x, y), (x+1, y),
+    (x+1, y+1), (x, y+1) as two bits each (lower, upper), which is how the row
+    masks give them; ``case[p]`` is the classic case index. Per ``p``:
+    ``ntri`` triangles, ``nedge`` distinct edges ``edge[p, j]`` (packed
+    ``dx | dy << 1 | dz << 2 | axis << 3``), and ``tri[p, 3 t + k]`` the corner
+    ``k`` of triangle ``t`` as an index into those edges, already in the
+    outward order (0, 2, 1) of the classic table's inward winding.
+    """
+    global _TABLES
+    if _TABLES is None:
+        tab, ntri_c = case_table()
+        col = (0, 1, 2, 3)  # corner of each column at z; corner + 4 at z + 1
+        case = np.zeros(256, dtype=np.int64)
+        for p in range(256):
+            c = 0
+            for k, corner in enumerate(col):
+                if (p >> (2 * k)) & 1:
+                    c |= 1 << corner
+                if (p >> (2 * k + 1)) & 1:
+                    c |= 1 << (corner + 4)
+            case[p] = c
+        ntri = ntri_c[case].copy()
+        nedge = np.zeros(256, dtype=np.int64)
+        edge = np.zeros((256, 12), dtype=np.int64)
+        tri = np.zeros((256, 15), dtype=np.int64)
+        for p in range(256):
+            row = [int(e) for e in tab[case[p]] if e >= 0]
+            used: list[int] = []
+            for e in row:
+                if e not in used:
+                    used.append(e)
+            nedge[p] = len(used)
+            for j, e in enumerate(used):
+                dx, dy, dz, a = _EDGES[e]
+                edge[p, j] = dx | (dy << 1) | (dz << 2) | (a << 3)
+            for t in range(len(row) // 3):
+                for k, src in enumerate((0, 2, 1)):
+                    tri[p, 3 * t + k] = used.index(row[3 * t + src])
+        spread = np.zeros(256, dtype=np.int64)  # bit i -> bit 3 i
+        for m in range(256):
+            spread[m] = sum(1 << (3 * i) for i in range(8) if (m >> i) & 1)
+        _TABLES = (ntri, nedge, edge, tri, spread)
+    return _TABLES
 
 
 @nb.njit(cache=True, parallel=True)
-def count_blocks(index, tile, bricks, band, level, eps, blocks, ntri_table, nv, nt):
-    """Per block: crossing edges it owns (``nv``) and triangles of its cells (``nt``)."""
+def brick_bits(bricks, level, eps, bits, flags):
+    """Inside bits of every brick (after nudging: value < level - eps).
+
+    ``bits[s, x*B + y]`` bit z: sample (x, y, z) of brick ``s`` is inside;
+    ``flags[s]`` bit 0: the brick holds an inside sample, bit 1: an outside one.
+    """
+    lo = level - eps
+    for s in nb.prange(bricks.shape[0]):
+        anyin = 0
+        allin = 0xFF
+        for x in range(B):
+            for y in range(B):
+                m = 0
+                for z in range(B):
+                    if bricks[s, x, y, z] < lo:
+                        m |= 1 << z
+                bits[s, x * B + y] = m
+                anyin |= m
+                allin &= m
+        f = 0
+        if anyin != 0:
+            f |= 1
+        if allin != 0xFF:
+            f |= 2
+        flags[s] = f
+
+
+@nb.njit(cache=True, inline="always")
+def _slots(index, tile, band, b0, b1, b2, sl, tv):
+    """Slots of the 2x2x2 bricks a block reads (-1: tile or outside) and their tile values."""
+    nb0, nb1, nb2 = index.shape
+    for i in range(8):
+        a = b0 + (i & 1)
+        bb = b1 + ((i >> 1) & 1)
+        c = b2 + (i >> 2)
+        s = -1
+        t = band
+        if a >= 0 and bb >= 0 and c >= 0 and a < nb0 and bb < nb1 and c < nb2:
+            s = index[a, bb, c]
+            if s < 0:
+                t = band * tile[a, bb, c]
+        sl[i] = s
+        tv[i] = t
+
+
+@nb.njit(cache=True, inline="always")
+def _rows(bits, sl, tv, lo, rows):
+    """rows[x, y] bit z (x, y, z = 0 .. B): the block's sample (x, y, z) is inside."""
+    tm = np.empty(8, dtype=np.int64)
+    for i in range(8):
+        tm[i] = 0x1FF if tv[i] < lo else 0
+    for x in range(B1):
+        for y in range(B1):
+            i = (x >> 3) | ((y >> 3) << 1)
+            k = (x & 7) * B + (y & 7)
+            s = sl[i]
+            if s >= 0:
+                r = np.int64(bits[s, k])
+            else:
+                r = tm[i] & 0xFF
+            s2 = sl[i | 4]
+            if s2 >= 0:
+                r |= (np.int64(bits[s2, k]) & 1) << 8
+            else:
+                r |= (tm[i | 4] & 1) << 8
+            rows[x, y] = r
+
+
+@nb.njit(cache=True, parallel=True)
+def count_blocks(index, tile, bits, band, level, eps, blocks, ntri, spread, rowmask, rowbase, nv, nt):
+    """Per block: row crossing masks and first ranks, vertices owned (``nv``) and triangles (``nt``).
+
+    ``rowmask[q, x*B + y]`` bit ``3 z + a``: the edge from sample (x, y, z)
+    along axis ``a`` crosses the level; ``rowbase[q, x*B + y]``: crossings of
+    the rows before it.
+    """
+    lo = level - eps
     nblk = blocks.shape[0]
     nchunk = (nblk + 63) // 64
     for ch in nb.prange(nchunk):
-        v = np.empty((B1, B1, B1), dtype=np.float32)
+        rows = np.empty((B1, B1), dtype=np.int64)
+        sl = np.empty(8, dtype=np.int64)
+        tv = np.empty(8, dtype=np.float32)
         for q in range(ch * 64, min(nblk, ch * 64 + 64)):
-            _gather(index, tile, bricks, band, level, eps, blocks[q, 0], blocks[q, 1], blocks[q, 2], v)
+            _slots(index, tile, band, blocks[q, 0], blocks[q, 1], blocks[q, 2], sl, tv)
+            _rows(bits, sl, tv, lo, rows)
             cv = 0
             ct = 0
             for x in range(B):
                 for y in range(B):
-                    for z in range(B):
-                        ins = v[x, y, z] < level
-                        if (v[x + 1, y, z] < level) != ins:
-                            cv += 1
-                        if (v[x, y + 1, z] < level) != ins:
-                            cv += 1
-                        if (v[x, y, z + 1] < level) != ins:
-                            cv += 1
-                        ct += ntri_table[_cube_index(v, x, y, z, level)]
+                    r = rows[x, y]
+                    rx = rows[x + 1, y]
+                    ry = rows[x, y + 1]
+                    rxy = rows[x + 1, y + 1]
+                    m = (spread[(r ^ rx) & 0xFF] | (spread[(r ^ ry) & 0xFF] << 1)
+                         | (spread[(r ^ (r >> 1)) & 0xFF] << 2))
+                    k = x * B + y
+                    rowmask[q, k] = m
+                    rowbase[q, k] = cv
+                    cv += _popc(m)
+                    a4 = r & rx & ry & rxy
+                    o4 = r | rx | ry | rxy
+                    act = (o4 | (o4 >> 1)) & ~(a4 & (a4 >> 1)) & 0xFF
+                    while act != 0:
+                        z = _ctz(act)
+                        act &= act - 1
+                        p = (((r >> z) & 3) | (((rx >> z) & 3) << 2) | (((rxy >> z) & 3) << 4)
+                             | (((ry >> z) & 3) << 6))
+                        ct += ntri[p]
             nv[q] = cv
             nt[q] = ct
 
 
 @nb.njit(cache=True, inline="always")
-def _own_ranks(v, level, own):
-    """own[x, y, z, axis] = rank of the block's crossing edge among those it owns, -1 if none."""
-    r = 0
+def _value(bricks, sl, tv, lo, hi, x, y, z):
+    """Nudged sample (x, y, z = 0 .. B) of a block."""
+    i = (x >> 3) | ((y >> 3) << 1) | ((z >> 3) << 2)
+    s = sl[i]
+    v = tv[i] if s < 0 else bricks[s, x & 7, y & 7, z & 7]
+    return hi if (v >= lo) & (v < hi) else v
+
+
+_AXIS0 = sum(1 << (3 * z) for z in range(B))  # row mask bits of the edges along x
+_AXIS1 = _AXIS0 << 1
+
+
+@nb.njit(cache=True, inline="always")
+def _load_row(bricks, sl, tv, lo, hi, x, y, out, off, n):
+    """out[off + z] = nudged sample (x, y, z) of a block, z = 0 .. n - 1 (x, y <= B, n <= B + 1)."""
+    i = (x >> 3) | ((y >> 3) << 1)
+    s = sl[i]
+    if s >= 0:
+        xi = x & 7
+        yi = y & 7
+        for z in range(B):
+            v = bricks[s, xi, yi, z]
+            out[off + z] = hi if (v >= lo) & (v < hi) else v
+    else:
+        v = tv[i]
+        v = hi if (v >= lo) & (v < hi) else v
+        for z in range(B):
+            out[off + z] = v
+    if n > B:
+        out[off + B] = _value(bricks, sl, tv, lo, hi, x, y, B)
+
+
+@nb.njit(cache=True)
+def _fill_block(q, index, tile, bricks, bits, band, level, eps, blocks, block_map, rowmask, rowbase,
+                nt, voff, toff, origin, voxel, ntri, nedge, edge, tri, verts, faces,
+                rows, sl, tv, nbq, ids, vals, pos):
+    """Vertices and triangles of block ``q``; returns its edge references without a vertex."""
+    lo = level - eps
+    hi = level + eps
+    lev = np.float64(level)
+    b0 = blocks[q, 0]
+    b1 = blocks[q, 1]
+    b2 = blocks[q, 2]
+    _slots(index, tile, band, b0, b1, b2, sl, tv)
+    g = voff[q]
+    for k in range(B * B):
+        m = np.int64(rowmask[q, k])
+        if m == 0:
+            continue
+        x = k >> 3
+        y = k & 7
+        # the row's samples z = 0 .. B and those of rows x + 1 and y + 1 (z < B), nudged
+        _load_row(bricks, sl, tv, lo, hi, x, y, vals, 0, B1)
+        if m & _AXIS0:
+            _load_row(bricks, sl, tv, lo, hi, x + 1, y, vals, B1, B)
+        if m & _AXIS1:
+            _load_row(bricks, sl, tv, lo, hi, x, y + 1, vals, 2 * B1, B)
+        fx = float(B * b0 + x)
+        fy = float(B * b1 + y)
+        while m != 0:
+            bit = _ctz(m)
+            m &= m - 1
+            z = bit // 3
+            a = bit - 3 * z
+            v0 = vals[z]
+            v1 = vals[z + B1 * a + B1 - (3 * B1 - 1) * (a >> 1)]  # rows x+1, y+1; z+1 for a = 2
+            t = (lev - v0) / (np.float64(v1) - v0)
+            pos[0] = fx
+            pos[1] = fy
+            pos[2] = float(B * b2 + z)
+            pos[a] += t
+            verts[g, 0] = origin[0] + voxel * pos[0]
+            verts[g, 1] = origin[1] + voxel * pos[1]
+            verts[g, 2] = origin[2] + voxel * pos[2]
+            g += 1
+    if nt[q] == 0:
+        return 0
+    bad = 0
+    _rows(bits, sl, tv, lo, rows)
+    for i in range(8):
+        nbq[i] = block_map[b0 + 1 + (i & 1), b1 + 1 + ((i >> 1) & 1), b2 + 1 + (i >> 2)]
+    f = toff[q]
     for x in range(B):
         for y in range(B):
-            for z in range(B):
-                ins = v[x, y, z] < level
-                own[x, y, z, 0] = -1
-                own[x, y, z, 1] = -1
-                own[x, y, z, 2] = -1
-                if (v[x + 1, y, z] < level) != ins:
-                    own[x, y, z, 0] = r
-                    r += 1
-                if (v[x, y + 1, z] < level) != ins:
-                    own[x, y, z, 1] = r
-                    r += 1
-                if (v[x, y, z + 1] < level) != ins:
-                    own[x, y, z, 2] = r
-                    r += 1
+            r = rows[x, y]
+            rx = rows[x + 1, y]
+            ry = rows[x, y + 1]
+            rxy = rows[x + 1, y + 1]
+            a4 = r & rx & ry & rxy
+            o4 = r | rx | ry | rxy
+            act = (o4 | (o4 >> 1)) & ~(a4 & (a4 >> 1)) & 0xFF
+            while act != 0:
+                z = _ctz(act)
+                act &= act - 1
+                p = (((r >> z) & 3) | (((rx >> z) & 3) << 2) | (((rxy >> z) & 3) << 4)
+                     | (((ry >> z) & 3) << 6))
+                for j in range(nedge[p]):
+                    e = edge[p, j]
+                    lx = x + (e & 1)
+                    ly = y + ((e >> 1) & 1)
+                    lz = z + ((e >> 2) & 1)
+                    nq = nbq[(lx >> 3) | ((ly >> 3) << 1) | ((lz >> 3) << 2)]
+                    gid = 0
+                    if nq < 0:
+                        bad += 1
+                    else:
+                        row = ((lx & 7) << 3) | (ly & 7)
+                        sh = 3 * (lz & 7) + (e >> 3)
+                        mm = np.int64(rowmask[nq, row])
+                        if (mm >> sh) & 1 == 0:
+                            bad += 1
+                        else:
+                            gid = voff[nq] + rowbase[nq, row] + _popc(mm & ((1 << sh) - 1))
+                    ids[j] = gid
+                for u in range(ntri[p]):
+                    faces[f, 0] = ids[tri[p, 3 * u]]
+                    faces[f, 1] = ids[tri[p, 3 * u + 1]]
+                    faces[f, 2] = ids[tri[p, 3 * u + 2]]
+                    f += 1
+    return bad
 
 
 @nb.njit(cache=True, parallel=True)
-def block_vertices(index, tile, bricks, band, level, eps, blocks, voff, origin, voxel, verts, face_rank):
-    """Owned vertices of every block (world mm) and ranks of the edges on its lower faces.
-
-    ``face_rank[q, f, u, w, s]``: face ``f`` (local coordinate ``f`` == 0),
-    ``u, w`` the other two local coordinates in axis order, ``s`` which of the
-    other two axes the edge runs along.
-    """
-    nblk = blocks.shape[0]
-    nchunk = (nblk + 63) // 64
-    for ch in nb.prange(nchunk):
-        v = np.empty((B1, B1, B1), dtype=np.float32)
-        own = np.empty((B, B, B, 3), dtype=np.int32)
-        for q in range(ch * 64, min(nblk, ch * 64 + 64)):
-            b0 = blocks[q, 0]
-            b1 = blocks[q, 1]
-            b2 = blocks[q, 2]
-            _gather(index, tile, bricks, band, level, eps, b0, b1, b2, v)
-            _own_ranks(v, level, own)
-            base = voff[q]
-            for x in range(B):
-                for y in range(B):
-                    for z in range(B):
-                        for a in range(3):
-                            r = own[x, y, z, a]
-                            if r < 0:
-                                continue
-                            v0 = v[x, y, z]
-                            if a == 0:
-                                v1 = v[x + 1, y, z]
-                            elif a == 1:
-                                v1 = v[x, y + 1, z]
-                            else:
-                                v1 = v[x, y, z + 1]
-                            t = (np.float64(level) - v0) / (np.float64(v1) - v0)
-                            px = float(B * b0 + x)
-                            py = float(B * b1 + y)
-                            pz = float(B * b2 + z)
-                            if a == 0:
-                                px += t
-                            elif a == 1:
-                                py += t
-                            else:
-                                pz += t
-                            g = base + r
-                            verts[g, 0] = origin[0] + voxel * px
-                            verts[g, 1] = origin[1] + voxel * py
-                            verts[g, 2] = origin[2] + voxel * pz
-            for u in range(B):
-                for w in range(B):
-                    face_rank[q, 0, u, w, 0] = own[0, u, w, 1]
-                    face_rank[q, 0, u, w, 1] = own[0, u, w, 2]
-                    face_rank[q, 1, u, w, 0] = own[u, 0, w, 0]
-                    face_rank[q, 1, u, w, 1] = own[u, 0, w, 2]
-                    face_rank[q, 2, u, w, 0] = own[u, w, 0, 0]
-                    face_rank[q, 2, u, w, 1] = own[u, w, 0, 1]
-
-
-@nb.njit(cache=True, parallel=True)
-def block_triangles(index, tile, bricks, band, level, eps, blocks, block_map, voff, toff,
-                    face_rank, tri_table, edges, faces):
-    """Triangles of every block's cells, with welded vertex ids; returns the number of
-    edge references that found no vertex (0 unless the block list is incomplete)."""
+def block_fill(index, tile, bricks, bits, band, level, eps, blocks, block_map, rowmask, rowbase,
+               nv, nt, voff, toff, origin, voxel, ntri, nedge, edge, tri, verts, faces):
+    """Owned vertices (world mm) and triangles (welded vertex ids) of every block; returns
+    the number of edge references that found no vertex (0 unless the block list is incomplete)."""
     nblk = blocks.shape[0]
     nchunk = (nblk + 63) // 64
     missing = 0
     for ch in nb.prange(nchunk):
-        v = np.empty((B1, B1, B1), dtype=np.float32)
-        own = np.empty((B, B, B, 3), dtype=np.int32)
+        rows = np.empty((B1, B1), dtype=np.int64)
+        sl = np.empty(8, dtype=np.int64)
+        tv = np.empty(8, dtype=np.float32)
+        nbq = np.empty(8, dtype=np.int64)
         ids = np.empty(12, dtype=np.int64)
+        vals = np.empty(3 * B1, dtype=np.float32)
+        pos = np.empty(3, dtype=np.float64)
         bad = 0
         for q in range(ch * 64, min(nblk, ch * 64 + 64)):
-            b0 = blocks[q, 0]
-            b1 = blocks[q, 1]
-            b2 = blocks[q, 2]
-            _gather(index, tile, bricks, band, level, eps, b0, b1, b2, v)
-            _own_ranks(v, level, own)
-            t = toff[q]
-            for x in range(B):
-                for y in range(B):
-                    for z in range(B):
-                        c = _cube_index(v, x, y, z, level)
-                        if c == 0 or c == 255:
-                            continue
-                        for e in range(12):
-                            ids[e] = -1
-                        m = 0
-                        while m < 16 and tri_table[c, m] >= 0:
-                            for corner in range(3):
-                                e = tri_table[c, m + corner]
-                                if ids[e] < 0:
-                                    lx = x + edges[e, 0]
-                                    ly = y + edges[e, 1]
-                                    lz = z + edges[e, 2]
-                                    a = edges[e, 3]
-                                    if lx < B and ly < B and lz < B:
-                                        r = own[lx, ly, lz, a]
-                                        g = voff[q] + r if r >= 0 else -1
-                                    else:
-                                        ox = 1 if lx >= B else 0
-                                        oy = 1 if ly >= B else 0
-                                        oz = 1 if lz >= B else 0
-                                        nq = block_map[b0 + 1 + ox, b1 + 1 + oy, b2 + 1 + oz]
-                                        g = -1
-                                        if nq >= 0:
-                                            lx -= B * ox
-                                            ly -= B * oy
-                                            lz -= B * oz
-                                            if ox == 1:
-                                                r = face_rank[nq, 0, ly, lz, 0 if a == 1 else 1]
-                                            elif oy == 1:
-                                                r = face_rank[nq, 1, lx, lz, 0 if a == 0 else 1]
-                                            else:
-                                                r = face_rank[nq, 2, lx, ly, 0 if a == 0 else 1]
-                                            if r >= 0:
-                                                g = voff[nq] + r
-                                    if g < 0:
-                                        bad += 1
-                                        g = 0
-                                    ids[e] = g
-                            # the classic table's winding with bit = inside gives inward
-                            # normals: store (0, 2, 1) so faces turn counter-clockwise outward
-                            faces[t, 0] = ids[tri_table[c, m]]
-                            faces[t, 1] = ids[tri_table[c, m + 2]]
-                            faces[t, 2] = ids[tri_table[c, m + 1]]
-                            t += 1
-                            m += 3
+            if nv[q] != 0 or nt[q] != 0:
+                bad += _fill_block(q, index, tile, bricks, bits, band, level, eps, blocks, block_map,
+                                   rowmask, rowbase, nt, voff, toff, origin, voxel, ntri, nedge, edge,
+                                   tri, verts, faces, rows, sl, tv, nbq, ids, vals, pos)
         missing += bad
     return missing
-
-
-@nb.njit(cache=True, parallel=True)
-def brick_min_max(bricks, bmin, bmax):
-    """Smallest and largest value of every brick."""
-    for s in nb.prange(bricks.shape[0]):
-        lo = np.inf
-        hi = -np.inf
-        br = bricks[s]
-        for x in range(B):
-            for y in range(B):
-                for z in range(B):
-                    w = br[x, y, z]
-                    if w < lo:
-                        lo = w
-                    if w > hi:
-                        hi = w
-        bmin[s] = lo
-        bmax[s] = hi

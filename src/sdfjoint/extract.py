@@ -254,20 +254,22 @@ def extract_mesh(
         raise SettingsError(f"chunk_bricks must be >= 1, got {chunk_bricks}")
     level = float(level)
     eps = _NUDGE * grid.voxel
-    thr = level - eps  # after nudging: value < thr -> inside, else outside
+    band32, level32, eps32 = np.float32(grid.band), np.float32(level), np.float32(eps)
+    lo32 = level32 - eps32  # after nudging: value < lo32 -> inside, else outside (as the kernels)
     nbr = np.array(grid.index.shape, dtype=np.int64)
 
-    # per brick: does it hold samples inside / outside of the level?
-    neg = (grid.tile.astype(np.float32) * np.float32(grid.band)) < thr
+    # per brick: the inside bit of every sample, and does it hold samples inside / outside?
+    neg = (grid.tile.astype(np.float32) * band32) < lo32
     pos = ~neg
+    bits = np.empty((grid.n_bricks, BRICK * BRICK), dtype=np.uint8)
     if grid.n_bricks:
-        bmin = np.empty(grid.n_bricks, dtype=np.float32)
-        bmax = np.empty(grid.n_bricks, dtype=np.float32)
-        _mk.brick_min_max(grid.bricks, bmin, bmax)
+        flags = np.empty(grid.n_bricks, dtype=np.uint8)
+        _mk.brick_bits(grid.bricks, level32, eps32, bits, flags)
         c = grid.coords
-        neg[c[:, 0], c[:, 1], c[:, 2]] = bmin < thr
-        pos[c[:, 0], c[:, 1], c[:, 2]] = bmax >= thr
-    outside_neg = grid.band < thr  # samples beyond the lattice read +band
+        neg[c[:, 0], c[:, 1], c[:, 2]] = (flags & 1) != 0
+        pos[c[:, 0], c[:, 1], c[:, 2]] = (flags & 2) != 0
+        del flags
+    outside_neg = bool(band32 < lo32)  # samples beyond the lattice read +band
     pad = [(1, 1)] * 3
     negp = np.pad(neg, pad, constant_values=outside_neg)
     posp = np.pad(pos, pad, constant_values=not outside_neg)
@@ -282,40 +284,37 @@ def extract_mesh(
         posp = posp[tuple(lo_)] | posp[tuple(hi_)]
     blocks = np.argwhere(negp & posp).astype(np.int64) - 1
     del negp, posp
-    tab, ntri = _mk.case_table()
-    args = (grid.index, grid.tile, grid.bricks, np.float32(grid.band), np.float32(level), np.float32(eps))
+    ntri, nedge, edge, tri, spread = _mk.pair_tables()
     nv = np.zeros(len(blocks), dtype=np.int64)
     nt = np.zeros(len(blocks), dtype=np.int64)
+    rowmask = np.empty((len(blocks), BRICK * BRICK), dtype=np.int32)
+    rowbase = np.empty((len(blocks), BRICK * BRICK), dtype=np.int16)
     if len(blocks):
-        _mk.count_blocks(*args, blocks, ntri, nv, nt)
-    keep = (nv > 0) | (nt > 0)
-    blocks, nv, nt = blocks[keep], nv[keep], nt[keep]
+        _mk.count_blocks(grid.index, grid.tile, bits, band32, level32, eps32, blocks, ntri, spread,
+                         rowmask, rowbase, nv, nt)
     if progress is not None:
         progress("extract", 0.2)
-    if not len(blocks) or nt.sum() == 0:
+    n_verts, n_faces = int(nv.sum()), int(nt.sum())
+    if n_faces == 0:
         if progress is not None:
             progress("extract", 1.0)
         return PrintMesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
+    # blocks without crossings (nv = nt = 0) add nothing: offsets as over the blocks kept
     voff = np.zeros(len(blocks), dtype=np.int64)
     toff = np.zeros(len(blocks), dtype=np.int64)
     np.cumsum(nv[:-1], out=voff[1:])
     np.cumsum(nt[:-1], out=toff[1:])
-    n_verts, n_faces = int(nv.sum()), int(nt.sum())
-    del nv, nt
     block_map = np.full(tuple(nbr + 2), -1, dtype=np.int32)
     block_map[blocks[:, 0] + 1, blocks[:, 1] + 1, blocks[:, 2] + 1] = np.arange(len(blocks), dtype=np.int32)
     verts = np.empty((n_verts, 3), dtype=np.float64)
-    face_rank = np.empty((len(blocks), 3, BRICK, BRICK, 2), dtype=np.int16)
-    _mk.block_vertices(*args, blocks, voff, np.asarray(grid.origin, dtype=np.float64),
-                       float(grid.voxel), verts, face_rank)
-    if progress is not None:
-        progress("extract", 0.5)
     faces = np.empty((n_faces, 3), dtype=np.int32 if n_verts < 2**31 - 1 else np.int64)
-    missing = _mk.block_triangles(*args, blocks, block_map, voff, toff, face_rank, tab,
-                                  _mk._EDGES, faces)
+    missing = _mk.block_fill(grid.index, grid.tile, grid.bricks, bits, band32, level32, eps32, blocks,
+                             block_map, rowmask, rowbase, nv, nt, voff, toff,
+                             np.asarray(grid.origin, dtype=np.float64), float(grid.voxel),
+                             ntri, nedge, edge, tri, verts, faces)
     if missing:  # cannot happen: every block with a crossing is in the list
         raise RuntimeError(f"marching cubes: {missing} edge crossings without a vertex")
-    del face_rank, block_map
+    del rowmask, rowbase, block_map, bits
     mesh = PrintMesh(verts, faces)
     if progress is not None:
         progress("extract", 1.0)
