@@ -261,3 +261,69 @@ def test_degenerate_or_doubled_faces_are_not_watertight(sphere_mesh):
     assert not PrintMesh(sphere_mesh.vertices, f).is_watertight()
     doubled = np.concatenate([sphere_mesh.faces, sphere_mesh.faces[:1]])
     assert not PrintMesh(sphere_mesh.vertices, doubled).is_watertight()
+
+
+# --------------------------------------------------------------------------- #
+# the kernels against a plain numpy marching cubes
+# --------------------------------------------------------------------------- #
+def _reference_triangles(g, level):
+    """Outward triangles (T, 3, 3) of the classic table on the dense, padded, nudged lattice."""
+    from sdfjoint._mc_kernels import _CORNERS, _EDGES, case_table
+
+    band, lev = np.float32(g.band), np.float32(level)
+    eps = np.float32(1e-3 * g.voxel)
+    lo, hi = lev - eps, lev + eps
+    v = np.pad(g.dense((0, 0, 0), g.shape), 1, constant_values=band)  # samples -1 .. n
+    v = np.where((v >= lo) & (v < hi), hi, v)
+    n = np.array(v.shape) - 1
+    case = np.zeros(tuple(n), dtype=np.int64)
+    for k, (dx, dy, dz) in enumerate(_CORNERS):
+        case |= (v[dx:dx + n[0], dy:dy + n[1], dz:dz + n[2]] < lev).astype(np.int64) << k
+    tab, _ = case_table()
+    cells = np.argwhere((case != 0) & (case != 255))
+    rows = tab[case[tuple(cells.T)]]
+    tris = []
+    for m in range(0, 15, 3):
+        on = rows[:, m] >= 0
+        corners = []
+        for k in (0, 2, 1):  # the table winds inward for bit = inside
+            e = rows[on, m + k]
+            p = cells[on] + _EDGES[e, :3]
+            a = _EDGES[e, 3]
+            q = p + np.eye(3, dtype=np.int64)[a]
+            v0 = v[tuple(p.T)].astype(np.float64)
+            t = (np.float64(lev) - v0) / (v[tuple(q.T)].astype(np.float64) - v0)
+            pos = (p - 1).astype(np.float64)
+            pos[np.arange(len(a)), a] += t
+            corners.append(g.origin + g.voxel * pos)
+        tris.append(np.stack(corners, axis=1))
+    return np.concatenate(tris)
+
+
+def _canonical(tris):
+    """Each triangle rotated to start at its smallest corner (orientation kept), rows sorted."""
+    key = tris.reshape(len(tris), 3, 3)
+    first = np.array([min(range(3), key=lambda i: tuple(t[i])) for t in key])
+    idx = (first[:, None] + np.arange(3)) % 3
+    rot = key[np.arange(len(key))[:, None], idx].reshape(len(key), 9)
+    return rot[np.lexsort(rot.T[::-1])]
+
+
+@pytest.mark.parametrize("case", ["noise", "quantised", "sphere"])
+def test_kernels_match_a_numpy_marching_cubes(case):
+    """Same triangles, bit for bit, as marching cubes written out in numpy over the dense
+    lattice: narrow bands (tiles beside bricks), samples on the level, an inset level."""
+    rng = np.random.default_rng(5)
+    if case == "sphere":
+        g, level = analytic_grid(sphere(r=3.0), [-4.5] * 3, [4.5] * 3), -0.3
+    else:
+        v = (rng.standard_normal((21, 19, 40)) + np.linspace(-10, 10, 40)).astype(np.float32)
+        if case == "quantised":
+            v = np.round(v * 2) / 2
+        g, level = SparseGrid.from_dense(v, [1.0, -2.0, 0.5], 0.5, 1.0), (0.0 if case == "quantised" else 0.25)
+        assert 0 < g.n_bricks < g.index.size  # some tiles
+    m = extract_mesh(g, level=level)
+    ref = _reference_triangles(g, level)
+    assert m.n_faces == len(ref) > 100
+    assert np.array_equal(_canonical(m.vertices[m.faces]), _canonical(ref))
+    assert len(np.unique(m.vertices, axis=0)) == len(m.vertices) == len(np.unique(ref.reshape(-1, 3), axis=0))
