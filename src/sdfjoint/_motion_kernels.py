@@ -84,15 +84,34 @@ def part_field_rest(vals, part, which, far, vox, radius, pf, core, cls=None, cel
 
 
 #: voxel classes of :func:`classify`: not of the part, of ``other`` above ``other_above`` (its surface
-#: shell: the rest gap's targets), of the part with no 6-neighbour outside it, of the part with one
-C_OUT, C_SHELL, C_INNER, C_EDGE = 0, 1, 2, 3
+#: shell: the rest gap's targets), of the part (the scatter tells its boundary voxels by their neighbours)
+C_OUT, C_SHELL, C_INNER = 0, 1, 2
 
 
-@nb.njit(cache=True, parallel=True)
 def classify(part, vals, which, other, other_above, pf, far, fill):
     """Per voxel its class (``C_*``); with ``fill``, ``pf`` = the part's values in it and ``far`` outside;
     per cell of B^3 voxels of the box whether it holds a voxel not of ``which`` and whether it holds
     one of ``other``; per x layer the number of ``C_SHELL`` voxels."""
+    return _classes(part, vals, which, other, other_above, pf, far, fill, False, *_NO_LABELS)
+
+
+#: stand-ins for the labelling's arrays where :func:`_classes` reads the parts as given
+_NO_LABELS = (np.zeros((1, 1, 1), np.int32), np.zeros((1, 1, 1), np.int8), np.zeros((1, B, B, B), np.int16),
+              np.zeros(1, np.int64), np.zeros((1, 1, 1), np.int64), np.zeros(1, np.int64), np.zeros(3, np.int64))
+
+
+def block_classes(part, vals, which, other, other_above, pf, far, index, tile, local, offset, tile_node,
+                  node_body, lo):
+    """:func:`classify` with ``part`` filled in on the way: the print's body (``Components`` labels,
+    -1 outside) of every voxel of the box (its corner voxel at ``lo``), as :func:`block_bodies`."""
+    return _classes(part, vals, which, other, other_above, pf, far, True, True, index, tile, local, offset,
+                    tile_node, node_body, lo)
+
+
+@nb.njit(cache=True, parallel=True)
+def _classes(part, vals, which, other, other_above, pf, far, fill, label, index, tile, local, offset, tile_node,
+             node_body, lo):
+    """:func:`classify`; with ``label``, each voxel's part looked up first (:func:`block_classes`)."""
     nx, ny, nz = part.shape
     cx = (nx + B - 1) // B
     cy = (ny + B - 1) // B
@@ -109,6 +128,9 @@ def classify(part, vals, which, other, other_above, pf, far, fill):
                     a = False
                     b = False
                     for k in range(kc * B, min(kc * B + B, nz)):
+                        if label:
+                            node = _lk._node(index, tile, local, offset, tile_node, lo[0] + i, lo[1] + j, lo[2] + k)
+                            part[i, j, k] = node_body[node] if node >= 0 else -1
                         pq = part[i, j, k]
                         v = vals[i, j, k]
                         isp = pq == which
@@ -168,9 +190,12 @@ def _scatter(vals, cls, off, lin, dist, pf, w, parity, n_slab, gmin, cells, r, c
                         for k in range(kb * _TILE, min(kb * _TILE + _TILE, nz)):
                             if cls[i, j, k] < C_INNER:
                                 continue
-                            if not ((i > 0 and cls[i - 1, j, k] < C_INNER) or (i < nx - 1 and cls[i + 1, j, k] < C_INNER)
-                                    or (j > 0 and cls[i, j - 1, k] < C_INNER) or (j < ny - 1 and cls[i, j + 1, k] < C_INNER)
-                                    or (k > 0 and cls[i, j, k - 1] < C_INNER) or (k < nz - 1 and cls[i, j, k + 1] < C_INNER)):
+                            if not ((i > 0 and cls[i - 1, j, k] < C_INNER)
+                                    or (i < nx - 1 and cls[i + 1, j, k] < C_INNER)
+                                    or (j > 0 and cls[i, j - 1, k] < C_INNER)
+                                    or (j < ny - 1 and cls[i, j + 1, k] < C_INNER)
+                                    or (k > 0 and cls[i, j, k - 1] < C_INNER)
+                                    or (k < nz - 1 and cls[i, j, k + 1] < C_INNER)):
                                 # no 6-neighbour of another part: a boundary voxel only on the block's face
                                 if not (i == 0 or i == nx - 1 or j == 0 or j == ny - 1 or k == 0 or k == nz - 1):
                                     continue
