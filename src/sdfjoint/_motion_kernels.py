@@ -88,30 +88,11 @@ def part_field_rest(vals, part, which, far, vox, radius, pf, core, cls=None, cel
 C_OUT, C_SHELL, C_INNER = 0, 1, 2
 
 
+@nb.njit(cache=True, parallel=True)
 def classify(part, vals, which, other, other_above, pf, far, fill):
     """Per voxel its class (``C_*``); with ``fill``, ``pf`` = the part's values in it and ``far`` outside;
     per cell of B^3 voxels of the box whether it holds a voxel not of ``which`` and whether it holds
     one of ``other``; per x layer the number of ``C_SHELL`` voxels."""
-    return _classes(part, vals, which, other, other_above, pf, far, fill, False, *_NO_LABELS)
-
-
-#: stand-ins for the labelling's arrays where :func:`_classes` reads the parts as given
-_NO_LABELS = (np.zeros((1, 1, 1), np.int32), np.zeros((1, 1, 1), np.int8), np.zeros((1, B, B, B), np.int16),
-              np.zeros(1, np.int64), np.zeros((1, 1, 1), np.int64), np.zeros(1, np.int64), np.zeros(3, np.int64))
-
-
-def block_classes(part, vals, which, other, other_above, pf, far, index, tile, local, offset, tile_node,
-                  node_body, lo):
-    """:func:`classify` with ``part`` filled in on the way: the print's body (``Components`` labels,
-    -1 outside) of every voxel of the box (its corner voxel at ``lo``), as :func:`block_bodies`."""
-    return _classes(part, vals, which, other, other_above, pf, far, True, True, index, tile, local, offset,
-                    tile_node, node_body, lo)
-
-
-@nb.njit(cache=True, parallel=True)
-def _classes(part, vals, which, other, other_above, pf, far, fill, label, index, tile, local, offset, tile_node,
-             node_body, lo):
-    """:func:`classify`; with ``label``, each voxel's part looked up first (:func:`block_classes`)."""
     nx, ny, nz = part.shape
     cx = (nx + B - 1) // B
     cy = (ny + B - 1) // B
@@ -128,9 +109,6 @@ def _classes(part, vals, which, other, other_above, pf, far, fill, label, index,
                     a = False
                     b = False
                     for k in range(kc * B, min(kc * B + B, nz)):
-                        if label:
-                            node = _lk._node(index, tile, local, offset, tile_node, lo[0] + i, lo[1] + j, lo[2] + k)
-                            part[i, j, k] = node_body[node] if node >= 0 else -1
                         pq = part[i, j, k]
                         v = vals[i, j, k]
                         isp = pq == which
@@ -302,7 +280,7 @@ def block_bodies(index, tile, local, offset, tile_node, node_body, lo, out):
     for i in nb.prange(shape[0]):
         for j in range(shape[1]):
             for k in range(shape[2]):
-                node = _lk._node(index, tile, local, offset, tile_node, lo[0] + i, lo[1] + j, lo[2] + k)
+                node = _lk._node_nonneg(index, local, offset, tile_node, lo[0] + i, lo[1] + j, lo[2] + k)
                 out[i, j, k] = node_body[node] if node >= 0 else -1
     return out
 

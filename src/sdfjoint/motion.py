@@ -127,7 +127,7 @@ def _within(pts: np.ndarray, centres: np.ndarray, r: float) -> np.ndarray:
 class _Block:
     """A dense box of the carved grid around c, labelled by part."""
 
-    def __init__(self, grid, comps, center, half, label=True):
+    def __init__(self, grid, comps, center, half):
         self.grid = grid
         vox = grid.voxel
         lo = np.floor(grid.world_to_voxel(center - half)).astype(np.int64) - 2
@@ -139,9 +139,8 @@ class _Block:
         # thing the checks hold (a 150 mm character's head joint at 0.1 mm: ~57 M voxels)
         small = len(comps.node_body) == 0 or int(comps.node_body.max()) < np.iinfo(np.int16).max
         self.body = np.empty(tuple(int(x) for x in hi - lo), dtype=np.int16 if small else np.int32)
-        if label:  # (else the caller labels it: _mk.block_classes)
-            _mk.block_bodies(g.index, g.tile, comps.local, comps.offset, comps.tile_node,
-                             comps.node_body, lo, self.body)
+        _mk.block_bodies(g.index, g.tile, comps.local, comps.offset, comps.tile_node,
+                         comps.node_body, lo, self.body)
         self.vox = vox
         self._grown = None
 
@@ -202,7 +201,7 @@ class JointParts:
         self.far = max(SHELL_VOXELS + 1, float(hull.joint.d) / vox + 1) * vox
         # the child's surface shell: (body == child) & (vals > −SHELL vox)
         above = np.float32(-SHELL_VOXELS * vox)  # (numpy compares the float32 values in float32)
-        self.blk = blk = _Block(carved, comps, self.c, self.half, label=False)
+        self.blk = blk = _Block(carved, comps, self.c, self.half)
         self.band = float(carved.band)
         # (and the rest gap: the smallest of those distances to the child's surface shell). The
         # field is made exact within _CORE voxels past the kept sphere first (what the sweep reads);
@@ -211,12 +210,11 @@ class JointParts:
         self._core = (np.ascontiguousarray(blk.coords(self.c[None]).ravel()),
                       self._r_exact + self.far / vox + 1.5)
         self._pf = np.empty(blk.vals.shape, dtype=np.float32)
-        # the box's bodies, voxel classes (the parent's voxels, the child's shell: its voxels above
+        # voxel classes (the parent's voxels, the child's shell: its voxels above
         # −SHELL vox), the parent's values in the field, and the shell's voxels (as np.argwhere)
-        g = comps.grid
-        cls, self._cells, near_child, n_shell = _mk.block_classes(
+        cls, self._cells, near_child, n_shell = _mk.classify(
             blk.body, blk.vals, np.int32(self.parent), np.int32(self.child), above, self._pf, np.float32(self.far),
-            g.index, g.tile, comps.local, comps.offset, comps.tile_node, comps.node_body, blk.lo)
+            True)
         self._cls = cls
         self._gap = _mk.part_field_classified(blk.vals, cls, self._cells, near_child, self._pf, np.float32(vox),
                                               self.far / vox, self._core)
