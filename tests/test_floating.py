@@ -175,14 +175,16 @@ def test_drop_and_attach_piece_with_inside_tiles():
 
 
 def test_floating_kernels_match_numpy():
-    """The gap search's grouping (a stable sort by body), boxes and box queries."""
+    """The gap search's grouping (a counting sort by body is the stable argsort), boxes and box queries."""
     from sdfjoint import _floating_kernels as fk
 
     rng = np.random.default_rng(7)
     body = rng.choice(5, 20000, p=[0.7, 0.1, 0.1, 0.1, 0.0]).astype(np.int64)
     pts = rng.normal(size=(len(body), 3)) * 10
     vals = rng.random(len(body))
-    order, cuts = fk.group_by_body(body, 5)
+    from sdfjoint._fab_kernels import csr_from_keys
+
+    cuts, order = csr_from_keys(body, np.arange(len(body), dtype=np.int64), 5)
     assert np.array_equal(order, np.argsort(body, kind="stable"))
     assert np.array_equal(cuts, np.searchsorted(body[order], np.arange(6)))
     gp, gv = np.empty_like(pts), np.empty_like(vals)

@@ -808,16 +808,7 @@ def _point_total(x, y, z, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
         if iu < 0 or iw < 0 or iu >= nbs[u] or iw >= nbs[w]:
             continue
         bb = iu * nbs[w] + iw
-        for k in range(boff[bb], boff[bb + 1]):
-            f = btri[k]
-            sg, la, lb, lc = _cover(tv, f, u, w, pu, pw)
-            if sg == 0:
-                continue
-            t = la * tv[f, 0, axis] + lb * tv[f, 1, axis] + lc * tv[f, 2, axis]
-            if t > pa:
-                tot += sg
-            elif t < pa:
-                tot -= sg
+        tot += _list_count(btri, boff[bb], boff[bb + 1], tv, u, w, axis, pa, pu, pw)
     return tot
 
 
@@ -830,19 +821,26 @@ def point_totals(pts, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2, out)
 
 
 @nb.njit(cache=True, inline="always")
-def _axis_count(boff, btri, bb, tv, u, w, axis, pa, pu, pw):
-    """Signed crossings of the rays +-axis from one point, over bin ``bb``."""
+def _crossing(tv, f, u, w, axis, pa, pu, pw):
+    """Signed crossing of triangle f with the rays +-axis from (pa, pu, pw): +-1
+    by the side it is hit on and its orientation, 0 if missed."""
+    sg, la, lb, lc = _cover(tv, f, u, w, pu, pw)
+    if sg == 0:
+        return 0
+    t = la * tv[f, 0, axis] + lb * tv[f, 1, axis] + lc * tv[f, 2, axis]
+    if t > pa:
+        return sg
+    if t < pa:
+        return -sg
+    return 0
+
+
+@nb.njit(cache=True, inline="always")
+def _list_count(lst, a0, a1, tv, u, w, axis, pa, pu, pw):
+    """Signed crossings of the rays +-axis from one point, over triangles ``lst[a0:a1]``."""
     tot = 0
-    for k in range(boff[bb], boff[bb + 1]):
-        f = btri[k]
-        sg, la, lb, lc = _cover(tv, f, u, w, pu, pw)
-        if sg == 0:
-            continue
-        t = la * tv[f, 0, axis] + lb * tv[f, 1, axis] + lc * tv[f, 2, axis]
-        if t > pa:
-            tot += sg
-        elif t < pa:
-            tot -= sg
+    for e in range(a0, a1):
+        tot += _crossing(tv, lst[e], u, w, axis, pa, pu, pw)
     return tot
 
 
@@ -882,25 +880,15 @@ def _point_total_pair(x, y, z, x2, y2, z2, tv, h, nbs, boff0, btri0, boff1, btri
             bb = iu * nbs[w] + iw
             for k in range(boff[bb], boff[bb + 1]):
                 f = btri[k]
-                sg, la, lb, lc = _cover(tv, f, u, w, pu, pw)
-                if sg != 0:
-                    t = la * tv[f, 0, axis] + lb * tv[f, 1, axis] + lc * tv[f, 2, axis]
-                    if t > pa:
-                        t1 += sg
-                    elif t < pa:
-                        t1 -= sg
-                sg, la, lb, lc = _cover(tv, f, u, w, qu, qw)
-                if sg != 0:
-                    t = la * tv[f, 0, axis] + lb * tv[f, 1, axis] + lc * tv[f, 2, axis]
-                    if t > qa:
-                        t2 += sg
-                    elif t < qa:
-                        t2 -= sg
+                t1 += _crossing(tv, f, u, w, axis, pa, pu, pw)
+                t2 += _crossing(tv, f, u, w, axis, qa, qu, qw)
         else:
             if ok1:
-                t1 += _axis_count(boff, btri, iu * nbs[w] + iw, tv, u, w, axis, pa, pu, pw)
+                b1 = iu * nbs[w] + iw
+                t1 += _list_count(btri, boff[b1], boff[b1 + 1], tv, u, w, axis, pa, pu, pw)
             if ok2:
-                t2 += _axis_count(boff, btri, ju * nbs[w] + jw, tv, u, w, axis, qa, qu, qw)
+                b2 = ju * nbs[w] + jw
+                t2 += _list_count(btri, boff[b2], boff[b2 + 1], tv, u, w, axis, qa, qu, qw)
     return t1, t2
 
 
@@ -1021,23 +1009,6 @@ def candidate_lists(pieces, cls, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, 
         else:
             for a in range(4):
                 aoff[f, a] = start[f]
-
-
-@nb.njit(cache=True, inline="always")
-def _list_count(lst, a0, a1, tv, u, w, axis, pa, pu, pw):
-    """Signed crossings of the rays +-axis from one point, over ``lst[a0:a1]``."""
-    tot = 0
-    for e in range(a0, a1):
-        f = lst[e]
-        sg, la, lb, lc = _cover(tv, f, u, w, pu, pw)
-        if sg == 0:
-            continue
-        t = la * tv[f, 0, axis] + lb * tv[f, 1, axis] + lc * tv[f, 2, axis]
-        if t > pa:
-            tot += sg
-        elif t < pa:
-            tot -= sg
-    return tot
 
 
 @nb.njit(cache=True)

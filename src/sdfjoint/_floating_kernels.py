@@ -9,25 +9,6 @@ import numpy as np
 
 
 @nb.njit(cache=True)
-def group_by_body(body, n_bodies):
-    """``(order, cuts)``: ``order`` equals ``np.argsort(body, kind="stable")`` for
-    ``body`` in ``[0, n_bodies)`` (a counting sort), and body ``i``'s entries are
-    ``order[cuts[i]:cuts[i + 1]]``."""
-    cuts = np.zeros(n_bodies + 1, dtype=np.int64)
-    for b in body:
-        cuts[b + 1] += 1
-    for i in range(n_bodies):
-        cuts[i + 1] += cuts[i]
-    pos = cuts[:-1].copy()
-    order = np.empty(body.shape[0], dtype=np.int64)
-    for k in range(body.shape[0]):
-        b = body[k]
-        order[pos[b]] = k
-        pos[b] += 1
-    return order, cuts
-
-
-@nb.njit(cache=True)
 def gather_boxes(pts, vals, order, cuts, out_pts, out_vals, lo, hi):
     """``out_pts = pts[order]``, ``out_vals = vals[order]`` and each body's box
     (min and max of its points over ``cuts``) in one pass."""

@@ -31,6 +31,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import _floating_kernels as _fk
+from ._fab_kernels import csr_from_keys as _csr_from_keys
 from .errors import SettingsError
 from .grid import BRICK, SparseGrid
 from .topology import Components, components
@@ -282,7 +283,8 @@ def handle_floating(grid: SparseGrid, *, mode: str = "keep", strut_radius: float
         return grid, []
 
     P, V, Bd = _surface_voxels(grid, comps)
-    order, cuts = _fk.group_by_body(Bd, comps.count)  # a stable sort by body
+    # a stable sort by body (counting sort): np.argsort(Bd, kind="stable")
+    cuts, order = _csr_from_keys(Bd, np.arange(len(Bd), dtype=np.int64), comps.count)
     Pg, Vg = np.empty_like(P), np.empty_like(V)
     lo, hi = np.empty((comps.count, 3)), np.empty((comps.count, 3))
     _fk.gather_boxes(P, V, order, cuts, Pg, Vg, lo, hi)
