@@ -5,6 +5,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from ._label_kernels import _find  # union-find root with path compression
+
 
 @nb.njit(cache=True, inline="always")
 def _corner(faces, g, v):
@@ -393,18 +395,6 @@ def part_face_counts_chunked(face_part, n_parts, nch):
 # --------------------------------------------------------------------------- #
 # connected surfaces of the print mesh, in parallel over contiguous face ranges
 # --------------------------------------------------------------------------- #
-@nb.njit(cache=True, inline="always")
-def _find_c(parent, x):
-    root = x
-    while parent[root] != root:
-        root = parent[root]
-    while parent[x] != root:
-        nxt = parent[x]
-        parent[x] = root
-        x = nxt
-    return root
-
-
 @nb.njit(cache=True, parallel=True)
 def vertex_shells(faces, nv, nch):
     """Number of connected surfaces (faces joined through shared vertices), as
@@ -426,11 +416,11 @@ def vertex_shells(faces, nv, nch):
         for q in range(ch * m // nch, (ch + 1) * m // nch):
             a = faces[q, 0]
             u[a] = True
-            ra = _find_c(par, o + a)
+            ra = _find(par, o + a)
             for c in range(1, 3):
                 b = faces[q, c]
                 u[b] = True
-                rb = _find_c(par, o + b)
+                rb = _find(par, o + b)
                 if ra != rb:
                     if ra < rb:
                         par[rb] = ra
@@ -464,8 +454,8 @@ def vertex_shells(faces, nv, nch):
             if first < 0:
                 first = ch * nv + v
                 continue
-            ra = _find_c(par, first)
-            rb = _find_c(par, ch * nv + v)
+            ra = _find(par, first)
+            rb = _find(par, ch * nv + v)
             if ra != rb:
                 if ra < rb:
                     par[rb] = ra

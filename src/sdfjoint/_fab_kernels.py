@@ -58,6 +58,18 @@ def _edge(pu, pw, qu, qw, xu, xw):
 
 
 @nb.njit(cache=True, inline="always")
+def _projection(tv, f, u, w):
+    """Triangle f projected on the (u, w) plane: its corners and twice its signed area."""
+    au = tv[f, 0, u]
+    aw = tv[f, 0, w]
+    bu = tv[f, 1, u]
+    bw = tv[f, 1, w]
+    cu = tv[f, 2, u]
+    cw = tv[f, 2, w]
+    return au, aw, bu, bw, cu, cw, (bu - au) * (cw - aw) - (bw - aw) * (cu - au)
+
+
+@nb.njit(cache=True, inline="always")
 def _cover(tv, f, u, w, xu, xw):
     """Does the projection of triangle f on the (u, w) plane cover (xu, xw)?
 
@@ -66,13 +78,7 @@ def _cover(tv, f, u, w, xu, xw):
     axis order (a, u, w)), and the barycentric coordinates of the hit.
     Points on a shared edge are counted by exactly one of the two triangles.
     """
-    au = tv[f, 0, u]
-    aw = tv[f, 0, w]
-    bu = tv[f, 1, u]
-    bw = tv[f, 1, w]
-    cu = tv[f, 2, u]
-    cw = tv[f, 2, w]
-    area = (bu - au) * (cw - aw) - (bw - aw) * (cu - au)
+    au, aw, bu, bw, cu, cw, area = _projection(tv, f, u, w)
     if area == 0.0:
         return 0, 0.0, 0.0, 0.0
     sg = 1 if area > 0.0 else -1
@@ -722,13 +728,7 @@ def _tri_box(tv, f, u, w, lu, lw, hu, hw):
     box [lu, hu] x [lw, hw]? Conservative (edge half-planes against the box's
     corners; a triangle whose projection has zero area covers nothing, as in
     :func:`_cover`)."""
-    au = tv[f, 0, u]
-    aw = tv[f, 0, w]
-    bu = tv[f, 1, u]
-    bw = tv[f, 1, w]
-    cu = tv[f, 2, u]
-    cw = tv[f, 2, w]
-    area = (bu - au) * (cw - aw) - (bw - aw) * (cu - au)
+    au, aw, bu, bw, cu, cw, area = _projection(tv, f, u, w)
     if area == 0.0:
         return False
     sg = 1.0 if area > 0.0 else -1.0

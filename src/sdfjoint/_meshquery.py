@@ -119,6 +119,17 @@ def dist2_point_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     return (qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2
 
 
+@nb.njit(cache=True, inline="always")
+def _closest_stored(stri, k, px, py, pz):
+    """Closest point of stored triangle ``stri[k]`` to p and its squared distance."""
+    qx, qy, qz = closest_point_triangle(
+        px, py, pz,
+        stri[k, 0, 0], stri[k, 0, 1], stri[k, 0, 2],
+        stri[k, 1, 0], stri[k, 1, 1], stri[k, 1, 2],
+        stri[k, 2, 0], stri[k, 2, 1], stri[k, 2, 2])
+    return qx, qy, qz, (qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2
+
+
 # --------------------------------------------------------------------------- #
 # BVH build
 # --------------------------------------------------------------------------- #
@@ -209,30 +220,38 @@ def _build_bvh(tri, leaf):
 
 
 @nb.njit(cache=True, inline="always")
-def _box_d2(px, py, pz, bmin, bmax, node):
+def _gap2(px, py, pz, lx, ly, lz, hx, hy, hz):
+    """Squared distance from p to the box [l, h] (0 inside)."""
     d = 0.0
-    x = bmin[node, 0] - px
+    x = lx - px
     if x > 0.0:
         d += x * x
     else:
-        x = px - bmax[node, 0]
+        x = px - hx
         if x > 0.0:
             d += x * x
-    x = bmin[node, 1] - py
+    x = ly - py
     if x > 0.0:
         d += x * x
     else:
-        x = py - bmax[node, 1]
+        x = py - hy
         if x > 0.0:
             d += x * x
-    x = bmin[node, 2] - pz
+    x = lz - pz
     if x > 0.0:
         d += x * x
     else:
-        x = pz - bmax[node, 2]
+        x = pz - hz
         if x > 0.0:
             d += x * x
     return d
+
+
+@nb.njit(cache=True, inline="always")
+def _box_d2(px, py, pz, bmin, bmax, node):
+    """Squared distance from p to BVH node ``node``'s box."""
+    return _gap2(px, py, pz, bmin[node, 0], bmin[node, 1], bmin[node, 2],
+                 bmax[node, 0], bmax[node, 1], bmax[node, 2])
 
 
 @nb.njit(cache=True, inline="always")
@@ -260,12 +279,7 @@ def _nearest(px, py, pz, stri, sface, bmin, bmax, child, start, count, best):
         c = child[node]
         if c < 0:
             for k in range(start[node], start[node] + count[node]):
-                qx, qy, qz = closest_point_triangle(
-                    px, py, pz,
-                    stri[k, 0, 0], stri[k, 0, 1], stri[k, 0, 2],
-                    stri[k, 1, 0], stri[k, 1, 1], stri[k, 1, 2],
-                    stri[k, 2, 0], stri[k, 2, 1], stri[k, 2, 2])
-                d = (qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2
+                qx, qy, qz, d = _closest_stored(stri, k, px, py, pz)
                 if d < best or bf < 0 and d <= best:
                     best = d
                     bq0 = qx
@@ -330,12 +344,7 @@ def _gather(cx, cy, cz, lim2, stri, bmin, bmax, child, start, count, out_k, out_
         c = child[node]
         if c < 0:
             for k in range(start[node], start[node] + count[node]):
-                qx, qy, qz = closest_point_triangle(
-                    cx, cy, cz,
-                    stri[k, 0, 0], stri[k, 0, 1], stri[k, 0, 2],
-                    stri[k, 1, 0], stri[k, 1, 1], stri[k, 1, 2],
-                    stri[k, 2, 0], stri[k, 2, 1], stri[k, 2, 2])
-                d = (qx - cx) ** 2 + (qy - cy) ** 2 + (qz - cz) ** 2
+                qx, qy, qz, d = _closest_stored(stri, k, cx, cy, cz)
                 if d <= lim2:
                     out_k[n] = k
                     out_d[n] = math.sqrt(d)
@@ -420,39 +429,14 @@ def _query_groups(points, goff, nchunk, exact_faces, stri, sface, tbox, plane, b
                     if lb > 0.0 and lb * lb > cut:
                         break
                     k = sk[i]
-                    e = 0.0
-                    x = tbox[k, 0] - px
-                    if x > 0.0:
-                        e += x * x
-                    else:
-                        x = px - tbox[k, 3]
-                        if x > 0.0:
-                            e += x * x
-                    x = tbox[k, 1] - py
-                    if x > 0.0:
-                        e += x * x
-                    else:
-                        x = py - tbox[k, 4]
-                        if x > 0.0:
-                            e += x * x
-                    x = tbox[k, 2] - pz
-                    if x > 0.0:
-                        e += x * x
-                    else:
-                        x = pz - tbox[k, 5]
-                        if x > 0.0:
-                            e += x * x
+                    e = _gap2(px, py, pz, tbox[k, 0], tbox[k, 1], tbox[k, 2],
+                              tbox[k, 3], tbox[k, 4], tbox[k, 5])
                     if e * (1.0 - _TAU) > cut:
                         continue
                     e = abs(plane[k, 0] * px + plane[k, 1] * py + plane[k, 2] * pz - plane[k, 3]) - 1e-9
                     if e > 0.0 and e * e > cut:
                         continue
-                    qx, qy, qz = closest_point_triangle(
-                        px, py, pz,
-                        stri[k, 0, 0], stri[k, 0, 1], stri[k, 0, 2],
-                        stri[k, 1, 0], stri[k, 1, 1], stri[k, 1, 2],
-                        stri[k, 2, 0], stri[k, 2, 1], stri[k, 2, 2])
-                    d = (qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2
+                    qx, qy, qz, d = _closest_stored(stri, k, px, py, pz)
                     if d < best:
                         second = best
                         best = d
