@@ -29,6 +29,8 @@ inside iff ``total > 3`` (``w > 0.5``).
 
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
 
@@ -331,6 +333,12 @@ def rasterise(bricks, coords, boff, btri, tv, band, voxel, cls, eps,
             gx3 = (ax + bx + cx) / 3.0
             gy3 = (ay + by + cy) / 3.0
             gz3 = (az + bz + cz) / 3.0
+            # a small triangle lies in the ball B(g, rad): a voxel already nearer
+            # than |p - g| - rad to another triangle cannot get nearer to this one
+            rad = math.sqrt(max((ax - gx3) ** 2 + (ay - gy3) ** 2 + (az - gz3) ** 2,
+                                (bx - gx3) ** 2 + (by - gy3) ** 2 + (bz - gz3) ** 2,
+                                (cx - gx3) ** 2 + (cy - gy3) ** 2 + (cz - gz3) ** 2))
+            ball = rad < band
             enx = nx * eps / nn
             eny = ny * eps / nn
             enz = nz * eps / nn
@@ -402,12 +410,18 @@ def rasterise(bricks, coords, boff, btri, tv, band, voxel, cls, eps,
                         px = float(gx)
                         py = float(gy)
                         pz = float(gz)
-                        qx, qy, qz = closest_point_triangle(px, py, pz, ax, ay, az,
-                                                            bx, by, bz, cx, cy, cz)
-                        dd = (qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2
                         li = gx - base0
                         lj = gy - base1
                         lk = gz - base2
+                        if ball:
+                            # |p - q| >= |p - g| - rad > sqrt(d2) (with a 1e-9 margin
+                            # over rounding): dd >= d2, no update
+                            lb = math.sqrt((px - gx3) ** 2 + (py - gy3) ** 2 + (pz - gz3) ** 2) - rad
+                            if lb > math.sqrt(d2[li, lj, lk]) + 1e-9:
+                                continue
+                        qx, qy, qz = closest_point_triangle(px, py, pz, ax, ay, az,
+                                                            bx, by, bz, cx, cy, cz)
+                        dd = (qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2
                         if dd < d2[li, lj, lk]:
                             if check:
                                 # a closest point at a vertex is the same point for
