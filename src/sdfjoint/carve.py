@@ -408,8 +408,12 @@ def outside_input(carved: SparseGrid, undo: CarveUndo) -> float:
 def overlap_box(a: JointHull, b: JointHull, inflate: float) -> tuple[np.ndarray, np.ndarray] | None:
     """The intersection of two joints' inflated bounding boxes, or None when their
     boxes or bounding spheres already keep them apart (§5.4's culling)."""
-    lo_a, hi_a = a.aabb(margin=inflate)
-    lo_b, hi_b = b.aabb(margin=inflate)
+    return box_overlap(a.aabb(margin=inflate), b.aabb(margin=inflate))
+
+
+def box_overlap(box_a, box_b) -> tuple[np.ndarray, np.ndarray] | None:
+    """:func:`overlap_box` on boxes ``(lo, hi)`` already inflated."""
+    (lo_a, hi_a), (lo_b, hi_b) = box_a, box_b
     lo = np.maximum(lo_a, lo_b)
     hi = np.minimum(hi_a, hi_b)
     if (lo > hi).any():

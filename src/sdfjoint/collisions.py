@@ -538,21 +538,6 @@ def naive_on_grid(grid, hulls: Sequence, specs: Sequence, *, d: float) -> list[i
 _LIPSCHITZ = 1.5
 
 
-def _box_overlap(box_a, box_b) -> tuple[np.ndarray, np.ndarray] | None:
-    """:func:`sdfjoint.carve.overlap_box` on boxes already inflated: their intersection,
-    or None when the boxes or their bounding spheres keep them apart."""
-    (lo_a, hi_a), (lo_b, hi_b) = box_a, box_b
-    lo = np.maximum(lo_a, lo_b)
-    hi = np.minimum(hi_a, hi_b)
-    if (lo > hi).any():
-        return None
-    ra = np.linalg.norm(hi_a - lo_a) / 2
-    rb = np.linalg.norm(hi_b - lo_b) / 2
-    if np.linalg.norm((lo_a + hi_a) / 2 - (lo_b + hi_b) / 2) > ra + rb:
-        return None
-    return lo, hi
-
-
 def hulls_collide(grid, a, b, *, inflate: float, boxes=None, params=None) -> bool:
     """True when two joint volumes (hull ∪ S(c, r_max)), inflated, overlap inside the body (§5.4).
 
@@ -571,9 +556,9 @@ def hulls_collide(grid, a, b, *, inflate: float, boxes=None, params=None) -> boo
     ``boxes`` (the two hulls' ``aabb(margin=inflate)``) and ``params`` (their
     ``params()``), when given, save recomputing them.
     """
-    from .carve import overlap_box
+    from .carve import box_overlap, overlap_box
 
-    box = overlap_box(a, b, inflate) if boxes is None else _box_overlap(*boxes)
+    box = overlap_box(a, b, inflate) if boxes is None else box_overlap(*boxes)
     if box is None:
         return False
     lo, hi = box
