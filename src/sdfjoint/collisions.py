@@ -533,9 +533,12 @@ def naive_on_grid(grid, hulls: Sequence, specs: Sequence, *, d: float) -> list[i
 
 
 # ------------------------------------------------------ coarse-to-fine overlap test
-#: Safety factor on the cell radius when pruning coarse cells (the zone's trilinear
-#: distance field is Lipschitz only up to about this factor).
-_LIPSCHITZ = 1.5
+#: Lipschitz bound used on the cell radius when pruning coarse cells. The hulls'
+#: fields are exact distances but for the zone's trilinear look-up: its samples are
+#: a discrete signed EDT (edt(outside) - edt(inside)), whose neighbours differ by up
+#: to two steps across the zone's boundary, so each axis' slope is at most 2 and the
+#: gradient at most 2 sqrt(3). (1.5 before: no shared-model result changed.)
+_LIPSCHITZ = 2.0 * math.sqrt(3.0)
 
 
 def hulls_collide(grid, a, b, *, inflate: float, boxes=None, params=None) -> bool:
@@ -546,8 +549,8 @@ def hulls_collide(grid, a, b, *, inflate: float, boxes=None, params=None) -> boo
     both volumes' signed distances below ``inflate + tol`` and the fabrication
     grid's (nearest voxel) below ``tol``, tol = half the lattice diagonal. It is
     evaluated coarse to fine: a cell of radius ρ is refined only while both
-    distances at its centre are below ``inflate + tol + 1.5 ρ`` and the grid's
-    below ``tol + 1.5 ρ + voxel·√3`` (the distances are Lipschitz, so no cell
+    distances at its centre are below ``inflate + tol + L ρ`` and the grid's
+    below ``tol + L ρ + voxel·√3``, L = 2√3 (``_LIPSCHITZ``) (the distances are Lipschitz, so no cell
     holding a hit is pruned). The cells are walked depth first (in parallel over
     the coarsest ones) and the walk stops at the first hit, so the cost grows with
     the volume near both hulls' surfaces instead of the boxes', and an overlap is
