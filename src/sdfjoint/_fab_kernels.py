@@ -799,6 +799,36 @@ def fill_bins(tv, axis, h, nbu, nbw, toff, key, val):
                     k += 1
 
 
+@nb.njit(cache=True, inline="always")
+def _along(axis, x, y, z):
+    """A point's coordinates (a, u, w) for the rays along ``axis`` (cyclic order)."""
+    if axis == 0:
+        return x, y, z
+    if axis == 1:
+        return y, z, x
+    return z, x, y
+
+
+@nb.njit(cache=True, inline="always")
+def _axis_bins(axis, boff0, btri0, boff1, btri1, boff2, btri2):
+    """The bins (CSR offsets, triangles) of the (u, w) plane of ``axis``."""
+    if axis == 0:
+        return boff0, btri0
+    if axis == 1:
+        return boff1, btri1
+    return boff2, btri2
+
+
+@nb.njit(cache=True, inline="always")
+def _ray_bin(pu, pw, h, nbs, u, w):
+    """The bin of (already shifted) plane coordinates (pu, pw); -1 off the lattice."""
+    iu = int(np.floor(pu / h))
+    iw = int(np.floor(pw / h))
+    if iu < 0 or iw < 0 or iu >= nbs[u] or iw >= nbs[w]:
+        return -1
+    return iu * nbs[w] + iw
+
+
 @nb.njit(cache=True)
 def _point_total(x, y, z, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
     """Six-ray signed crossing total at a point (voxel units) from the bins."""
@@ -806,23 +836,13 @@ def _point_total(x, y, z, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
     for axis in range(3):
         u = (axis + 1) % 3
         w = (axis + 2) % 3
-        if axis == 0:
-            boff, btri = boff0, btri0
-            pa, pu, pw = x, y, z
-        elif axis == 1:
-            boff, btri = boff1, btri1
-            pa, pu, pw = y, z, x
-        else:
-            boff, btri = boff2, btri2
-            pa, pu, pw = z, x, y
+        boff, btri = _axis_bins(axis, boff0, btri0, boff1, btri1, boff2, btri2)
+        pa, pu, pw = _along(axis, x, y, z)
         pu += DELTA_U
         pw += DELTA_W
-        iu = int(np.floor(pu / h))
-        iw = int(np.floor(pw / h))
-        if iu < 0 or iw < 0 or iu >= nbs[u] or iw >= nbs[w]:
-            continue
-        bb = iu * nbs[w] + iw
-        tot += _list_count(btri, boff[bb], boff[bb + 1], tv, u, w, axis, pa, pu, pw)
+        bb = _ray_bin(pu, pw, h, nbs, u, w)
+        if bb >= 0:
+            tot += _list_count(btri, boff[bb], boff[bb + 1], tv, u, w, axis, pa, pu, pw)
     return tot
 
 
@@ -868,40 +888,24 @@ def _point_total_pair(x, y, z, x2, y2, z2, tv, h, nbs, boff0, btri0, boff1, btri
     for axis in range(3):
         u = (axis + 1) % 3
         w = (axis + 2) % 3
-        if axis == 0:
-            boff, btri = boff0, btri0
-            pa, pu, pw = x, y, z
-            qa, qu, qw = x2, y2, z2
-        elif axis == 1:
-            boff, btri = boff1, btri1
-            pa, pu, pw = y, z, x
-            qa, qu, qw = y2, z2, x2
-        else:
-            boff, btri = boff2, btri2
-            pa, pu, pw = z, x, y
-            qa, qu, qw = z2, x2, y2
+        boff, btri = _axis_bins(axis, boff0, btri0, boff1, btri1, boff2, btri2)
+        pa, pu, pw = _along(axis, x, y, z)
+        qa, qu, qw = _along(axis, x2, y2, z2)
         pu += DELTA_U
         pw += DELTA_W
         qu += DELTA_U
         qw += DELTA_W
-        iu = int(np.floor(pu / h))
-        iw = int(np.floor(pw / h))
-        ju = int(np.floor(qu / h))
-        jw = int(np.floor(qw / h))
-        ok1 = not (iu < 0 or iw < 0 or iu >= nbs[u] or iw >= nbs[w])
-        ok2 = not (ju < 0 or jw < 0 or ju >= nbs[u] or jw >= nbs[w])
-        if ok1 and ok2 and iu == ju and iw == jw:
-            bb = iu * nbs[w] + iw
-            for k in range(boff[bb], boff[bb + 1]):
+        b1 = _ray_bin(pu, pw, h, nbs, u, w)
+        b2 = _ray_bin(qu, qw, h, nbs, u, w)
+        if b1 >= 0 and b1 == b2:
+            for k in range(boff[b1], boff[b1 + 1]):
                 f = btri[k]
                 t1 += _crossing(tv, f, u, w, axis, pa, pu, pw)
                 t2 += _crossing(tv, f, u, w, axis, qa, qu, qw)
         else:
-            if ok1:
-                b1 = iu * nbs[w] + iw
+            if b1 >= 0:
                 t1 += _list_count(btri, boff[b1], boff[b1 + 1], tv, u, w, axis, pa, pu, pw)
-            if ok2:
-                b2 = ju * nbs[w] + jw
+            if b2 >= 0:
                 t2 += _list_count(btri, boff[b2], boff[b2 + 1], tv, u, w, axis, qa, qu, qw)
     return t1, t2
 
@@ -1034,20 +1038,14 @@ def _separates_listed(x, y, z, nx, ny, nz, tv, h, nbs, lst, off):
     for axis in range(3):
         u = (axis + 1) % 3
         w = (axis + 2) % 3
-        if axis == 0:
-            pa, pu, pw, da, du, dw = x, y, z, nx, ny, nz
-        elif axis == 1:
-            pa, pu, pw, da, du, dw = y, z, x, ny, nz, nx
-        else:
-            pa, pu, pw, da, du, dw = z, x, y, nz, nx, ny
+        pa, pu, pw = _along(axis, x, y, z)
+        da, du, dw = _along(axis, nx, ny, nz)
         for side in range(2):
             sgn = 1.0 if side == 0 else -1.0
             qa = pa + sgn * da
             qu = pu + sgn * du + DELTA_U
             qw = pw + sgn * dw + DELTA_W
-            iu = int(np.floor(qu / h))
-            iw = int(np.floor(qw / h))
-            if iu < 0 or iw < 0 or iu >= nbs[u] or iw >= nbs[w]:
+            if _ray_bin(qu, qw, h, nbs, u, w) < 0:
                 continue
             c = _list_count(lst, off[axis], off[axis + 1], tv, u, w, axis, qa, qu, qw)
             if side == 0:
