@@ -201,6 +201,22 @@ def _rows(bits, sl, tv, lo, rows):
             rows[x, y] = r
 
 
+@nb.njit(cache=True, inline="always")
+def _crossed_cells(r, rx, ry, rxy):
+    """Bit z set where cell z of a column (rows r, rx, ry, rxy of inside bits at
+    (x, y), (x+1, y), (x, y+1), (x+1, y+1)) has corners of both signs."""
+    a4 = r & rx & ry & rxy
+    o4 = r | rx | ry | rxy
+    return (o4 | (o4 >> 1)) & ~(a4 & (a4 >> 1)) & 0xFF
+
+
+@nb.njit(cache=True, inline="always")
+def _cell_case(r, rx, ry, rxy, z):
+    """The marching-cubes case (8 corner bits) of cell z of that column."""
+    return (((r >> z) & 3) | (((rx >> z) & 3) << 2) | (((rxy >> z) & 3) << 4)
+            | (((ry >> z) & 3) << 6))
+
+
 @nb.njit(cache=True, parallel=True)
 def count_blocks(index, tile, bits, band, level, eps, blocks, ntri, spread, rowmask, rowbase, nv, nt):
     """Per block: row crossing masks and first ranks, vertices owned (``nv``) and triangles (``nt``).
@@ -233,14 +249,11 @@ def count_blocks(index, tile, bits, band, level, eps, blocks, ntri, spread, rowm
                     rowmask[q, k] = m
                     rowbase[q, k] = cv
                     cv += _popc(m)
-                    a4 = r & rx & ry & rxy
-                    o4 = r | rx | ry | rxy
-                    act = (o4 | (o4 >> 1)) & ~(a4 & (a4 >> 1)) & 0xFF
+                    act = _crossed_cells(r, rx, ry, rxy)
                     while act != 0:
                         z = _ctz(act)
                         act &= act - 1
-                        p = (((r >> z) & 3) | (((rx >> z) & 3) << 2) | (((rxy >> z) & 3) << 4)
-                             | (((ry >> z) & 3) << 6))
+                        p = _cell_case(r, rx, ry, rxy, z)
                         ct += ntri[p]
             nv[q] = cv
             nt[q] = ct
@@ -335,14 +348,11 @@ def _fill_block(q, index, tile, bricks, bits, band, level, eps, blocks, block_ma
             rx = rows[x + 1, y]
             ry = rows[x, y + 1]
             rxy = rows[x + 1, y + 1]
-            a4 = r & rx & ry & rxy
-            o4 = r | rx | ry | rxy
-            act = (o4 | (o4 >> 1)) & ~(a4 & (a4 >> 1)) & 0xFF
+            act = _crossed_cells(r, rx, ry, rxy)
             while act != 0:
                 z = _ctz(act)
                 act &= act - 1
-                p = (((r >> z) & 3) | (((rx >> z) & 3) << 2) | (((rxy >> z) & 3) << 4)
-                     | (((ry >> z) & 3) << 6))
+                p = _cell_case(r, rx, ry, rxy, z)
                 for j in range(nedge[p]):
                     e = edge[p, j]
                     lx = x + (e & 1)
