@@ -198,3 +198,44 @@ def test_floating_kernels_match_numpy():
     a, b = np.array([-3.0, -5.0, -1.0]), np.array([4.0, 2.0, 6.0])
     want = np.flatnonzero(((pts >= a) & (pts <= b)).all(axis=1))
     assert len(want) > 100 and np.array_equal(fk.in_box(pts, a, b), want)
+
+
+def test_auto_fuses_near_drops_specks_keeps_loose_parts():
+    near = (np.array([0.0, -7.0, 0.0]), 0.8)  # gap 0.2 mm below the big ball: fused
+    # SMALL: gap 2 mm, 33.5 mm³ (kept); TINY: gap 2.5 mm, 4.2 mm³ (dropped)
+    g, p = _grid(BIG, SMALL, TINY, near)
+    assert components(g).count == 4
+    v_min = 10.0  # mm³: between TINY's and SMALL's volume
+    out, pieces = handle_floating(g, mode="auto", strut_radius=1.5, fuse_gap=0.3, min_volume=v_min)
+    by_ball = {}
+    for q in pieces:
+        for name, ball in (("small", SMALL), ("tiny", TINY), ("near", near)):
+            if np.linalg.norm(q.centre - ball[0]) < ball[1]:
+                by_ball[name] = q
+    assert by_ball["near"].action == "fused" and by_ball["near"].attached_to == 0
+    assert by_ball["tiny"].action == "dropped" and "too small" in by_ball["tiny"].reason
+    assert by_ball["small"].action == "kept" and by_ball["small"].reason
+    comps = components(out)
+    assert comps.count == 2  # the main body with its fused eye, and the loose SMALL part
+    d = _dense(out, p)
+    assert (d[_ball(p, TINY) < 0] >= 0).all()  # the speck is gone
+    assert (d[_ball(p, near) < -VOXEL] < 0).all()  # the eye stays
+    assert comps.body_of_points(np.array([near[0]]))[0] == comps.body_of_points(np.array([BIG[0]]))[0]
+    # the fusing strut is no wider than a ball of the piece's own volume
+    strut_mid = by_ball["near"].strut.mean(axis=0)
+    off = strut_mid + np.array([1.5, 0.0, 0.0])  # inside a 1.5 mm strut, outside a 0.8 mm one
+    assert out.sample(off[None])[0] > 0
+
+
+def test_auto_needs_a_fuse_gap(three):
+    g, _ = three
+    with pytest.raises(SettingsError):
+        handle_floating(g, mode="auto", strut_radius=1.0)
+
+
+def test_min_printable_volume_is_a_ball_of_cross_section_a_min():
+    from sdfjoint.floating import min_printable_volume
+
+    r = math.sqrt(10.0 / math.pi)
+    assert min_printable_volume(10.0, 0.3) == pytest.approx(4 / 3 * math.pi * r ** 3)
+    assert min_printable_volume(0.0, 0.3) == pytest.approx(4 / 3 * math.pi * 0.3 ** 3)

@@ -471,3 +471,50 @@ def shells(faces, nv):
     while nch > 1 and nch * nv >= 2**31 - 1:
         nch -= 1
     return int(vertex_shells(faces, nv, nch))
+
+
+@nb.njit(cache=True)
+def shell_volumes(faces, vertices, ref, root, vol):
+    """Signed volume of every connected surface (faces joined through shared vertices).
+
+    ``root[v]`` becomes the union-find root of vertex v (-1 for a vertex no
+    face uses) and ``vol[r]`` the signed volume (divergence theorem: the sum
+    of ``det(a, b, c) / 6`` over the surface's faces) of the surface rooted at
+    r. An outward-oriented closed surface has a positive volume, the wall of a
+    sealed cavity inside a solid a negative one. Positions are taken in
+    float64 relative to ``ref`` (a closed surface's volume does not depend on
+    the origin; a near one keeps the determinants small). Returns the number
+    of surfaces.
+    """
+    nv = vertices.shape[0]
+    par = np.empty(nv, dtype=np.int64)
+    for v in range(nv):
+        par[v] = v
+        root[v] = -1
+    for q in range(faces.shape[0]):
+        ra = _find(par, faces[q, 0])
+        for c in range(1, 3):
+            rb = _find(par, faces[q, c])
+            if ra != rb:
+                if ra < rb:
+                    par[rb] = ra
+                else:
+                    par[ra] = rb
+                    ra = rb
+    for v in range(nv):
+        vol[v] = 0.0
+    for q in range(faces.shape[0]):
+        i, j, k = faces[q, 0], faces[q, 1], faces[q, 2]
+        a0, a1, a2 = vertices[i, 0] - ref[0], vertices[i, 1] - ref[1], vertices[i, 2] - ref[2]
+        b0, b1, b2 = vertices[j, 0] - ref[0], vertices[j, 1] - ref[1], vertices[j, 2] - ref[2]
+        c0, c1, c2 = vertices[k, 0] - ref[0], vertices[k, 1] - ref[1], vertices[k, 2] - ref[2]
+        det = a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0)
+        r = _find(par, faces[q, 0])
+        vol[r] += det / 6.0
+        for k in range(3):
+            root[faces[q, k]] = r
+    n = 0
+    for v in range(nv):
+        if root[v] == v:
+            n += 1
+    return n

@@ -165,6 +165,31 @@ def part_topology(mesh, face_part: np.ndarray, n_parts: int, defects=None) -> li
             for p in range(n_parts)]
 
 
+def sealed_voids(mesh) -> tuple[int, float]:
+    """Closed surfaces of ``mesh`` that face inwards (negative signed volume): sealed cavities.
+
+    Returns their number and total volume (mm³). Every surface of a proper
+    print bounds a part from outside (positive volume); a surface with a
+    negative one is the wall of a void enclosed by a part (§3.1: the
+    fabrication mesh is the solid's outer boundary). Surfaces smaller in
+    volume than 1e-9 of the whole mesh's are rounding, not cavities.
+    """
+    from . import _audit_kernels as _ak
+
+    if not len(mesh.faces):
+        return 0, 0.0
+    nv = len(mesh.vertices)
+    root = np.empty(nv, dtype=np.int64)
+    vol = np.empty(nv, dtype=np.float64)
+    ref = np.ascontiguousarray(mesh.vertices.mean(axis=0), dtype=np.float64)
+    _ak.shell_volumes(mesh.faces, mesh.vertices, ref, root, vol)
+    roots = np.unique(root[root >= 0])
+    v = vol[roots]
+    tol = 1e-9 * max(float(np.abs(v).sum()), 1e-300)
+    neg = v < -tol
+    return int(neg.sum()), float(-v[neg].sum())
+
+
 def part_bodies(mesh, face_part: np.ndarray, n_parts: int, comps, samples: int = 64) -> np.ndarray:
     """The grid's body of each mesh part (-1 where none): a vote of up to ``samples`` of its faces.
 
@@ -212,8 +237,11 @@ def _why_capture(mo: dict) -> str:
 def audit_print(mesh, face_part: np.ndarray, carved_parts, joints: list[dict], motions: list[dict], *,
                 d: float, voxel: float, parts_match: bool, expected_parts: int,
                 part_fab: np.ndarray | None = None, names: list[tuple[str, str]] | None = None,
-                gaps: tuple | None = None, defects: tuple | None = None) -> dict:
+                gaps: tuple | None = None, defects: tuple | None = None, voids_allowed: bool = False) -> dict:
     """All checks of the print (module docstring) as the report's ``print_checks`` section.
+
+    Sealed voids (:func:`sealed_voids`) fail the checks unless ``voids_allowed``
+    (a carve with ``keep_voids``).
 
     ``joints`` are :func:`joint_description` of the accepted joints, ``motions``
     their :func:`joint_motions`; ``names`` the (parent, child) links of each.
@@ -292,12 +320,18 @@ def audit_print(mesh, face_part: np.ndarray, carved_parts, joints: list[dict], m
         "watertight": bool(topo) and all(t["watertight"] for t in topo),
         "manifold": bool(topo) and all(t["manifold"] for t in topo),
     }
+    n_voids, void_mm3 = sealed_voids(mesh)
+    overall.update({"voids": n_voids, "voids_mm3": round(void_mm3, 4),
+                    "voids_ok": bool(voids_allowed or n_voids == 0)})
     if not parts_match:
         failed.insert(0, f"parts: {n_parts} parts, expected {expected_parts} (links as the joints divide "
                          f"them), {carved_parts.count} bodies in the grid")
     if not overall["gap_ok"]:
         failed.append(f"gap: parts {pair[0]} and {pair[1]} are {best:.3f} mm apart < d - voxel = "
                       f"{d - voxel:.3f} mm")
+    if not overall["voids_ok"]:
+        failed.append(f"voids: {n_voids} sealed cavities inside the parts ({void_mm3:.3g} mm³; a printer "
+                      "traps resin or support in them)")
     for t in topo:
         if not t["watertight"]:
             failed.append(f"part {t['part']}: not watertight ({t['open_faces']} faces on open or "

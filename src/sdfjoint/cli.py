@@ -68,10 +68,15 @@ def _build_parser() -> argparse.ArgumentParser:
                         "(the paper used 3.5-4.0)")
     c.add_argument("--seed", type=int, default=0,
                    help="seed for the link order of ambiguous transitions (repeatable runs)")
-    c.add_argument("--floating", choices=("keep", "drop", "attach"), default="keep",
-                   help="pieces of the solid that float free of the main body (eyes, buckles): "
-                        "keep them as separate parts, drop them, or attach each with a strut "
-                        "of cross-section A_min")
+    c.add_argument("--floating", choices=("auto", "keep", "drop", "attach"), default="auto",
+                   help="pieces of the solid that float free of the main body (eyes, buckles, lashes): "
+                        "auto fuses those within d of the body, drops those too small to print "
+                        "(smaller than a ball of cross-section A_min) and keeps the rest as parts; "
+                        "keep keeps them all as separate parts, drop drops them all, attach joins "
+                        "each with a strut of cross-section A_min")
+    c.add_argument("--keep-voids", action="store_true",
+                   help="keep sealed cavities inside the solid (by default they are filled: a printer "
+                        "traps resin or support in them)")
     c.add_argument("--centres", choices=("scale-axis", "section"), default="scale-axis",
                    help="joint centres: the closest scale-axis point on the transition plane "
                         "(§5.1), or the point of the plane's cross-section with the largest "
@@ -307,7 +312,7 @@ def _cmd_carve(args) -> int:
             name=prof.name),
         opening_range_deg=args.opening_range, degeneracy_factor=args.degeneracy_factor,
         seed=args.seed, max_bytes=int(args.max_memory * 2**30), centres=args.centres,
-        floating=args.floating,
+        floating=args.floating, keep_voids=args.keep_voids,
         scale_factor=args.scale_factor)
     if args.joints:
         from .settings import JointSpec, load_joint_settings
@@ -332,9 +337,11 @@ def _cmd_carve(args) -> int:
               if not ok]
     po = rep.get("print_checks", {}).get("overall", {})  # per-joint checks (audit.py)
     failed += [name for name, key in (("joint parts", "joints_separate"), ("range", "range_ok"),
-                                      ("capture", "capture_ok"), ("manifold", "manifold"))
+                                      ("capture", "capture_ok"), ("manifold", "manifold"),
+                                      ("voids", "voids_ok"))
                if not po.get(key, True)]
     rep["checks_failed"] = failed
+    rep["fixes"] = fixes_for(rep) if failed else []
     if not failed or args.allow_failed_checks:
         write_mesh(result.mesh, out)
         rep["output"]["file"] = str(out)
@@ -345,9 +352,8 @@ def _cmd_carve(args) -> int:
     if not args.quiet:
         print(summary(rep, out if (not failed or args.allow_failed_checks) else None, report_path))
     if failed and not args.allow_failed_checks:
-        hint = ""
-        if o["parts"] < o.get("parts_in_grid", o["parts"]):
-            hint = "; the mesh joined parts across gaps of about a voxel: use a finer --voxel (d/2 or less)"
+        fixes = rep.get("fixes") or []
+        hint = f"; {fixes[0]}" if fixes else ""
         print(f"sdfjoint: error: checks failed ({', '.join(failed)}); no mesh written "
               f"(see {report_path}, or pass --allow-failed-checks){hint}", file=sys.stderr)
         return 1
@@ -403,9 +409,10 @@ def _cmd_verify(args) -> int:
         write_bytes_atomic(js, json.dumps(res, indent=2, ensure_ascii=False).encode("utf-8"))
     if not args.quiet:
         f = res["files"]
+        ov = res["overall"]
         print(f"sdfjoint verify {mesh} against {report}: voxel {f['voxel_mm']:g} mm, "
-              f"{f['shells']} surfaces, {res['overall']['parts']} parts "
-              f"(expected {res['overall']['expected_parts']})")
+              f"{f['shells']} surfaces, {ov['parts']} parts (expected {ov['expected_parts']}), "
+              f"{ov.get('voids', 0)} sealed voids" + (f" ({ov['voids_mm3']:.3g} mm³)" if ov.get("voids") else ""))
         print("\n".join(l for l in print_checks_lines(res) if not l.startswith("  error: ")))
         print("time      " + " | ".join(f"{k} {v:.1f} s" for k, v in res.get("seconds", {}).items()))
     for line in res["failed"]:
@@ -481,9 +488,22 @@ def summary(rep: dict, out: Path | None, report_path: Path) -> str:
             lines.append(f"  {'fused' if j.get('type') == 'none' else 'rejected'} {j['child']}: {j['reason']}")
     fl = rep.get("floating_pieces", [])
     if fl:
-        acts = sorted({f["action"] for f in fl})
-        lines.append(f"floating  {len(fl)} pieces float free of the main body ({', '.join(acts)}; "
-                     f"--floating keep|drop|attach)")
+        fs = rep.get("floating", {})
+        acts = []
+        for a, why in (("fused", f"within d = {fs.get('fuse_gap_mm', 0):g} mm"),
+                       ("attached", "by struts"),
+                       ("dropped", (f"smaller than {fs.get('min_volume_mm3', 0):.3g} mm³, too small to print"
+                                    if fs.get("mode") == "auto" else "")),
+                       ("kept", "as parts of their own")):
+            n = sum(f["action"] == a for f in fl)
+            if n:
+                acts.append(f"{n} {a}" + (f" ({why})" if why else ""))
+        lines.append(f"floating  {len(fl)} pieces free of the main body: {', '.join(acts)} "
+                     f"(--floating {fs.get('mode', 'auto')}; auto|keep|drop|attach)")
+    vo = rep.get("voids")
+    if vo and vo.get("count"):
+        lines.append(f"voids     {vo['count']} sealed cavities, {vo['volume_mm3']:.3g} mm³ in all, "
+                     + ("filled (--keep-voids keeps them)" if vo.get("filled") else "kept (--keep-voids)"))
     if rep["output"].get("crumbs_removed"):
         lines.append(f"crumbs    {rep['output']['crumbs_removed']} tiny bodies chipped off by the cuts removed")
     th = rep.get("thin_regions", {})
@@ -502,16 +522,53 @@ def summary(rep: dict, out: Path | None, report_path: Path) -> str:
     o = rep["output"]
     gap = "n/a" if o["min_gap_mm"] is None else f"{o['min_gap_mm']:.3f} mm"
     lines.append(f"output    {o['parts']} parts (expected {o['accepted_joints']} joints + "
-                 f"{o['fabrication_bodies']} bodies = {o['expected_parts']}), "
+                 f"{o.get('printed_bodies', o['fabrication_bodies'])} bodies = {o['expected_parts']}), "
                  f"{o['shells']} surfaces {'all watertight' if o['all_watertight'] else 'NOT watertight'}, smallest gap {gap}, "
                  f"{o['triangles']} triangles")
     lines += print_checks_lines(rep.get("print_checks"))
     if rep.get("checks_failed"):
         lines.append(f"CHECKS FAILED: {', '.join(rep['checks_failed'])}")
+        lines += [f"  fix: {f}" for f in rep.get("fixes", [])]
     secs = rep["seconds"]
     lines.append("time      " + " | ".join(f"{k} {v:.1f} s" for k, v in secs.items()))
     lines.append(f"wrote     {out if out else '(no mesh)'}, {report_path}")
     return "\n".join(lines)
+
+
+def fixes_for(rep: dict) -> list[str]:
+    """For each failed check: what failed (the part or joint) and the one option that would fix it."""
+    o = rep["output"]
+    pc = rep.get("print_checks") or {}
+    po = pc.get("overall", {})
+    fixes = []
+    if not o["parts_match"]:
+        if o["parts"] < o.get("parts_in_grid", o["parts"]):
+            fixes.append(f"parts: the mesh joined parts across gaps of about a voxel ({o['parts']} printed, "
+                         f"{o.get('parts_in_grid')} in the grid): use a finer --voxel (d/2 or less)")
+        else:
+            fixes.append(f"parts: {o['parts']} printed, {o['expected_parts']} expected: a cut left a piece "
+                         "behind; --floating drop removes loose pieces, a finer --voxel resolves thin cuts")
+    for j in pc.get("joints", []):
+        if j.get("ok", True):
+            continue
+        what = ("parts not separate" if not j.get("separate", True) else "gap below d - voxel"
+                if not j.get("gap_ok", True) else "range sweep" if not j.get("range_ok", True) else "capture")
+        fixes.append(f"joint {j['child']}: {what} failed: set [joints.\"{j['child']}\"] type = \"none\" "
+                     "in a --joints file to fuse it (sdfjoint inspect --write-joints writes one)")
+    if not o["gap_ok"] and o.get("min_gap_pair"):
+        a, b = o["min_gap_pair"]
+        fixes.append(f"gap: parts {a} and {b} are {o['min_gap_mm']:.3f} mm apart: use a finer --voxel "
+                     f"(d/2 = {rep['settings']['clearance_mm'] / 2:g} mm or less)")
+    for t in pc.get("parts", []):
+        if not (t.get("watertight", True) and t.get("manifold", True)):
+            fixes.append(f"part {t['part']}: not {'watertight' if not t.get('watertight', True) else 'manifold'}: "
+                         "use a finer --voxel")
+    if not o["inside_input_ok"]:
+        fixes.append(f"inside input: the print reaches {o['max_outside_input_mm']:.3f} mm out of the input: "
+                     "use a finer --voxel")
+    if not po.get("voids_ok", True):
+        fixes.append(f"voids: {po.get('voids')} sealed cavities in the print: leave out --keep-voids to fill them")
+    return fixes
 
 
 def print_checks_lines(pc: dict | None) -> list[str]:

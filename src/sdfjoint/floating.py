@@ -8,6 +8,10 @@ the *main body*. :func:`handle_floating` lists them and, by option,
 * ``"drop"``   sets each piece's inside voxels outside (their absolute value,
   so the field stays a plausible distance with no zero crossing there; inside
   tiles of the piece become outside tiles), leaving one body;
+* ``"auto"``   (the default) fuses each piece within ``fuse_gap`` (the
+  clearance d) of the solid with a strut, as ``"attach"`` does, drops the
+  remaining pieces smaller than ``min_volume`` (too small to print, see
+  :func:`min_printable_volume`) and keeps the rest as parts of their own;
 * ``"attach"`` joins each piece to the rest of the solid with a capsule strut
   of radius ``strut_radius`` between the closest pair of inside voxels (SDF
   union = min, on the bricks the capsule's band touches). Pieces are joined
@@ -36,7 +40,7 @@ from .errors import SettingsError
 from .grid import BRICK, SparseGrid
 from .topology import Components, components
 
-MODES = ("keep", "drop", "attach")
+MODES = ("auto", "keep", "drop", "attach")
 _CHUNK = 4096  # bricks per chunk when expanding labels (bounded temporaries)
 
 
@@ -58,7 +62,10 @@ class FloatingPiece:
     distance_mm : float
         Approximate gap (mm) between the piece and the main body.
     action : str
-        ``"kept"``, ``"dropped"`` or ``"attached"``.
+        ``"kept"``, ``"dropped"``, ``"attached"`` or ``"fused"`` (``"auto"``'s strut).
+    reason : str
+        Why (``"auto"``): within the fuse gap, smaller than the least printable
+        volume, or a part of its own.
     attached_to : int or None
         For ``"attached"``: the body the strut goes to (0 = main body).
     strut : (2, 3) float ndarray or None
@@ -73,6 +80,20 @@ class FloatingPiece:
     action: str
     attached_to: int | None = None
     strut: np.ndarray | None = None
+    reason: str = ""
+
+
+def min_printable_volume(min_area: float, d: float) -> float:
+    """Least volume (mm³) of a loose piece worth printing: a ball of cross-section A_min.
+
+    A piece smaller than a ball of radius ``max(sqrt(A_min / pi), d)`` holds no
+    cross-section as strong as the printer profile asks of a joint (A_min,
+    §4, §6) and is about the size of the clearance gaps it would have to be
+    cleaned out of; such specks (eyes, lashes, hair tips modelled apart) are
+    dropped rather than printed as parts nobody can keep.
+    """
+    r = max(math.sqrt(max(float(min_area), 0.0) / math.pi), float(d))
+    return 4.0 / 3.0 * math.pi * r ** 3
 
 
 # ----------------------------------------------------------------- helpers
@@ -214,27 +235,25 @@ def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
     return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
 
 
-def union_capsule(grid: SparseGrid, a, b, radius: float) -> SparseGrid:
-    """A copy of ``grid`` united with the capsule of ``radius`` mm around segment ab (SDF min)."""
-    return union_capsules(grid, [(a, b)], radius)
-
-
-def union_capsules(grid: SparseGrid, segments, radius: float) -> SparseGrid:
+def union_capsules(grid: SparseGrid, segments, radius) -> SparseGrid:
     """A copy of ``grid`` united with capsules of ``radius`` mm around segments ``[(a, b), ...]``.
+
+    ``radius`` is one radius for every segment or a sequence of one per segment.
 
     Evaluated on the bricks within ``radius + band`` of each segment (tiles
     there are allocated, one copy of the pool for all segments); voxels farther
     away are unchanged.
     """
     segs = [(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)) for a, b in segments]
-    per = [_capsule_bricks(grid, a, b, radius + grid.band) for a, b in segs]
+    radii = [float(radius)] * len(segs) if np.ndim(radius) == 0 else [float(r) for r in radius]
+    per = [_capsule_bricks(grid, a, b, r + grid.band) for (a, b), r in zip(segs, radii)]
     allbc = np.concatenate(per) if per else np.zeros((0, 3), dtype=np.int64)
     out = grid.copy_with(allbc)
     B = BRICK
     ijk = np.indices((B, B, B)).transpose(1, 2, 3, 0).astype(np.float64) * out.voxel
     band = np.float32(out.band)
     lo_world = out.brick_lo_world()
-    for (a, b), bc in zip(segs, per):
+    for (a, b), bc, radius in zip(segs, per, radii):
         slots = out.index[bc[:, 0], bc[:, 1], bc[:, 2]].astype(np.int64)
         for q0 in range(0, len(slots), 256):
             sl = slots[q0:q0 + 256]
@@ -246,30 +265,39 @@ def union_capsules(grid: SparseGrid, segments, radius: float) -> SparseGrid:
 
 
 # -------------------------------------------------------------------- main
-def handle_floating(grid: SparseGrid, *, mode: str = "keep", strut_radius: float,
-                    max_gap: float | None = None, comps: Components | None = None
+def handle_floating(grid: SparseGrid, *, mode: str = "auto", strut_radius: float,
+                    max_gap: float | None = None, comps: Components | None = None,
+                    fuse_gap: float | None = None, min_volume: float = 0.0,
                     ) -> tuple[SparseGrid, list[FloatingPiece]]:
-    """List the solid's floating pieces and keep, drop or attach them (see the module doc).
+    """List the solid's floating pieces and fuse, keep, drop or attach them (see the module doc).
 
     Parameters
     ----------
     grid : SparseGrid
         The fabrication solid (not modified).
-    mode : {"keep", "drop", "attach"}
+    mode : {"auto", "keep", "drop", "attach"}
     strut_radius : float
-        Radius (mm) of the struts ``"attach"`` adds; below ``voxel * sqrt(3) / 2``
-        a strut could miss the lattice, so that is the least radius used.
+        Radius (mm) of the struts ``"attach"`` adds, and the most ``"auto"``
+        gives one (there a strut is no wider than a ball of the piece's own
+        volume); below ``voxel * sqrt(3) / 2`` a strut could miss the
+        lattice, so that is the least radius used.
     max_gap : float, optional
         With ``"attach"``: pieces whose gap to the solid exceeds it are dropped.
     comps : Components, optional
         ``components(grid)`` when the caller has it already.
+    fuse_gap : float, optional
+        With ``"auto"``: pieces at most this far (mm) from the solid are fused
+        to it; the clearance d is the natural value (a narrower gap would not
+        print open anyway). Required with ``"auto"``.
+    min_volume : float
+        With ``"auto"``: pieces not fused and smaller than this (mm³) are
+        dropped (:func:`min_printable_volume`).
 
     Returns
     -------
     (grid, pieces)
-        The resulting grid (``grid`` itself for ``"keep"`` or when there is
-        no floating piece, otherwise a new grid) and one
-        :class:`FloatingPiece` per piece, by body index.
+        The resulting grid (``grid`` itself when nothing changes, otherwise a
+        new grid) and one :class:`FloatingPiece` per piece, by body index.
     """
     if mode not in MODES:
         raise SettingsError(f"floating pieces: mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -277,6 +305,10 @@ def handle_floating(grid: SparseGrid, *, mode: str = "keep", strut_radius: float
         raise SettingsError(f"floating pieces: strut radius must be > 0 mm, got {strut_radius}")
     if max_gap is not None and not (max_gap >= 0):
         raise SettingsError(f"floating pieces: max gap must be >= 0 mm, got {max_gap}")
+    if mode == "auto" and not (fuse_gap is not None and fuse_gap >= 0):
+        raise SettingsError(f"floating pieces: the fuse gap must be >= 0 mm, got {fuse_gap}")
+    if not (min_volume >= 0):
+        raise SettingsError(f"floating pieces: the least volume must be >= 0 mm³, got {min_volume}")
     if comps is None:
         comps = components(grid)
     if comps.count <= 1:  # nothing floats: no copy of the pool, no relabelling by the caller
@@ -315,19 +347,27 @@ def handle_floating(grid: SparseGrid, *, mode: str = "keep", strut_radius: float
             p.action = "dropped"
         return out, [pieces[i] for i in sorted(pieces)]
 
-    # attach: Prim's order over the pieces, from the main body
-    radius = max(float(strut_radius), grid.voxel * math.sqrt(3.0) / 2.0 + 1e-6)
+    # attach, and auto's fusing: Prim's order over the pieces, from the main body
+    least = grid.voxel * math.sqrt(3.0) / 2.0 + 1e-6
+    limit = fuse_gap if mode == "auto" else max_gap
     remaining = set(pieces)
-    struts = []
+    struts, radii = [], []
     while remaining:
         i = min(remaining, key=lambda n: (best[n][0], n))
         gp, partner, pa, pb = best[i]
-        if max_gap is not None and gp > max_gap:
-            break  # every remaining piece is farther than max_gap from the solid
+        if limit is not None and gp > limit:
+            break  # every remaining piece is farther than the limit from the solid
         remaining.discard(i)
-        pieces[i].action = "attached"
-        pieces[i].attached_to = int(partner)
-        pieces[i].strut = np.stack([pa, pb])
+        p = pieces[i]
+        p.attached_to = int(partner)
+        p.strut = np.stack([pa, pb])
+        if mode == "auto":
+            p.action, p.reason = "fused", f"within {limit:g} mm of the solid"
+            own = (3.0 * p.volume_mm3 / (4.0 * math.pi)) ** (1.0 / 3.0)
+            radii.append(max(min(float(strut_radius), own), least))
+        else:
+            p.action = "attached"
+            radii.append(max(float(strut_radius), least))
         struts.append((pa, pb))
         for n in remaining:  # the solid grew by piece i: update the others' gaps
             if bodies[n].box_gap(bodies[i]) >= best[n][0]:
@@ -335,11 +375,24 @@ def handle_floating(grid: SparseGrid, *, mode: str = "keep", strut_radius: float
             g2, qa, qb = _gap(bodies[n], bodies[i])
             if g2 < best[n][0]:
                 best[n] = (g2, i, qa, qb)
-    drop = np.array(sorted(remaining), dtype=np.int64)
-    for n in drop:
-        pieces[int(n)].action = "dropped"
+    if mode == "auto":
+        drop = []
+        for n in sorted(remaining):
+            p = pieces[n]
+            if p.volume_mm3 < min_volume:
+                p.action, p.reason = "dropped", f"smaller than {min_volume:.3g} mm³, too small to print"
+                drop.append(n)
+            else:
+                p.reason = "a part of its own"
+        drop = np.array(drop, dtype=np.int64)
+    else:
+        drop = np.array(sorted(remaining), dtype=np.int64)
+        for n in drop:
+            pieces[int(n)].action = "dropped"
+    if not len(drop) and not struts:
+        return grid, [pieces[i] for i in sorted(pieces)]
     out = grid.copy()
     _drop_bodies(out, comps, drop)
     if struts:
-        out = union_capsules(out, struts, radius)
+        out = union_capsules(out, struts, radii)
     return out, [pieces[i] for i in sorted(pieces)]

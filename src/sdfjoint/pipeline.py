@@ -46,7 +46,10 @@ class CarveSettings:
     band_voxels: float = 3.0
     max_bytes: int = 8 * 2**30
     centres: str = "scale-axis"  # or "section": largest inscribed sphere in the cross-section
-    floating: str = "keep"  # pieces floating free of the main body: "keep", "drop" or "attach"
+    #: pieces floating free of the main body: "auto" (fuse within d, drop specks, keep the rest),
+    #: "keep", "drop" or "attach" (sdfjoint.floating)
+    floating: str = "auto"
+    keep_voids: bool = False  # keep sealed cavities of the solid instead of filling them (sdfjoint.voids)
     scale_factor: float = 1.1  # s of the scale axis transform (Miklos et al. 2010)
     #: per-joint settings keyed by the child link's bone name (``--joints`` file), over ``default_joint``
     joints: dict = field(default_factory=dict)
@@ -93,8 +96,8 @@ class CarveSettings:
             raise SettingsError(f"--range must be in [0, 90) degrees, got {self.opening_range_deg:g}")
         if not (self.degeneracy_factor > 1):
             raise SettingsError(f"--degeneracy-factor must be > 1, got {self.degeneracy_factor:g}")
-        if self.floating not in ("keep", "drop", "attach"):
-            raise SettingsError(f"--floating must be keep, drop or attach, got '{self.floating}'")
+        if self.floating not in ("auto", "keep", "drop", "attach"):
+            raise SettingsError(f"--floating must be auto, keep, drop or attach, got '{self.floating}'")
         if self.centres not in ("scale-axis", "section"):
             raise SettingsError(f"--centres must be 'scale-axis' or 'section', got '{self.centres}'")
         if not (math.isfinite(self.scale_factor) and self.scale_factor >= 1.0):
@@ -166,7 +169,8 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     from .joints import design_joint
     from .load import load_skinned
     from .locate import exposed_faces, locate_joints
-    from .floating import handle_floating
+    from .floating import handle_floating, min_printable_volume
+    from .voids import fill_voids
     from .scale_axis import scale_axis, thin_regions
     from ._meshquery import MeshQuery
     from .segment import segment
@@ -191,10 +195,14 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
                                      band_voxels=settings.band_voxels, max_bytes=settings.max_bytes,
                                      progress=timer.within("fabrication grid"))
         grid = fab.grid
+    min_volume = min_printable_volume(settings.printer.min_area, d)
     with timer.stage("fabrication bodies"):
+        # sealed cavities first: a piece inside one (an eye in a hollow head) is then fused
+        voids = fill_voids(grid, fill=not settings.keep_voids)
         fab_comp = components(grid)
         changed, floating = handle_floating(grid, mode=settings.floating, comps=fab_comp,
-                                            strut_radius=math.sqrt(settings.printer.min_area / math.pi))
+                                            strut_radius=math.sqrt(settings.printer.min_area / math.pi),
+                                            fuse_gap=d, min_volume=min_volume)
         if changed is not grid:
             grid = changed
             fab_comp = components(grid)
@@ -306,7 +314,10 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
                              gaps=gaps, defects=defects)
         n_parts = len(part_fab)
 
-    expected = len(accepted) + fab_bodies
+    # one part per joint plus one per fabrication body that is still printed (a body wholly
+    # removed as a crumb is not)
+    printed_bodies = int(len(np.unique(fab_of_body[fab_of_body >= 0]))) if len(fab_of_body) else 0
+    expected = len(accepted) + printed_bodies
     thin = thin_regions(axis, settings.printer.min_area) if axis is not None else []
     report = {
         "input": {"path": str(path), **mesh.info,
@@ -318,6 +329,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
                      "opening_range_deg": settings.opening_range_deg,
                      "degeneracy_factor": settings.degeneracy_factor, "seed": settings.seed,
                      "centres": settings.centres, "scale_factor": settings.scale_factor,
+                     "floating": settings.floating, "keep_voids": settings.keep_voids,
                      "scale_axis_points": (int(len(axis.points)) if axis is not None else None),
                      "band_voxels": settings.band_voxels,
                      "joint_settings": _joint_settings_report(settings)},
@@ -333,7 +345,12 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
                         for t in seg.transitions],
         "floating_pieces": [{"body": f.body, "volume_mm3": round(f.volume_mm3, 3),
                              "centre": _vec(f.centre), "gap_mm": round(f.distance_mm, 3),
-                             "action": f.action} for f in floating],
+                             "action": f.action, "reason": f.reason} for f in floating],
+        "floating": {"mode": settings.floating, "fuse_gap_mm": d, "min_volume_mm3": round(min_volume, 3),
+                     "min_volume_rule": "a ball of cross-section A_min (radius max(sqrt(A_min/pi), d))",
+                     **{a: sum(f.action == a for f in floating)
+                        for a in ("fused", "attached", "dropped", "kept")}},
+        "voids": voids.to_json(),
         "thin_regions": {"count": len(thin), "necks": sum(t.kind == "neck" for t in thin),
                          "note": "cross-sections below A_min (§4), from the scale axis; not "
                          "thickened; necks join thicker parts, tips end one",
@@ -350,7 +367,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
         "grid": {"voxel_mm": settings.voxel, **fab_grid_report, **report_grid},
         "output": {"parts": n_parts, "parts_in_grid": carved_parts.count,
                    "crumbs_removed": int(len(crumbs)),
-                   "fabrication_bodies": fab_bodies,
+                   "fabrication_bodies": fab_bodies, "printed_bodies": printed_bodies,
                    "accepted_joints": len(accepted), "expected_parts": expected,
                    "parts_match": n_parts == expected == carved_parts.count, **checks,
                    "triangles": int(len(out.faces))},
@@ -363,7 +380,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
             out, face_part, carved_parts, [joint_description(h) for h in accepted], motions,
             d=d, voxel=settings.voxel, parts_match=report["output"]["parts_match"], expected_parts=expected,
             part_fab=part_fab, names=[(e["parent"], e["child"]) for e in report["joints"][:len(accepted)]],
-            gaps=gaps, defects=defects)
+            gaps=gaps, defects=defects, voids_allowed=settings.keep_voids)
         del gaps, defects
     report["seconds"] = {k: round(v, 3) for k, v in timer.seconds.items()}
     return CarveResult(out, face_part, report, carved if keep_grid else None)

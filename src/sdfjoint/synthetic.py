@@ -42,7 +42,9 @@ __all__ = [
     "Character",
     "cylinder_character",
     "skinned_cylinder",
+    "skinned_speckled",
     "skinned_star",
+    "speckled_character",
     "star_arm_directions",
     "star_character",
     "write_bad_gltf",
@@ -786,6 +788,90 @@ def skinned_star(
         arm_length=arm_length, blend=blend, voxel=voxel,
     )
     return write_character(path, character, seed=seed, **write_options)
+
+
+def _icosphere(centre, radius: float, subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
+    """A closed, outward-oriented icosphere (trimesh's) at ``centre``."""
+    import trimesh
+
+    ico = trimesh.creation.icosphere(subdivisions=subdivisions, radius=float(radius))
+    return np.asarray(ico.vertices) + np.asarray(centre, dtype=np.float64), np.asarray(ico.faces, dtype=np.int64)
+
+
+def speckled_character(
+    *,
+    n_links: int = 3,
+    radius: float = 5.0,
+    length: float = 45.0,
+    specks: int = 200,
+    speck_radius: float = 0.35,
+    eye_gap: float = 0.25,
+    void_radius: float = 2.0,
+    loose_radius: float = 2.5,
+    seed: int = 0,
+) -> Character:
+    """A capped cylinder chain (:func:`cylinder_character`) with the extra pieces real characters carry.
+
+    * a sealed cavity: an inward-facing sphere of `void_radius` inside the root
+      link, at ``y = h / 2``;
+    * two "eyes", spheres of radius 1 that float `eye_gap` off the top link's
+      side (a gap below the clearance d: they belong to the figure);
+    * `specks` tiny spheres of `speck_radius` (hair tips, lashes) scattered
+      1 to 3 units off the side, some beside the joints' planes;
+    * one loose sphere of `loose_radius`, 3 units off the middle link (big
+      enough to print as a part of its own).
+
+    Every extra piece is bound rigidly (weight 1) to the link it sits beside.
+    The units are the loader's: written as is and carved at ``--height`` equal
+    to `length`, they are millimetres.
+    """
+    specks = _at_least(specks, 0, "specks")
+    for name, v in (("speck_radius", speck_radius), ("eye_gap", eye_gap), ("void_radius", void_radius),
+                    ("loose_radius", loose_radius)):
+        _positive(v, name)
+    base = cylinder_character(n_links=n_links, radius=radius, length=length)
+    h = length / n_links
+    if not void_radius < min(radius, h / 2) - 0.5:
+        raise SettingsError(f"void_radius must be below {min(radius, h / 2) - 0.5:g}, got {void_radius!r}")
+    rng = np.random.default_rng(seed)
+    pieces: list[tuple[np.ndarray, np.ndarray]] = []
+    v, f = _icosphere([0.0, h / 2, 0.0], void_radius, 3)
+    pieces.append((v, f[:, ::-1].copy()))  # inward-facing: the wall of a cavity
+    y_eye = length - h / 2
+    for side in (-1.0, 1.0):
+        ang = side * 0.35
+        r = radius + eye_gap + 1.0
+        pieces.append(_icosphere([r * math.sin(ang), y_eye, r * math.cos(ang)], 1.0, 2))
+    for k in range(specks):
+        if k % 4 == 0 and n_links > 1:  # beside a joint's plane
+            y = h * rng.integers(1, n_links) + rng.uniform(-1.0, 1.0)
+        else:
+            y = rng.uniform(1.0, length - 1.0)
+        ang = rng.uniform(0.0, 2 * math.pi)
+        r = radius + speck_radius + rng.uniform(1.0, 3.0)
+        pieces.append(_icosphere([r * math.cos(ang), y, r * math.sin(ang)], speck_radius, 0))
+    mid = h * (n_links // 2) + h / 2
+    pieces.append(_icosphere([-(radius + 3.0 + loose_radius), mid, 0.0], loose_radius, 2))
+
+    verts, faces, weights = [base.vertices], [base.faces], [base.weights]
+    n = len(base.vertices)
+    for pv, pf in pieces:
+        link = int(np.clip(np.floor(pv[:, 1].mean() / h), 0, n_links - 1))
+        w = np.zeros((len(pv), n_links))
+        w[:, link] = 1.0
+        verts.append(pv)
+        faces.append(pf + n)
+        weights.append(w)
+        n += len(pv)
+    return Character(vertices=np.concatenate(verts), faces=np.concatenate(faces),
+                     weights=np.concatenate(weights), joint_names=base.joint_names,
+                     joint_parent=base.joint_parent, joint_origins=base.joint_origins)
+
+
+def skinned_speckled(path: str | os.PathLike, *, seed: int | None = 0, character_seed: int = 0,
+                     **options: Any) -> Path:
+    """Write :func:`speckled_character` (`options` are its keywords) as glTF (:func:`write_character`)."""
+    return write_character(path, speckled_character(seed=character_seed, **options), seed=seed)
 
 
 # ----------------------------------------------------------------------------

@@ -235,7 +235,8 @@ def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress
     out = audit_print(mesh, face_part, comps, [{k: v for k, v in j.items() if k not in ("parent", "child")}
                                                for j in joints], motions,
                       d=d, voxel=voxel, parts_match=parts_match, expected_parts=expected,
-                      part_fab=part_fab, names=[(j["parent"], j["child"]) for j in joints])
+                      part_fab=part_fab, names=[(j["parent"], j["child"]) for j in joints],
+                      voids_allowed=bool(s.get("keep_voids", False)))
     if (bodies < 0).any():
         out["failed"].insert(0, "parts: a surface of the mesh bounds no solid of the re-voxelised print")
         out["ok"] = False
