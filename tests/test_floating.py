@@ -175,7 +175,7 @@ def test_drop_and_attach_piece_with_inside_tiles():
 
 
 def test_floating_kernels_match_numpy():
-    """The gap search's grouping (a counting sort by body is the stable argsort), boxes and box queries."""
+    """The gap search's grouping (a counting sort by body is the stable argsort) and boxes."""
     from sdfjoint import _floating_kernels as fk
 
     rng = np.random.default_rng(7)
@@ -195,9 +195,6 @@ def test_floating_kernels_match_numpy():
         assert np.array_equal(lo[i], gp[cuts[i]:cuts[i + 1]].min(axis=0))
         assert np.array_equal(hi[i], gp[cuts[i]:cuts[i + 1]].max(axis=0))
     assert np.all(np.isinf(lo[4])) and cuts[4] == cuts[5]  # an empty body
-    a, b = np.array([-3.0, -5.0, -1.0]), np.array([4.0, 2.0, 6.0])
-    want = np.flatnonzero(((pts >= a) & (pts <= b)).all(axis=1))
-    assert len(want) > 100 and np.array_equal(fk.in_box(pts, a, b), want)
 
 
 def test_auto_fuses_near_drops_specks_keeps_loose_parts():
@@ -239,3 +236,19 @@ def test_min_printable_volume_is_a_ball_of_cross_section_a_min():
     r = math.sqrt(10.0 / math.pi)
     assert min_printable_volume(10.0, 0.3) == pytest.approx(4 / 3 * math.pi * r ** 3)
     assert min_printable_volume(0.0, 0.3) == pytest.approx(4 / 3 * math.pi * 0.3 ** 3)
+
+
+def test_gap_is_the_least_surface_distance_either_way_round():
+    """The gap search looks the smaller body up in the larger's tree: the same gap whichever is the piece."""
+    from sdfjoint.floating import _Body, _gap, _surface_voxels
+
+    g, _ = _grid(BIG, SMALL)
+    comps = components(g)
+    P, V, Bd = _surface_voxels(g, comps)
+    bodies = [_Body(P[Bd == b], V[Bd == b], P[Bd == b].min(axis=0), P[Bd == b].max(axis=0)) for b in (0, 1)]
+    g01, a01, b01 = _gap(bodies[1], bodies[0])
+    g10, a10, b10 = _gap(bodies[0], bodies[1])
+    assert g01 == pytest.approx(2.0, abs=VOXEL) and g01 == pytest.approx(g10, abs=1e-12)
+    assert np.linalg.norm(a01 - SMALL[0]) < SMALL[1] + VOXEL  # the first point lies on the piece asked about
+    assert np.linalg.norm(b01 - BIG[0]) < BIG[1] + VOXEL
+    assert np.linalg.norm(a10 - BIG[0]) < BIG[1] + VOXEL

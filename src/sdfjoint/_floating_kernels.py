@@ -1,6 +1,6 @@
 """numba kernels behind :mod:`sdfjoint.floating` (private): the surface voxels of
-the fabrication solid's bodies grouped by body, their boxes, and box queries
-for the gap search between a floating piece and the rest (§3.1)."""
+the fabrication solid's bodies grouped by body and their boxes, for the gap
+search between a floating piece and the rest (§3.1)."""
 
 from __future__ import annotations
 
@@ -26,21 +26,3 @@ def gather_boxes(pts, vals, order, cuts, out_pts, out_vals, lo, hi):
                     lo[i, d] = x
                 if x > hi[i, d]:
                     hi[i, d] = x
-
-
-@nb.njit(cache=True)
-def in_box(pts, lo, hi):
-    """Indices (ascending) of the points with ``lo <= p <= hi`` in every coordinate."""
-    n = 0
-    for k in range(pts.shape[0]):
-        if (pts[k, 0] >= lo[0] and pts[k, 0] <= hi[0] and pts[k, 1] >= lo[1] and pts[k, 1] <= hi[1]
-                and pts[k, 2] >= lo[2] and pts[k, 2] <= hi[2]):
-            n += 1
-    out = np.empty(n, dtype=np.int64)
-    n = 0
-    for k in range(pts.shape[0]):
-        if (pts[k, 0] >= lo[0] and pts[k, 0] <= hi[0] and pts[k, 1] >= lo[1] and pts[k, 1] <= hi[1]
-                and pts[k, 2] >= lo[2] and pts[k, 2] <= hi[2]):
-            out[n] = k
-            n += 1
-    return out

@@ -167,25 +167,27 @@ class _Body:
 def _gap(piece: _Body, other: _Body, k: int = 8):
     """Approximate gap (mm) between two bodies and the closest pair of inside voxel centres.
 
-    The other body's surface voxels within a margin of the piece's box are
-    looked up in the piece's KD-tree (the small one), with the margin as upper
-    bound; the margin doubles until the closest pair found is nearer than it,
-    so a small piece beside a big body costs little.
+    The smaller body's surface voxels are looked up in the larger body's
+    KD-tree (built once per body and kept, so many specks beside one big
+    body cost one tree), ``k`` nearest each, with a margin as upper bound;
+    the margin doubles until some pair lies within it. Returns
+    ``(gap, point on piece, point on other)``.
     """
+    swap = len(piece.pts) > len(other.pts)
+    small, big = (other, piece) if swap else (piece, other)
     margin = max(1.0, 2.0 * piece.box_gap(other) + 1.0)
     span = float(np.linalg.norm(np.maximum(other.hi, piece.hi) - np.minimum(other.lo, piece.lo))) + 1.0
+    kk = min(k, len(big.pts))
     while True:
-        sel = _fk.in_box(other.pts, piece.lo - margin, piece.hi + margin)
-        if len(sel):
-            kk = min(k, len(piece.pts))
-            d, j = piece.tree.query(other.pts[sel], k=kk, distance_upper_bound=margin)
-            d = d.reshape(len(sel), kk)
-            j = j.reshape(len(sel), kk)
-            ok = np.isfinite(d)
-            if ok.any():
-                g = np.where(ok, d - other.vals[sel][:, None] - piece.vals[np.where(ok, j, 0)], np.inf)
-                a, b = np.unravel_index(int(np.argmin(g)), g.shape)
-                return max(0.0, float(g[a, b])), piece.pts[j[a, b]], other.pts[sel[a]]
+        d, j = big.tree.query(small.pts, k=kk, distance_upper_bound=margin)
+        d = d.reshape(len(small.pts), kk)
+        j = j.reshape(len(small.pts), kk)
+        ok = np.isfinite(d)
+        if ok.any():
+            g = np.where(ok, d - small.vals[:, None] - big.vals[np.where(ok, j, 0)], np.inf)
+            a, b = np.unravel_index(int(np.argmin(g)), g.shape)
+            ps, pb = small.pts[a], big.pts[j[a, b]]
+            return (max(0.0, float(g[a, b])),) + ((pb, ps) if swap else (ps, pb))
         if margin > span:
             return float("inf"), piece.pts[0], other.pts[0]
         margin *= 2.0
