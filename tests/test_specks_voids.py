@@ -142,3 +142,23 @@ def test_failed_checks_name_the_joint_and_the_option(default_carve):
     fixes = fixes_for(bad)
     assert any(j["child"] in f and "--joints" in f and "capture" in f for f in fixes)
     assert any(f.startswith("gap: parts") and "--voxel" in f for f in fixes)
+
+
+def test_verify_reports_voids_in_any_stl(tmp_path, capsys):
+    """A mesh with no report beside it gets the checks the mesh alone allows, sealed voids among them."""
+    outer = trimesh.creation.icosphere(subdivisions=3, radius=5.0)
+    inner = trimesh.creation.icosphere(subdivisions=3, radius=2.0)
+    solid = tmp_path / "solid.stl"
+    outer.export(solid)
+    assert main(["verify", str(solid)]) == 0
+    assert "0 sealed voids" in capsys.readouterr().out
+    hollow = tmp_path / "hollow.stl"
+    trimesh.Trimesh(np.concatenate([outer.vertices, inner.vertices]),
+                    np.concatenate([outer.faces, inner.faces[:, ::-1] + len(outer.vertices)])).export(hollow)
+    assert main(["verify", str(hollow)]) == 1
+    err = capsys.readouterr().err
+    assert "voids: 1 sealed cavities" in err
+    opened = tmp_path / "open.stl"
+    trimesh.Trimesh(outer.vertices, outer.faces[1:]).export(opened)
+    assert main(["verify", str(opened)]) == 1
+    assert "not watertight" in capsys.readouterr().err

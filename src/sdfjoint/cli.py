@@ -404,6 +404,8 @@ def _cmd_verify(args) -> int:
     mesh = Path(args.mesh)
     report = Path(args.report) if args.report else mesh.with_name(mesh.stem + ".report.json")
     js = _check_out(args.json, ".json", "--json") if args.json else None
+    if args.report is None and not report.exists() and mesh.is_file():
+        return _verify_mesh_only(mesh, js, args.quiet)
     res = verify_files(mesh, report, voxel=args.voxel)
     if js:
         write_bytes_atomic(js, json.dumps(res, indent=2, ensure_ascii=False).encode("utf-8"))
@@ -421,6 +423,29 @@ def _cmd_verify(args) -> int:
         print(f"sdfjoint: error: {len(res['failed'])} checks failed", file=sys.stderr)
         return 1
     if not args.quiet:
+        print("all checks passed")
+    return 0
+
+
+def _verify_mesh_only(mesh: Path, js: Path | None, quiet: bool) -> int:
+    """``sdfjoint verify`` of a mesh with no report beside it: the checks the mesh alone allows."""
+    from .verify_files import verify_mesh
+
+    res = verify_mesh(mesh)
+    if js:
+        write_bytes_atomic(js, json.dumps(res, indent=2, ensure_ascii=False).encode("utf-8"))
+    o = res["overall"]
+    if not quiet:
+        print(f"sdfjoint verify {mesh} (no report beside it: the mesh alone; --report adds the joints' "
+              f"checks): {o['shells']} surfaces, {'watertight' if o['watertight'] else 'NOT watertight'}, "
+              f"{'manifold' if o['manifold'] else 'NOT manifold'}, {o['voids']} sealed voids"
+              + (f" ({o['voids_mm3']:.3g} mm³)" if o["voids"] else ""))
+    for line in res["failed"]:
+        print(f"sdfjoint: check failed: {line}", file=sys.stderr)
+    if res["failed"]:
+        print(f"sdfjoint: error: {len(res['failed'])} checks failed", file=sys.stderr)
+        return 1
+    if not quiet:
         print("all checks passed")
     return 0
 

@@ -246,3 +246,35 @@ def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress
     out["files"] = {"mesh": str(mesh_path), "report": str(report_path), "voxel_mm": voxel,
                     "shells": int(n_shells), "bodies_in_grid": int(comps.count)}
     return out
+
+
+def verify_mesh(mesh_path) -> dict:
+    """The checks a print mesh allows without its carve's report: surfaces, watertight, manifold, voids.
+
+    For any STL or 3MF: every edge must be shared by exactly two oppositely
+    oriented faces and every vertex must have one fan of faces
+    (:func:`sdfjoint.verify.mesh_defects`), and no closed surface may face
+    inwards (:func:`sdfjoint.audit.sealed_voids`: a sealed cavity). Returns
+    ``{"files", "overall", "failed", "ok"}`` shaped as :func:`verify_files`'s.
+    """
+    from .audit import sealed_voids
+    from .verify import mesh_defects
+
+    _check_mesh_path(mesh_path)
+    mesh = read_print_mesh(mesh_path)
+    labels, n_shells = mesh.face_components()
+    bad_face, pinched = mesh_defects(mesh)
+    n_voids, void_mm3 = sealed_voids(mesh)
+    open_f = int(bad_face.sum())
+    pinch_f = int((pinched & ~bad_face).sum())
+    failed = []
+    if open_f:
+        failed.append(f"mesh: not watertight ({open_f} faces on open or mis-oriented edges)")
+    if pinch_f:
+        failed.append(f"mesh: not manifold ({pinch_f} faces at pinched vertices)")
+    if n_voids:
+        failed.append(f"voids: {n_voids} sealed cavities inside the parts ({void_mm3:.3g} mm³)")
+    overall = {"shells": int(n_shells), "parts": int(n_shells - n_voids), "watertight": open_f == 0,
+               "manifold": open_f == 0 and pinch_f == 0, "voids": n_voids, "voids_mm3": round(void_mm3, 4)}
+    return {"files": {"mesh": str(mesh_path), "report": None, "shells": int(n_shells)},
+            "overall": overall, "failed": failed, "ok": not failed}
