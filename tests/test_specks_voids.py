@@ -162,3 +162,25 @@ def test_verify_reports_voids_in_any_stl(tmp_path, capsys):
     trimesh.Trimesh(outer.vertices, outer.faces[1:]).export(opened)
     assert main(["verify", str(opened)]) == 1
     assert "not watertight" in capsys.readouterr().err
+
+
+def test_crumbs_chips_below_the_printable_volume_whole_bodies_below_a_cubic_mm():
+    """A chip the cuts broke off a body goes below min_volume; a whole input body only below 1 mm³."""
+    from sdfjoint.grid import SparseGrid
+    from sdfjoint.pipeline import _find_crumbs
+    from sdfjoint.topology import components
+
+    voxel = 0.2
+    lo, hi = np.array([-8.0, -8.0, -4.0]), np.array([14.0, 8.0, 4.0])
+    n = np.round((hi - lo) / voxel).astype(int) + 1
+    p = np.stack(np.meshgrid(*[lo[i] + voxel * np.arange(n[i]) for i in range(3)], indexing="ij"), -1)
+    balls = [(np.zeros(3), 5.0), (np.array([8.0, 0.0, 0.0]), 1.2), (np.array([12.0, 0.0, 0.0]), 0.5)]
+    d = np.min([np.linalg.norm(p - c, axis=-1) - r for c, r in balls], axis=0)
+    comps = components(SparseGrid.from_dense(d, lo, voxel, 0.6))
+    assert comps.count == 3
+    vol = comps.voxels * voxel ** 3
+    assert vol[1] == pytest.approx(4 / 3 * math.pi * 1.2 ** 3, rel=0.2) and vol[2] < 1.0
+    # body 1 cut off the main body's input body: a chip below 23.8 mm³; body 2 dust
+    assert _find_crumbs(comps, [], voxel, 23.8, np.array([0, 0, 1])).tolist() == [1, 2]
+    # body 1 an input body of its own (the floating policy kept it): only the dust goes
+    assert _find_crumbs(comps, [], voxel, 23.8, np.array([0, 1, 2])).tolist() == [2]

@@ -530,7 +530,8 @@ def summary(rep: dict, out: Path | None, report_path: Path) -> str:
         lines.append(f"voids     {vo['count']} sealed cavities, {vo['volume_mm3']:.3g} mm³ in all, "
                      + ("filled (--keep-voids keeps them)" if vo.get("filled") else "kept (--keep-voids)"))
     if rep["output"].get("crumbs_removed"):
-        lines.append(f"crumbs    {rep['output']['crumbs_removed']} tiny bodies chipped off by the cuts removed")
+        lines.append(f"crumbs    {rep['output']['crumbs_removed']} bodies with no joint too small to print removed "
+                     "(chips the cuts broke off, dust)")
     th = rep.get("thin_regions", {})
     if th.get("count"):
         necks = th.get("necks", 0)

@@ -277,10 +277,11 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
                 rejected.append((h.location, h.joint,
                                  "does not separate its links (the cross-section reaches beyond the hull)"))
         accepted = keep
-    # crumbs: tiny bodies the cuts chipped off (no joint's ball or socket in them,
-    # less than CRUMB_MM3) would rattle loose in a gap; they are removed and reported
+    # crumbs: bodies with no joint's ball or socket in them that are too small to print
+    # (chips the cuts broke off a body, dust the input carried) are removed and reported
     with timer.stage("carve"):
-        crumbs = _find_crumbs(carved_parts, accepted, settings.voxel)
+        crumbs = _find_crumbs(carved_parts, accepted, settings.voxel, min_volume,
+                              fab_comp.body_of_points(carved_parts.representative_points()))
         if len(crumbs):
             from .topology import drop_bodies
 
@@ -386,12 +387,18 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     return CarveResult(out, face_part, report, carved if keep_grid else None)
 
 
-#: Bodies chipped off by the cuts that are smaller than this (mm³) are removed.
+#: Bodies smaller than this (mm³) that hold no joint's ball or socket are removed, whatever else.
 CRUMB_MM3 = 1.0
 
 
-def _find_crumbs(carved_parts, hulls, voxel: float) -> np.ndarray:
-    """Carved bodies holding no joint's ball or socket and smaller than CRUMB_MM3."""
+def _find_crumbs(carved_parts, hulls, voxel: float, min_volume: float, fab_of_body: np.ndarray) -> np.ndarray:
+    """Carved bodies to remove: no joint's ball or socket in them, and too small to print.
+
+    A chip (a body cut off a fabrication body that also has other carved
+    bodies) is a crumb below ``min_volume`` (:func:`sdfjoint.floating.min_printable_volume`:
+    it would rattle loose in a joint's gap); a whole fabrication body, which
+    the floating-piece policy has already judged, only below ``CRUMB_MM3``.
+    """
     if carved_parts.count <= 1:
         return np.zeros(0, dtype=np.int64)
     keep = set()
@@ -399,7 +406,11 @@ def _find_crumbs(carved_parts, hulls, voxel: float) -> np.ndarray:
         pts = np.array([p for h in hulls for p in (h.child_point(), h.parent_point())])
         keep = set(int(b) for b in carved_parts.body_of_points(pts) if b >= 0)
     keep.add(0)  # the largest body is never a crumb
-    small = carved_parts.voxels * voxel ** 3 < CRUMB_MM3
+    fab = np.asarray(fab_of_body)
+    per_fab = np.bincount(fab[fab >= 0]) if (fab >= 0).any() else np.zeros(0, dtype=np.int64)
+    chip = np.array([f >= 0 and per_fab[f] > 1 for f in fab], dtype=bool)
+    volume = carved_parts.voxels * voxel ** 3
+    small = np.where(chip, volume < min_volume, volume < CRUMB_MM3)
     return np.array([b for b in range(carved_parts.count) if small[b] and b not in keep], dtype=np.int64)
 
 
