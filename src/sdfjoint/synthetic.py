@@ -40,8 +40,13 @@ from .errors import SettingsError
 __all__ = [
     "BAD_KINDS",
     "Character",
+    "ROBOT_BONES",
     "cylinder_character",
+    "outer_area",
+    "robot_character",
+    "robot_pieces",
     "skinned_cylinder",
+    "skinned_robot",
     "skinned_speckled",
     "skinned_star",
     "speckled_character",
@@ -1010,3 +1015,258 @@ def write_bad_gltf(path: str | os.PathLike, kind: str) -> Path:
         whole[4:8] = struct.pack("<I", 1)
         out.write_bytes(bytes(whole))
     return out
+
+
+# ----------------------------------------------------------------------------
+# a robot of many overlapping rigid pieces
+# ----------------------------------------------------------------------------
+
+#: Bones of :func:`robot_character`: ``(name, parent, origin)`` in glTF units,
+#: Y up, the figure in a T pose facing +Z, 162.5 units tall.
+ROBOT_BONES: tuple[tuple[str, str | None, tuple[float, float, float]], ...] = (
+    ("hips", None, (0.0, 74.0, 0.0)),
+    ("torso", "hips", (0.0, 80.0, 0.0)),
+    ("neck", "torso", (0.0, 120.0, 0.0)),
+    ("head", "neck", (0.0, 126.0, 0.0)),
+    ("antenna.L", "head", (8.0, 148.0, 0.0)),
+    ("antenna.R", "head", (-8.0, 148.0, 0.0)),
+    ("upper_arm.L", "torso", (23.0, 114.0, 0.0)),
+    ("lower_arm.L", "upper_arm.L", (48.0, 114.0, 0.0)),
+    ("hand.L", "lower_arm.L", (72.0, 114.0, 0.0)),
+    ("upper_arm.R", "torso", (-23.0, 114.0, 0.0)),
+    ("lower_arm.R", "upper_arm.R", (-48.0, 114.0, 0.0)),
+    ("hand.R", "lower_arm.R", (-72.0, 114.0, 0.0)),
+    ("upper_leg.L", "hips", (14.0, 72.0, 0.0)),
+    ("lower_leg.L", "upper_leg.L", (14.0, 42.0, 0.0)),
+    ("foot.L", "lower_leg.L", (14.0, 8.0, 0.0)),
+    ("upper_leg.R", "hips", (-14.0, 72.0, 0.0)),
+    ("lower_leg.R", "upper_leg.R", (-14.0, 42.0, 0.0)),
+    ("foot.R", "lower_leg.R", (-14.0, 8.0, 0.0)),
+)
+
+
+def _weld(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Merge vertices closer than 1e-9 of the piece's size (a closed, welded piece)."""
+    size = float(np.ptp(vertices, axis=0).max())
+    key = np.round(vertices / (1e-9 * size)).astype(np.int64)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    faces = inverse.reshape(-1)[faces]
+    keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 2] != faces[:, 0])
+    return vertices[first], faces[keep]
+
+
+def _grid_box(centre: Any, half: Any, edge: float) -> tuple[np.ndarray, np.ndarray]:
+    """A closed axis-aligned box tessellated into squares of about `edge` per face."""
+    centre = np.asarray(centre, dtype=np.float64)
+    half = np.asarray(half, dtype=np.float64) * np.ones(3)
+    verts, faces = [], []
+    n_v = 0
+    for axis in range(3):
+        u, w = (axis + 1) % 3, (axis + 2) % 3
+        nu = max(1, int(math.ceil(2 * half[u] / edge)))
+        nw = max(1, int(math.ceil(2 * half[w] / edge)))
+        gu, gw = np.meshgrid(np.linspace(-1, 1, nu + 1), np.linspace(-1, 1, nw + 1), indexing="ij")
+        for side in (-1.0, 1.0):
+            p = np.zeros(((nu + 1) * (nw + 1), 3))
+            p[:, axis] = side
+            p[:, u], p[:, w] = gu.reshape(-1), gw.reshape(-1)
+            i, k = np.meshgrid(np.arange(nu), np.arange(nw), indexing="ij")
+            a = (i * (nw + 1) + k).reshape(-1)
+            b, c, d = a + (nw + 1), a + (nw + 2), a + 1
+            quad = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+            if side < 0:
+                quad = quad[:, ::-1]
+            verts.append(centre + half * p)
+            faces.append(quad + n_v)
+            n_v += len(p)
+    v, f = _weld(np.concatenate(verts), np.concatenate(faces))
+    return v, _orient_outward(v - centre, f)
+
+
+def _frame_to(direction: np.ndarray) -> np.ndarray:
+    """A rotation taking +Y to the unit vector `direction`."""
+    y = np.array([0.0, 1.0, 0.0])
+    d = direction / np.linalg.norm(direction)
+    axis = np.cross(y, d)
+    s, c = float(np.linalg.norm(axis)), float(y @ d)
+    if s < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    return _rotation(axis, math.atan2(s, c))
+
+
+def _capped_cylinder(p0: Any, p1: Any, radius: float, edge: float) -> tuple[np.ndarray, np.ndarray]:
+    """A closed cylinder from `p0` to `p1`, flat caps, facets of about `edge`."""
+    p0, p1 = np.asarray(p0, dtype=np.float64), np.asarray(p1, dtype=np.float64)
+    length = float(np.linalg.norm(p1 - p0))
+    segments = max(8, int(math.ceil(2 * math.pi * radius / edge)))
+    rings = max(1, int(math.ceil(length / edge)))
+    caps = max(1, int(math.ceil(radius / edge)))
+    theta = 2 * np.pi * np.arange(segments) / segments
+    ring = np.stack([np.cos(theta), np.zeros(segments), -np.sin(theta)], axis=1)
+    # profile (radius, height) from the bottom centre round to the top centre
+    prof_r = np.concatenate([np.linspace(0, radius, caps + 1)[1:], np.full(rings - 1, radius),
+                             np.linspace(radius, 0, caps + 1)[:-1]])
+    prof_y = np.concatenate([np.zeros(caps), np.linspace(0, length, rings + 1)[1:-1], np.full(caps, length)])
+    return _revolve(prof_r, prof_y, ring, p0, _frame_to(p1 - p0), length)
+
+
+def _uv_sphere(centre: Any, radius: float, edge: float) -> tuple[np.ndarray, np.ndarray]:
+    """A closed UV sphere, facets of about `edge`."""
+    centre = np.asarray(centre, dtype=np.float64)
+    segments = max(8, int(math.ceil(2 * math.pi * radius / edge)))
+    stacks = max(4, segments // 2)
+    phi = np.pi * np.arange(1, stacks) / stacks
+    theta = 2 * np.pi * np.arange(segments) / segments
+    ring = np.stack([np.cos(theta), np.zeros(segments), -np.sin(theta)], axis=1)
+    return _revolve(radius * np.sin(phi), radius * (1 - np.cos(phi)), ring, centre - [0, radius, 0],
+                    np.eye(3), 2 * radius)
+
+
+def _revolve(prof_r: np.ndarray, prof_y: np.ndarray, ring: np.ndarray, base: np.ndarray, rot: np.ndarray,
+             top: float) -> tuple[np.ndarray, np.ndarray]:
+    """Surface of revolution of a profile about local +Y, closed by the two poles (0, 0) and (0, top)."""
+    segments = len(ring)
+    rows = len(prof_r)
+    side = prof_r[:, None, None] * ring[None]
+    side[:, :, 1] = prof_y[:, None]
+    local = np.concatenate([side.reshape(-1, 3), [[0.0, 0.0, 0.0], [0.0, top, 0.0]]])
+    bottom, tip = rows * segments, rows * segments + 1
+    r, s = np.meshgrid(np.arange(rows - 1), np.arange(segments), indexing="ij")
+    a = r * segments + s
+    b = r * segments + (s + 1) % segments
+    c, d = b + segments, a + segments
+    quads = np.stack([np.stack([a, b, c], -1), np.stack([a, c, d], -1)], axis=2).reshape(-1, 3)
+    s1 = np.arange(segments)
+    s2 = (s1 + 1) % segments
+    last = (rows - 1) * segments
+    faces = np.concatenate([quads, np.stack([np.full(segments, bottom), s2, s1], axis=1),
+                            np.stack([np.full(segments, tip), last + s1, last + s2], axis=1)]).astype(np.int64)
+    faces = _orient_outward(local - [0.0, top / 2, 0.0], faces)
+    return base + local @ rot.T, faces
+
+
+def robot_pieces(edge: float = 1.5) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
+    """The closed pieces of :func:`robot_character`: ``(piece, bone, vertices, faces)``.
+
+    33 boxes, cylinders and spheres over the 18 bones of :data:`ROBOT_BONES`.
+    Pieces of neighbouring bones interpenetrate (a shoulder ball sunk into the
+    torso, a thigh into the pelvis, a neck into torso and head, ...); some are
+    wholly inside another (a core ball in the torso, a battery in the pelvis);
+    a chest plate sits flush on the torso's front face, and the eyes are half
+    sunk into the head. `edge` is the target facet size (glTF units).
+    """
+    e = _positive(edge, "edge")
+    box = lambda c, h: _grid_box(c, h, e)  # noqa: E731
+    cyl = lambda a, b, r: _capped_cylinder(a, b, r, e)  # noqa: E731
+    ball = lambda c, r: _uv_sphere(c, r, e)  # noqa: E731
+    out = [
+        ("pelvis", "hips", *box((0, 74, 0), (22, 8, 12))),
+        ("battery", "hips", *box((0, 74, 0), (10, 4, 6))),
+        ("torso", "torso", *box((0, 100, 0), (20, 20, 11))),
+        ("chest_plate", "torso", *box((0, 104, 13), (12, 10, 2))),
+        ("core", "torso", *ball((0, 100, 0), 8)),
+        ("neck", "neck", *cyl((0, 116, 0), (0, 128, 0), 5)),
+        ("head", "head", *box((0, 137, 0), (13, 11, 11))),
+    ]
+    for sx, side in ((1.0, "L"), (-1.0, "R")):
+        out += [
+            (f"eye.{side}", "head", *ball((5 * sx, 139, 11), 3.5)),
+            (f"antenna_rod.{side}", f"antenna.{side}", *cyl((8 * sx, 144, 0), (10 * sx, 160, 0), 1.2)),
+            (f"antenna_tip.{side}", f"antenna.{side}", *ball((10 * sx, 160, 0), 2.5)),
+            (f"shoulder.{side}", f"upper_arm.{side}", *ball((23 * sx, 114, 0), 7)),
+            (f"upper_arm.{side}", f"upper_arm.{side}", *cyl((23 * sx, 114, 0), (48 * sx, 114, 0), 5)),
+            (f"elbow.{side}", f"lower_arm.{side}", *ball((48 * sx, 114, 0), 6)),
+            (f"forearm.{side}", f"lower_arm.{side}", *cyl((49 * sx, 114, 0), (75 * sx, 114, 0), 4.5)),
+            (f"hand.{side}", f"hand.{side}", *box((78 * sx, 114, 0), (6, 5, 3))),
+            (f"thumb.{side}", f"hand.{side}", *box((76 * sx, 114, 4.5), (2, 2, 2.5))),
+            (f"thigh.{side}", f"upper_leg.{side}", *cyl((14 * sx, 40, 0), (14 * sx, 76, 0), 7)),
+            (f"knee.{side}", f"lower_leg.{side}", *ball((14 * sx, 42, 0), 7)),
+            (f"shin.{side}", f"lower_leg.{side}", *cyl((14 * sx, 6, 0), (14 * sx, 39, 0), 5.5)),
+            (f"foot.{side}", f"foot.{side}", *box((14 * sx, 4, 4), (7, 4, 12))),
+        ]
+    return out
+
+
+def robot_character(*, edge: float = 1.5) -> Character:
+    """A robot of 33 overlapping closed rigid pieces over 18 bones (:func:`robot_pieces`).
+
+    Every vertex has weight 1 on its piece's bone (a rigid binding), as in
+    robot models made of separate parts; the pieces are separate connected
+    components of one mesh and overlap instead of sharing edges, so the
+    fabrication mesh is their union (§3.1) and the links meet where pieces of
+    different bones interpenetrate.
+    """
+    names = [b[0] for b in ROBOT_BONES]
+    index = {n: i for i, n in enumerate(names)}
+    verts, faces, bone = [], [], []
+    n_v = 0
+    for _, b, v, f in robot_pieces(edge):
+        verts.append(v)
+        faces.append(f + n_v)
+        bone.append(np.full(len(v), index[b], dtype=np.int64))
+        n_v += len(v)
+    vertices = np.concatenate(verts)
+    bone_of = np.concatenate(bone)
+    weights = np.zeros((len(vertices), len(names)))
+    weights[np.arange(len(vertices)), bone_of] = 1.0
+    return Character(
+        vertices=vertices,
+        faces=np.concatenate(faces).astype(np.int64),
+        weights=weights,
+        joint_names=names,
+        joint_parent=np.array([-1 if p is None else index[p] for _, p, _ in ROBOT_BONES], dtype=np.int64),
+        joint_origins=np.array([o for _, _, o in ROBOT_BONES], dtype=np.float64),
+    )
+
+
+def outer_area(vertices: np.ndarray, faces: np.ndarray, pieces: np.ndarray | None = None, *,
+               samples: int = 4) -> float:
+    """Area of the surface of a union of closed pieces (its outer boundary).
+
+    Each triangle's area counts in the fraction of its `samples` x `samples`
+    sub-triangle centres that lie outside every other piece (winding number
+    of the other pieces <= 1/2). `pieces` gives the piece of each triangle;
+    by default the connected components of the mesh.
+    """
+    from .fabrication import winding_numbers
+    from .segment import mesh_pieces
+
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    if pieces is None:
+        pieces = mesh_pieces(f, len(v))[f[:, 0]]
+    n = samples
+    bary = np.array([((i + 1 / 3) / n, (j + 1 / 3) / n) for i in range(n) for j in range(n - i)]
+                    + [((i + 2 / 3) / n, (j + 2 / 3) / n) for i in range(n) for j in range(n - i - 1)])
+    tri = v[f]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    total = 0.0
+    for p in np.unique(pieces):
+        mine = pieces == p
+        t = tri[mine]
+        pts = (t[:, None, 0] + bary[None, :, 0, None] * (t[:, None, 1] - t[:, None, 0])
+               + bary[None, :, 1, None] * (t[:, None, 2] - t[:, None, 0])).reshape(-1, 3)
+        others = f[~mine]
+        if len(others) == 0:
+            total += float(area[mine].sum())
+            continue
+        free = (winding_numbers(v, others, pts) <= 0.5).reshape(len(t), -1).mean(axis=1)
+        total += float((area[mine] * free).sum())
+    return total
+
+
+def skinned_robot(
+    path: str | os.PathLike,
+    *,
+    edge: float = 1.5,
+    seed: int | None = 0,
+    draco: bool = False,
+    **write_options: Any,
+) -> Path:
+    """Write :func:`robot_character` (33 rigid overlapping pieces, 18 bones) as glTF.
+
+    `draco` compresses the mesh with KHR_draco_mesh_compression (needs
+    DracoPy); `write_options` are passed to :func:`write_character` (e.g.
+    ``rigid_under=`` adds an unskinned box parented to a bone).
+    """
+    return write_character(path, robot_character(edge=edge), seed=seed, draco=draco, **write_options)
