@@ -171,9 +171,13 @@ def test_range_rotations_sample_the_range_and_step_past_it():
     for R in np.concatenate([inside, beyond]):
         assert np.allclose(R @ R.T, np.eye(3), atol=1e-12) and np.linalg.det(R) == pytest.approx(1)
     M = np.stack([f, a, n], axis=1)
-    ang_in = j.opening.angle_to((inside @ n) @ M)
+    u_in = (inside @ n) @ M
+    ang_in = j.opening.angle_to(u_in)
     ang_out = j.opening.angle_to((beyond @ n) @ M)
-    assert (ang_in <= 1e-6).all()  # every sampled axis lies in Ω
+    # every sampled axis lies in Ω: its tilt at most φ of its azimuth (the samples on ∂Ω to rounding;
+    # angle_to's sign flips there with the last bit of arccos)
+    tilt = np.arccos(np.clip(u_in[:, 2], -1, 1))
+    assert (tilt <= j.opening.phi(np.arctan2(u_in[:, 1], u_in[:, 0])) + 1e-9).all()
     assert (ang_in <= -0.5 * step).sum() >= 8 and (np.abs(ang_in) < 1e-3).sum() >= 8  # and on ∂Ω
     assert np.allclose(ang_out, j.d / j.r + step, rtol=1e-3)
 

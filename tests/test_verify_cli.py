@@ -230,13 +230,17 @@ def test_verify_bad_input_one_line_error(tmp_path, capsys, args, needle):
     assert len(err) == 1 and needle in err[0]
 
 
-def test_verify_needs_the_report(carved, tmp_path, capsys):
+def test_verify_without_a_report_checks_the_mesh_alone(carved, tmp_path, capsys):
     _, out, _, _ = carved
     alone = tmp_path / "alone.stl"
     alone.write_bytes(out.read_bytes())
-    assert main(["verify", str(alone)]) == 2
+    assert main(["verify", str(alone)]) == 0
+    said = capsys.readouterr().out
+    assert "no report beside it" in said and "3 surfaces, watertight, manifold, 0 sealed voids" in said
+    # a report asked for by name must exist
+    assert main(["verify", str(alone), "--report", str(tmp_path / "missing.report.json")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "alone.report.json does not exist" in err[0]
+    assert len(err) == 1 and "missing.report.json does not exist" in err[0]
 
 
 def test_verify_reads_3mf_and_binary_stl_alike(carved, tmp_path):
