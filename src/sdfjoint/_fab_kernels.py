@@ -854,6 +854,60 @@ def point_totals(pts, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2, out)
                               boff0, btri0, boff1, btri1, boff2, btri2)
 
 
+@nb.njit(cache=True, parallel=True)
+def point_totals_closed(pts, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2, out):
+    """:func:`point_totals` for a watertight, consistently oriented mesh ``tv``.
+
+    Every ray's signed crossing count is then the winding number itself, so
+    each point uses the two rays of one axis (the one whose bin at the point
+    lists the fewest triangles) and ``out`` is three times their count, the
+    six-ray total of the same point. A point on the surface along that axis
+    (a hit at its own coordinate) gets the six-ray total instead, ties as
+    :func:`point_totals` gives them.
+    """
+    for p in nb.prange(pts.shape[0]):
+        best = -1
+        best_n = 0
+        best_bin = -1
+        for axis in range(3):
+            u = (axis + 1) % 3
+            w = (axis + 2) % 3
+            boff, btri = _axis_bins(axis, boff0, btri0, boff1, btri1, boff2, btri2)
+            pa, pu, pw = _along(axis, pts[p, 0], pts[p, 1], pts[p, 2])
+            bb = _ray_bin(pu + DELTA_U, pw + DELTA_W, h, nbs, u, w)
+            n = 0 if bb < 0 else boff[bb + 1] - boff[bb]
+            if best < 0 or n < best_n:
+                best, best_n, best_bin = axis, n, bb
+        tot = 0
+        on_surface = False
+        if best_bin >= 0:
+            u = (best + 1) % 3
+            w = (best + 2) % 3
+            boff, btri = _axis_bins(best, boff0, btri0, boff1, btri1, boff2, btri2)
+            pa, pu, pw = _along(best, pts[p, 0], pts[p, 1], pts[p, 2])
+            pu += DELTA_U
+            pw += DELTA_W
+            for e in range(boff[best_bin], boff[best_bin + 1]):
+                f = btri[e]
+                sg, la, lb, lc = _cover(tv, f, u, w, pu, pw)
+                if sg == 0:
+                    continue
+                t = la * tv[f, 0, best] + lb * tv[f, 1, best] + lc * tv[f, 2, best]
+                if t > pa:
+                    tot += sg
+                elif t < pa:
+                    tot -= sg
+                else:
+                    on_surface = True
+                    break
+        if on_surface:
+            # on the surface along this axis: the six rays, as point_totals
+            out[p] = _point_total(pts[p, 0], pts[p, 1], pts[p, 2], tv, h, nbs,
+                                  boff0, btri0, boff1, btri1, boff2, btri2)
+        else:
+            out[p] = 3 * tot
+
+
 @nb.njit(cache=True, inline="always")
 def _crossing(tv, f, u, w, axis, pa, pu, pw):
     """Signed crossing of triangle f with the rays +-axis from (pa, pu, pw): +-1
@@ -1114,6 +1168,92 @@ def classify(pieces, tv, eps, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2, 
                           boff0, btri0, boff1, btri1, boff2, btri2):
                 n_sep += 1
             if 0 < n_sep <= smp:  # some do and some do not: mixed, whatever the rest say
+                break
+        cls[f] = 2 if n_sep == 7 else (1 if n_sep > 0 else 0)
+
+
+@nb.njit(cache=True, inline="always")
+def _separates_closed(x, y, z, nx, ny, nz, axis, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
+    """:func:`_separates` on a watertight mesh, from the two rays +-``axis`` only.
+
+    On a closed, consistently oriented mesh every ray's signed crossing count
+    is the (integer) winding number itself, so the pair of rays along one axis
+    counts ``2 w`` and a side is inside iff that count exceeds 1.
+    """
+    u = (axis + 1) % 3
+    w = (axis + 2) % 3
+    boff, btri = _axis_bins(axis, boff0, btri0, boff1, btri1, boff2, btri2)
+    pa, pu, pw = _along(axis, x + nx, y + ny, z + nz)
+    qa, qu, qw = _along(axis, x - nx, y - ny, z - nz)
+    pu += DELTA_U
+    pw += DELTA_W
+    qu += DELTA_U
+    qw += DELTA_W
+    b1 = _ray_bin(pu, pw, h, nbs, u, w)
+    b2 = _ray_bin(qu, qw, h, nbs, u, w)
+    tp = 0
+    tm = 0
+    if b1 >= 0 and b1 == b2:
+        for k in range(boff[b1], boff[b1 + 1]):
+            f = btri[k]
+            tp += _crossing(tv, f, u, w, axis, pa, pu, pw)
+            tm += _crossing(tv, f, u, w, axis, qa, qu, qw)
+    else:
+        if b1 >= 0:
+            tp = _list_count(btri, boff[b1], boff[b1 + 1], tv, u, w, axis, pa, pu, pw)
+        if b2 >= 0:
+            tm = _list_count(btri, boff[b2], boff[b2 + 1], tv, u, w, axis, qa, qu, qw)
+    return (tp > 1 and tm < 1) or (tp < 1 and tm > 1)
+
+
+@nb.njit(cache=True, parallel=True)
+def classify_closed(pieces, tv, eps, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2, cls):
+    """:func:`classify` for a watertight, consistently oriented mesh ``tv``.
+
+    The same seven samples and probes; each probe's winding number comes from
+    the two rays along the axis of the piece's largest normal component (one
+    ray is exact on a closed mesh, see :func:`_separates_closed`). The rays
+    within a piece's own plane are never walked: on axis-aligned faces (boxes,
+    cylinders) they run along the face, whose triangles all fall in the same
+    bins, so the six-ray count walks each column of such a face once per
+    triangle of it.
+    """
+    for f in nb.prange(pieces.shape[0]):
+        nx, ny, nz, nn = _unit_normal(pieces, f)
+        if nn == 0.0:
+            cls[f] = 0
+            continue
+        ax = 0
+        if abs(ny) > abs(nx):
+            ax = 1
+        if abs(nz) > max(abs(nx), abs(ny)):
+            ax = 2
+        nx *= eps
+        ny *= eps
+        nz *= eps
+        gx = (pieces[f, 0, 0] + pieces[f, 1, 0] + pieces[f, 2, 0]) / 3.0
+        gy = (pieces[f, 0, 1] + pieces[f, 1, 1] + pieces[f, 2, 1]) / 3.0
+        gz = (pieces[f, 0, 2] + pieces[f, 1, 2] + pieces[f, 2, 2]) / 3.0
+        n_sep = 0
+        for smp in range(7):
+            if smp == 0:
+                tx, ty, tz = gx, gy, gz
+            elif smp < 4:
+                v = smp - 1
+                tx, ty, tz = pieces[f, v, 0], pieces[f, v, 1], pieces[f, v, 2]
+            else:
+                v = smp - 4
+                v2 = (v + 1) % 3
+                tx = 0.5 * (pieces[f, v, 0] + pieces[f, v2, 0])
+                ty = 0.5 * (pieces[f, v, 1] + pieces[f, v2, 1])
+                tz = 0.5 * (pieces[f, v, 2] + pieces[f, v2, 2])
+            sx = gx + 0.95 * (tx - gx)
+            sy = gy + 0.95 * (ty - gy)
+            sz = gz + 0.95 * (tz - gz)
+            if _separates_closed(sx, sy, sz, nx, ny, nz, ax, tv, h, nbs,
+                                 boff0, btri0, boff1, btri1, boff2, btri2):
+                n_sep += 1
+            if 0 < n_sep <= smp:
                 break
         cls[f] = 2 if n_sep == 7 else (1 if n_sep > 0 else 0)
 

@@ -21,7 +21,12 @@ The build, :func:`build_fabrication_grid`:
    points). Buried faces of overlapping pieces, open sheets inside a piece and
    cards outside everything are left out of the distance field (they still
    count for the sign); triangles that cross another piece are split
-   adaptively down to ~2 voxels and only their unburied pieces kept;
+   adaptively down to ~2 voxels and only their unburied pieces kept. On a
+   watertight mesh (closed, consistently oriented pieces: every ray's signed
+   crossing count is the winding number) each probe uses the two rays along
+   the triangle's dominant normal axis instead of six: rays in the plane of an
+   axis-aligned face (boxes and cylinders of robot models) would walk every
+   triangle of that face's column;
 3. *pass 1 (mark)*: bricks whose voxel centres may lie within the band of a
    kept triangle (separating-axis test against the brick dilated by the
    band); the memory is estimated here and
@@ -263,6 +268,21 @@ def _bin_size(tv: np.ndarray, nvox: np.ndarray) -> float:
     return max(h, float(np.max(nvox)) / 2048.0)
 
 
+def _watertight(f: np.ndarray) -> bool:
+    """Is every directed edge ``a -> b`` matched by as many ``b -> a``?
+
+    Then the triangles form closed, consistently oriented surfaces (a 2-cycle,
+    any number of pieces, self-intersecting or not) and the signed crossing
+    count of every ray is the winding number itself.
+    """
+    if len(f) == 0:
+        return False
+    a = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
+    b = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
+    n = int(max(a.max(), b.max())) + 1
+    return bool(np.array_equal(np.sort(a * n + b), np.sort(b * n + a)))
+
+
 def _split4(t: np.ndarray) -> np.ndarray:
     """Midpoint subdivision of triangles (M, 3, 3) into 4 each, orientation kept."""
     a, b, c = t[:, 0], t[:, 1], t[:, 2]
@@ -411,6 +431,10 @@ def build_fabrication_grid(
     tv -= lo
     tv /= voxel
     n_clean = int(len(f))
+    # a watertight mesh (each piece closed and consistently oriented, as the
+    # rigid pieces of robot models are) has exact winding numbers along every
+    # single ray, which step 2 uses
+    watertight = (not closed) and _watertight(f)
     del v, f  # the soup tv is all that follows needs
     timings["clean"] = time.perf_counter() - t0
     _report(progress, "clean", 1.0)
@@ -435,6 +459,7 @@ def build_fabrication_grid(
 
     _report(progress, "classify", 0.0)
     t0 = time.perf_counter()
+    classify = _fk.classify_closed if watertight else _fk.classify
     if closed:
         # every triangle bounds the solid: no bins (one bin per axis plane, empty,
         # for the kernels' signature) and no classification, nor a copy of tv
@@ -443,7 +468,7 @@ def build_fabrication_grid(
     else:
         bins = _Bins(tv, nvox, _bin_size(tv, nvox))
         cls = np.empty(n_clean, dtype=np.int8)
-        _fk.classify(tv, tv, _CLASSIFY_EPS, *bins.args(), cls)
+        classify(tv, tv, _CLASSIFY_EPS, *bins.args(), cls)
     # Triangles that cross another piece: split adaptively (4 pieces at a time,
     # only where still mixed) down to ~2 voxels, keeping the pieces that are
     # not buried; on the last mixed pieces the check is per voxel (pass 2).
@@ -465,7 +490,7 @@ def build_fabrication_grid(
         cur, cur_src = _split4(cur[~small]), np.repeat(cur_src[~small], 4)
         c = np.empty(len(cur), dtype=np.int8)
         if len(cur):
-            _fk.classify(cur, tv, _CLASSIFY_EPS, *bins.args(), c)
+            classify(cur, tv, _CLASSIFY_EPS, *bins.args(), c)
         parts.append(cur[c == 2])
         parts_cls.append(np.full(int((c == 2).sum()), 2, dtype=np.int8))
         used.append(cur_src[c == 2])
@@ -669,6 +694,9 @@ def winding_numbers(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray)
     1/1024 of the mesh's extent to miss edges and vertices, and a ray through
     a shared edge is counted by exactly one of its triangles. Cost is
     O(N x triangles per bin), fine for up to ~10^6 points on typical meshes.
+    On a watertight, consistently oriented mesh (closed pieces) every ray
+    counts the winding number exactly, so each point uses the two rays of
+    the axis whose bin at it lists the fewest triangles (the same values).
     Ties (w = 1/2 exactly) are returned as such. Non-finite points give NaN.
 
     Parameters
@@ -694,7 +722,7 @@ def winding_numbers(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray)
     finite = np.isfinite(pts).all(axis=1)
     q = np.ascontiguousarray((pts[finite] - lo) / scale)
     sub = np.zeros(len(q), dtype=np.int64)
-    _fk.point_totals(q, tv, *bins.args(), sub)
+    (_fk.point_totals_closed if _watertight(f) else _fk.point_totals)(q, tv, *bins.args(), sub)
     w = np.full(len(pts), np.nan)
     w[finite] = sub / 6.0
     return w
