@@ -263,6 +263,8 @@ def contact_points(mesh: SkinnedMesh, labels: np.ndarray) -> dict:
     face_piece = piece[F[:, 0]]
     edges = np.unique(np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1), axis=0)
     edge_piece = piece[edges[:, 0]]
+    order = np.argsort(edge_piece, kind="stable")
+    edges_of = np.split(edges[order], np.cumsum(np.bincount(edge_piece, minlength=n))[:-1])
     lo = np.full((n, 3), np.inf)
     hi = np.full((n, 3), -np.inf)
     np.minimum.at(lo, piece, V)
@@ -274,18 +276,25 @@ def contact_points(mesh: SkinnedMesh, labels: np.ndarray) -> dict:
             continue
         vb_idx = np.flatnonzero(piece == b)
         tree = None
+        # the edges of every piece a whose box meets b's, and their ends in b's
+        # box: one winding-number query against b for all of them
+        near = []
         for a in range(n):
             if a == b or (lo[a] > hi[b]).any() or (hi[a] < lo[b]).any():
                 continue
-            ea = edges[edge_piece == a]
+            ea = edges_of[a]
             if len(ea) == 0:
                 continue
             ends = np.unique(ea)
-            inbox = ((V[ends] >= lo[b]) & (V[ends] <= hi[b])).all(axis=1)
-            if not inbox.any():
-                continue
-            w = np.zeros(len(V))
-            w[ends[inbox]] = winding_numbers(V, fb, V[ends[inbox]])
+            ends = ends[((V[ends] >= lo[b]) & (V[ends] <= hi[b])).all(axis=1)]
+            if len(ends):
+                near.append((ea, ends))
+        if not near:
+            continue
+        query = np.concatenate([e for _, e in near])
+        w = np.zeros(len(V))
+        w[query] = winding_numbers(V, fb, V[query])  # a vertex is of one piece: no overlap
+        for ea, _ in near:
             cross = (w[ea[:, 0]] > 0.5) != (w[ea[:, 1]] > 0.5)
             if not cross.any():
                 continue
