@@ -1,8 +1,8 @@
 """A robot of many overlapping rigid pieces (sdfjoint.synthetic.skinned_robot).
 
 Its fabrication mesh is the union of its pieces (§3.1): one body whose surface
-is the outer boundary of the union only, so the carved print's triangle count
-grows with that outer area / voxel², not with the area of every piece.
+is the outer boundary of the union only, so the carved print's area and
+triangle count grow with that outer area, not with the area of every piece.
 """
 
 from __future__ import annotations
@@ -95,8 +95,10 @@ def test_robot_carve_triangles_grow_with_the_outer_area(robot, robot_outer_area)
     out = res.report["output"]
     assert out["all_watertight"]
     assert out["shells"] == out["parts"]  # no inner shell: no internal surface, no void
-    per_area = len(res.mesh.faces) / (robot_outer_area / VOXEL**2)
-    # a closed marching-cubes surface has about 2-2.5 triangles per voxel² of its
-    # area; the pieces' total area is ~1.5x the outer one, so kept internal
-    # surfaces would give well above 3
-    assert 1.5 < per_area < 3.0, per_area
+    mesh_area = _area(np.asarray(res.mesh.vertices, dtype=np.float64), np.asarray(res.mesh.faces))
+    # the print's surface is the union's outer boundary plus the joints' own
+    # surfaces; the pieces' total area is ~1.5x the outer one, so kept internal
+    # surfaces would give well above 1.3
+    assert 0.9 * robot_outer_area < mesh_area < 1.3 * robot_outer_area, mesh_area / robot_outer_area
+    # at most the ~2-2.5 triangles per voxel² of area of a marching-cubes surface
+    assert len(res.mesh.faces) < 3.0 * robot_outer_area / VOXEL**2
