@@ -17,7 +17,7 @@ from pathlib import Path
 from ._atomic import write_bytes_atomic
 from .errors import SdfjointError, SettingsError
 
-OUTPUT_SUFFIXES = (".stl", ".3mf")
+OUTPUT_SUFFIXES = (".stl", ".3mf", ".ply")
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -37,7 +37,18 @@ def _build_parser() -> argparse.ArgumentParser:
     c.add_argument("input", help="skinned character: glTF 2.0 (.glb, or .gltf with embedded or "
                                  "side-by-side buffers), or FBX / COLLADA (.fbx, .dae) through assimp")
     c.add_argument("-o", "--output", required=True,
-                   help="print mesh to write: .stl (binary) or .3mf (units: mm)")
+                   help="print mesh to write: .stl (binary), .3mf (compressed, one object per part) or "
+                        ".ply (binary); units: mm")
+    c.add_argument("--format", choices=("stl", "3mf", "ply"), default=None,
+                   help="format of the print mesh, whatever the suffix of --output (default: the suffix's)")
+    c.add_argument("--split-parts", default=None, metavar="DIR",
+                   help="also write one file per part into DIR (OUTPUT's stem + .partNN, same format)")
+    c.add_argument("--max-error", type=float, default=None,
+                   help="simplify each part of the print within this geometric error, in mm (0 = write the "
+                        "raw marching cubes mesh); default: a quarter voxel, at most a quarter of d - voxel")
+    c.add_argument("--max-triangles", type=int, default=None,
+                   help="a budget for the print's triangles: the error bound is doubled (up to 4x) until "
+                        "the print fits")
     c.add_argument("--report", default=None,
                    help="JSON report to write (default: OUTPUT with suffix .report.json)")
     c.add_argument("--height", type=float, default=150.0,
@@ -287,10 +298,13 @@ def _cmd_carve(args) -> int:
     from .extract import write_mesh
 
     out = Path(args.output)
-    if out.suffix.lower() not in OUTPUT_SUFFIXES:
-        raise SettingsError(f"--output must end in {' or '.join(OUTPUT_SUFFIXES)}, got '{out.name}'")
+    if out.suffix.lower() not in OUTPUT_SUFFIXES and args.format is None:
+        raise SettingsError(f"--output must end in {' or '.join(OUTPUT_SUFFIXES)} (or pass --format), "
+                            f"got '{out.name}'")
     if not out.parent.exists() and str(out.parent) not in ("", "."):
         raise SettingsError(f"output folder {out.parent} does not exist")
+    if args.split_parts and not Path(args.split_parts).is_dir():
+        raise SettingsError(f"--split-parts folder {args.split_parts} does not exist")
     report_path = Path(args.report) if args.report else out.with_name(out.stem + ".report.json")
     if not Path(args.input).exists():
         raise SettingsError(f"input file {args.input} does not exist")
@@ -313,6 +327,7 @@ def _cmd_carve(args) -> int:
         opening_range_deg=args.opening_range, degeneracy_factor=args.degeneracy_factor,
         seed=args.seed, max_bytes=int(args.max_memory * 2**30), centres=args.centres,
         floating=args.floating, keep_voids=args.keep_voids,
+        max_error=args.max_error, max_triangles=args.max_triangles,
         scale_factor=args.scale_factor)
     if args.joints:
         from .settings import JointSpec, load_joint_settings
@@ -343,8 +358,17 @@ def _cmd_carve(args) -> int:
     rep["checks_failed"] = failed
     rep["fixes"] = fixes_for(rep) if failed else []
     if not failed or args.allow_failed_checks:
-        write_mesh(result.mesh, out)
+        fmt = args.format or out.suffix.lower().lstrip(".")
+        write_mesh(result.mesh, out, fmt=fmt)
         rep["output"]["file"] = str(out)
+        rep["output"]["file_bytes"] = out.stat().st_size
+        if args.split_parts:
+            files = []
+            for k, part in enumerate(result.parts):
+                pf = Path(args.split_parts) / f"{out.stem}.part{k:02d}.{fmt}"
+                write_mesh(part, pf, fmt=fmt, name=f"{out.stem} part {k}")
+                files.append(str(pf))
+            rep["output"]["part_files"] = files
         if args.save_grid:
             _write_vdb(result.carved, Path(args.save_grid))
             rep["output"]["grid_file"] = str(args.save_grid)
@@ -542,6 +566,12 @@ def summary(rep: dict, out: Path | None, report_path: Path) -> str:
             c = ", ".join(f"{x:.1f}" for x in w["point"])
             text += f"; thinnest neck {w['area_mm2']:.1f} mm² at ({c})"
         lines.append(text)
+    sp = rep.get("simplify")
+    if sp and sp.get("library") != "none":
+        lines.append(f"simplify  {sp['triangles_before']:,} -> {sp['triangles_after']:,} triangles within "
+                     f"{sp['max_error_mm']:g} mm (measured: largest {sp['deviation_max_mm']:.4f} mm, mean "
+                     f"{sp['deviation_mean_mm']:.4f} mm; --max-error)"
+                     + (f", {sp['parts_kept_raw']} parts kept raw" if sp.get("parts_kept_raw") else ""))
     g = rep["grid"]
     lines.append(f"grid      voxel {g['voxel_mm']:g} mm, {g['bricks_carved']} bricks, {g['memory_mb']:.0f} MB "
                  f"(a dense grid would need {g['dense_equivalent_mb']:.0f} MB)")
@@ -557,7 +587,10 @@ def summary(rep: dict, out: Path | None, report_path: Path) -> str:
         lines += [f"  fix: {f}" for f in rep.get("fixes", [])]
     secs = rep["seconds"]
     lines.append("time      " + " | ".join(f"{k} {v:.1f} s" for k, v in secs.items()))
-    lines.append(f"wrote     {out if out else '(no mesh)'}, {report_path}")
+    size = rep["output"].get("file_bytes")
+    lines.append(f"wrote     {out if out else '(no mesh)'}" + (f" ({size / 2**20:.1f} MB)" if size else "")
+                 + f", {report_path}"
+                 + (f", {len(rep['output']['part_files'])} part files" if rep["output"].get("part_files") else ""))
     return "\n".join(lines)
 
 

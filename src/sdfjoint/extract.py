@@ -26,7 +26,7 @@ from .grid import BRICK, SparseGrid
 __all__ = ["PrintMesh", "extract_mesh", "write_mesh", "MESH_SUFFIXES"]
 
 #: Output formats understood by :func:`write_mesh`, by file suffix.
-MESH_SUFFIXES = (".stl", ".3mf")
+MESH_SUFFIXES = (".stl", ".3mf", ".ply")
 
 #: Samples closer than this (in voxels) to the level are moved to level + it,
 #: so that no marching cubes vertex lands exactly on a sample.
@@ -397,11 +397,29 @@ def _write_3mf(mesh: PrintMesh, fh, name: str) -> None:
             m.write(b"</build>\n</model>\n")
 
 
-def write_mesh(mesh: PrintMesh, path, *, name: str = "sdfjoint") -> None:
-    """Write a print mesh as binary STL (``.stl``) or 3MF (``.3mf``, millimetres).
+def _write_ply(mesh: PrintMesh, fh, name: str) -> None:
+    """Binary little-endian PLY: float32 vertices (mm), int32 triangles."""
+    head = ("ply\nformat binary_little_endian 1.0\n"
+            f"comment {name.replace(chr(10), ' ')}, units mm\n"
+            f"element vertex {len(mesh.vertices)}\nproperty float x\nproperty float y\nproperty float z\n"
+            f"element face {len(mesh.faces)}\nproperty list uchar int vertex_indices\nend_header\n")
+    fh.write(head.encode("ascii", "replace"))
+    fh.write(np.ascontiguousarray(mesh.vertices, dtype="<f4").tobytes())
+    rec_t = np.dtype([("n", "u1"), ("v", "<i4", (3,))])
+    for s in range(0, len(mesh.faces), 1 << 20):
+        f = mesh.faces[s:s + (1 << 20)]
+        rec = np.empty(len(f), dtype=rec_t)
+        rec["n"] = 3
+        rec["v"] = f
+        fh.write(rec.tobytes())
+
+
+def write_mesh(mesh: PrintMesh, path, *, name: str = "sdfjoint", fmt: str | None = None) -> None:
+    """Write a print mesh as binary STL (``.stl``), 3MF (``.3mf``) or binary PLY (``.ply``), millimetres.
 
     3MF gets one object per printed part (outer shell with its cavities, see
-    :meth:`PrintMesh.solids`); STL has no objects and holds all triangles.
+    :meth:`PrintMesh.solids`), deflate-compressed; STL and PLY have no objects
+    and hold all triangles.
 
     The file is written to a temporary file in the same folder and moved into
     place with :func:`os.replace`, so an interrupted write never leaves a
@@ -411,9 +429,11 @@ def write_mesh(mesh: PrintMesh, path, *, name: str = "sdfjoint") -> None:
     ----------
     mesh : PrintMesh
     path : str or os.PathLike
-        Output file; the suffix (case-insensitive) picks the format.
+        Output file; the suffix (case-insensitive) picks the format unless ``fmt`` does.
     name : str, optional
         Object name stored in the file.
+    fmt : {"stl", "3mf", "ply"}, optional
+        The format, whatever the suffix.
 
     Raises
     ------
@@ -421,7 +441,7 @@ def write_mesh(mesh: PrintMesh, path, *, name: str = "sdfjoint") -> None:
         Unknown suffix, or the folder does not exist.
     """
     p = Path(path)
-    suffix = p.suffix.lower()
+    suffix = ("." + fmt.lower()) if fmt else p.suffix.lower()
     if suffix not in MESH_SUFFIXES:
         raise SettingsError(
             f"cannot write '{p.name}': unknown mesh format '{p.suffix}' "
@@ -433,6 +453,8 @@ def write_mesh(mesh: PrintMesh, path, *, name: str = "sdfjoint") -> None:
     with atomic_path(p) as tmp, open(tmp, "wb") as fh:
         if suffix == ".stl":
             _write_stl(mesh, fh, name)
+        elif suffix == ".ply":
+            _write_ply(mesh, fh, name)
         else:
             _write_3mf(mesh, fh, name)
         fh.flush()

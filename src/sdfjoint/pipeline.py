@@ -50,6 +50,17 @@ class CarveSettings:
     #: "keep", "drop" or "attach" (sdfjoint.floating)
     floating: str = "auto"
     keep_voids: bool = False  # keep sealed cavities of the solid instead of filling them (sdfjoint.voids)
+    #: simplification's error bound (mm) after marching cubes; None: simplify.default_max_error; 0: none
+    max_error: float | None = None
+    max_triangles: int | None = None  # a budget for the print's triangles (the bound may grow to 4x)
+
+    def simplify_error(self) -> float:
+        """The error bound (mm) the print is simplified within (sdfjoint.simplify)."""
+        from .simplify import default_max_error
+
+        if self.max_error is not None:
+            return float(self.max_error)
+        return default_max_error(self.voxel, self.printer.clearance)
     scale_factor: float = 1.1  # s of the scale axis transform (Miklos et al. 2010)
     #: per-joint settings keyed by the child link's bone name (``--joints`` file), over ``default_joint``
     joints: dict = field(default_factory=dict)
@@ -102,6 +113,13 @@ class CarveSettings:
             raise SettingsError(f"--centres must be 'scale-axis' or 'section', got '{self.centres}'")
         if not (math.isfinite(self.scale_factor) and self.scale_factor >= 1.0):
             raise SettingsError(f"--scale-factor must be >= 1, got {self.scale_factor:g}")
+        if self.max_error is not None and not (math.isfinite(self.max_error) and self.max_error >= 0):
+            raise SettingsError(f"--max-error must be >= 0 mm, got {self.max_error:g}")
+        if self.max_error is not None and self.max_error >= (d - self.voxel) / 2 and self.max_error > 0:
+            warnings.append(f"--max-error {self.max_error:g} mm may close the gaps between moving parts below "
+                            f"d - voxel = {d - self.voxel:g} mm (each side moves by up to the error)")
+        if self.max_triangles is not None and not (self.max_triangles >= 1):
+            raise SettingsError(f"--max-triangles must be >= 1, got {self.max_triangles}")
         if self.height / self.voxel > 20000:
             raise SettingsError(f"--voxel {self.voxel:g} mm is too fine for a {self.height:g} mm "
                                 "character (more than 20000 voxels along its height)")
@@ -308,6 +326,18 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
         carved._buf = None
     with timer.stage("verify"):
         face_part, part_fab, n_shells = split_parts(out, carved_parts, fab_of_body)
+    raw_triangles = int(len(out.faces))
+    with timer.stage("simplify"):
+        from .simplify import simplify_print
+
+        out, face_part, simplified = simplify_print(out, face_part, max_error=settings.simplify_error(),
+                                                    max_triangles=settings.max_triangles,
+                                                    progress=timer.within("simplify"))
+    with timer.stage("verify"):
+        if simplified.triangles_after != raw_triangles:
+            from . import _audit_kernels as _ak
+
+            n_shells = _ak.shells(out.faces, len(out.vertices))  # of the mesh written
         # gaps (overall and per pair) and edge/vertex defects, measured once for both reports
         gaps = part_gaps(out, face_part, part_fab, d=d, voxel=settings.voxel)
         defects = mesh_defects(out)
@@ -331,6 +361,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
                      "degeneracy_factor": settings.degeneracy_factor, "seed": settings.seed,
                      "centres": settings.centres, "scale_factor": settings.scale_factor,
                      "floating": settings.floating, "keep_voids": settings.keep_voids,
+                     "max_error_mm": settings.simplify_error(), "max_triangles": settings.max_triangles,
                      "scale_axis_points": (int(len(axis.points)) if axis is not None else None),
                      "band_voxels": settings.band_voxels,
                      "joint_settings": _joint_settings_report(settings)},
@@ -371,7 +402,8 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
                    "fabrication_bodies": fab_bodies, "printed_bodies": printed_bodies,
                    "accepted_joints": len(accepted), "expected_parts": expected,
                    "parts_match": n_parts == expected == carved_parts.count, **checks,
-                   "triangles": int(len(out.faces))},
+                   "triangles": int(len(out.faces)), "triangles_raw": raw_triangles},
+        "simplify": simplified.to_json(),
         "seconds": {k: round(v, 3) for k, v in timer.seconds.items()},
     }
     with timer.stage("print checks"):  # per joint and overall (issue 5, audit.py)

@@ -32,7 +32,7 @@ import numpy as np
 
 from .errors import InputError, SettingsError
 
-MESH_SUFFIXES = (".stl", ".3mf")
+MESH_SUFFIXES = (".stl", ".3mf", ".ply")
 
 
 def _check_mesh_path(path) -> Path:
