@@ -696,7 +696,9 @@ def winding_numbers(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray)
     O(N x triangles per bin), fine for up to ~10^6 points on typical meshes.
     On a watertight, consistently oriented mesh (closed pieces) every ray
     counts the winding number exactly, so each point uses the two rays of
-    the axis whose bin at it lists the fewest triangles (the same values).
+    the axis whose bin at it lists the fewest triangles: the same values,
+    except that a point a hair's breadth from the surface may get the side
+    its two rays see where the six rays' rounding gave a fraction.
     Ties (w = 1/2 exactly) are returned as such. Non-finite points give NaN.
 
     Parameters
