@@ -269,18 +269,23 @@ def contact_points(mesh: SkinnedMesh, labels: np.ndarray) -> dict:
     hi = np.full((n, 3), -np.inf)
     np.minimum.at(lo, piece, V)
     np.maximum.at(hi, piece, V)
+    f_order = np.argsort(face_piece, kind="stable")
+    faces_of = np.split(F[f_order], np.cumsum(np.bincount(face_piece, minlength=n))[:-1])
+    v_order = np.argsort(piece, kind="stable")
+    verts_of = np.split(v_order, np.cumsum(np.bincount(piece, minlength=n))[:-1])
     out: dict = {}
     for b in range(n):
-        fb = F[face_piece == b]
+        fb = faces_of[b]
         if len(fb) < 4:
             continue
-        vb_idx = np.flatnonzero(piece == b)
+        vb_idx = verts_of[b]
         tree = None
         # the edges of every piece a whose box meets b's, and their ends in b's
         # box: one winding-number query against b for all of them
         near = []
-        for a in range(n):
-            if a == b or (lo[a] > hi[b]).any() or (hi[a] < lo[b]).any():
+        meets = np.flatnonzero(~((lo > hi[b]).any(axis=1) | (hi < lo[b]).any(axis=1)))
+        for a in meets.tolist():
+            if a == b:
                 continue
             ea = edges_of[a]
             if len(ea) == 0:
