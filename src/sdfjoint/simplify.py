@@ -251,7 +251,7 @@ def _sample_surface(mesh, n: int, rng: np.random.Generator) -> np.ndarray:
     r1 = np.sqrt(rng.random(n))[:, None]
     r2 = rng.random(n)[:, None]
     pts = a[q] + e1[q] * (r1 * (1 - r2)) + e2[q] * (r1 * r2)
-    corners = v if len(v) <= n else v[rng.choice(len(v), n, replace=False)]
+    corners = v if len(v) <= n else v[rng.integers(0, len(v), n)]
     return np.concatenate([pts, corners])
 
 
@@ -277,11 +277,13 @@ class _Buckets:
             h *= 2
         dims = (np.ceil(span / h) + 1).astype(np.int64)
         keys = np.empty(len(F), dtype=np.int64)
-        extent = _sk.centroid_keys(V, F, lo, 1.0 / h, dims, keys)
+        cen, rad = np.empty((len(F), 3)), np.empty(len(F))
+        extent = _sk.centroid_keys(V, F, lo, 1.0 / h, dims, keys, cen, rad)
         order = np.argsort(keys, kind="stable")
         sk = keys[order]
         starts = np.flatnonzero(np.r_[True, sk[1:] != sk[:-1]])
         self.V, self.F, self.lo, self.h, self.dims = V, F, lo, h, dims
+        self.cen, self.rad = cen, rad
         self.order, self.ukeys = order, sk[starts]
         self.ustart = np.append(starts, len(sk)).astype(np.int64)
         self.window = float(window)
@@ -293,7 +295,8 @@ class _Buckets:
 
         out = np.empty(len(points))
         _sk.window_distance(np.ascontiguousarray(points, dtype=np.float64), self.V, self.F, self.order,
-                            self.ukeys, self.ustart, self.lo, 1.0 / self.h, self.dims, self.ring,
+                            self.ukeys, self.ustart, self.cen, self.rad, self.lo, 1.0 / self.h, self.dims,
+                            self.ring,
                             self.window ** 2, out)
         return out
 
