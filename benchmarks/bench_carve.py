@@ -7,6 +7,10 @@ For each model and voxel size, in a fresh subprocess (so peak memory is per run)
   numba is started (its first call anywhere loads its typing and target registries,
   some 0.2 s once per process); both are reported apart as ``imports_s``; loading
   our cached kernels at their first call is timed);
+* the simplification of the print (``simplify``, a stage of its own that the
+  floor has no counterpart of) is reported apart: the ratio compares the carve
+  without it (``total_meshed``) with the floor, and ``simplify / mesh`` says
+  how it compares with marching cubes;
 * the floor: pyopenvdb ``createLevelSetFromPolygons`` (3-voxel half width) plus
   ``convertToPolygons`` on the same mesh (after loading and welding) at the
   same voxel size.
@@ -101,7 +105,11 @@ def one(model: str, voxel: float, height: float, what: str) -> dict:
     total = time.perf_counter() - t
     sec = dict(res.report["seconds"])
     sec["total"] = total
+    sec["total_meshed"] = total - sec.get("simplify", 0.0)
+    sp = res.report.get("simplify", {})
     return {"what": what, "seconds": sec, "imports_s": round(t_import, 3), "peak_mb": _peak_mb(),
+            "triangles": sp.get("triangles_after"), "triangles_raw": sp.get("triangles_before"),
+            "simplify_over_mesh": (round(sec["simplify"] / sec["mesh"], 2) if sec.get("mesh") else None),
             "bricks": res.report["grid"]["bricks_carved"], "parts": res.report["output"]["parts"],
             "joints": res.report["output"]["accepted_joints"], "clearance": clearance_for(voxel),
             "checks_ok": bool(res.report["output"]["parts_match"] and res.report["output"]["gap_ok"]
@@ -144,10 +152,14 @@ def main() -> int:
             rows.append(row)
             f, s = row.get("floor", {}), row.get("sdfjoint", {})
             if "seconds" in f and "seconds" in s:
-                ratio = s["seconds"]["total"] / f["seconds"]["total"]
-                stages = ", ".join(f"{k} {x:.2f}" for k, x in s["seconds"].items() if k != "total")
+                ratio = s["seconds"]["total_meshed"] / f["seconds"]["total"]
+                stages = ", ".join(f"{k} {x:.2f}" for k, x in s["seconds"].items()
+                                   if k not in ("total", "total_meshed"))
                 print(f"{m.name:22s} voxel {v:5.3f} mm, d {s['clearance']:g} mm: sdfjoint "
-                      f"{s['seconds']['total']:7.2f} s (peak {s['peak_mb']:.0f} MB, {s['joints']} joints, "
+                      f"{s['seconds']['total_meshed']:7.2f} s without simplify, simplify "
+                      f"{s['seconds'].get('simplify', 0):.2f} s = {s['simplify_over_mesh']}x mesh, "
+                      f"{s['triangles_raw']} -> {s['triangles']} triangles "
+                      f"(peak {s['peak_mb']:.0f} MB, {s['joints']} joints, "
                       f"{s['parts']} parts, checks {'ok' if s['checks_ok'] else 'FAILED'}) | "
                       f"floor {f['seconds']['total']:6.2f} s (peak {f['peak_mb']:.0f} MB) | "
                       f"ratio {ratio:.2f}\n    stages: {stages}", flush=True)
