@@ -5,7 +5,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ._label_kernels import _find  # union-find root with path compression
+from ._label_kernels import _find, _union  # union-find root with path compression, join of two roots
 
 
 @nb.njit(cache=True, inline="always")
@@ -492,15 +492,8 @@ def shell_volumes(faces, vertices, ref, root, vol):
         par[v] = v
         root[v] = -1
     for q in range(faces.shape[0]):
-        ra = _find(par, faces[q, 0])
-        for c in range(1, 3):
-            rb = _find(par, faces[q, c])
-            if ra != rb:
-                if ra < rb:
-                    par[rb] = ra
-                else:
-                    par[ra] = rb
-                    ra = rb
+        _union(par, faces[q, 0], faces[q, 1])
+        _union(par, faces[q, 0], faces[q, 2])
     for v in range(nv):
         vol[v] = 0.0
     for q in range(faces.shape[0]):

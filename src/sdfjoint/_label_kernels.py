@@ -504,18 +504,20 @@ def surface_voxel_fill(bricks, local, near, start, lo_world, voxel, offset, node
 
 
 @nb.njit(cache=True, parallel=True)
-def drop_voxels(bricks, local, offset, node_body, dropped):
-    """Inside voxels of the bodies flagged in ``dropped`` become outside (|value|).
+def set_body_voxels(bricks, local, offset, node_body, chosen, sign, least):
+    """Voxels of the bodies flagged in ``chosen`` take ``sign * max(|value|, least)``.
 
-    A brick none of whose nodes is dropped (its nodes: ``offset[s]`` up to the
-    next brick's) is not read.
+    ``sign = 1, least = 0``: a dropped body's inside becomes outside (|value|);
+    ``sign = -1``: a filled cavity becomes inside, at least ``least`` deep
+    (:mod:`sdfjoint.voids`). A brick none of whose nodes is chosen (its nodes:
+    ``offset[s]`` up to the next brick's) is not read.
     """
     K = bricks.shape[0]
     for s in nb.prange(K):
         if s + 1 < K:
             hit = False
             for q in range(offset[s], offset[s + 1]):
-                if dropped[node_body[q]]:
+                if chosen[node_body[q]]:
                     hit = True
                     break
             if not hit:
@@ -524,5 +526,5 @@ def drop_voxels(bricks, local, offset, node_body, dropped):
             for j in range(B):
                 for k in range(B):
                     q = local[s, i, j, k]
-                    if q >= 0 and dropped[node_body[offset[s] + q]]:
-                        bricks[s, i, j, k] = abs(bricks[s, i, j, k])
+                    if q >= 0 and chosen[node_body[offset[s] + q]]:
+                        bricks[s, i, j, k] = sign * max(abs(bricks[s, i, j, k]), least)

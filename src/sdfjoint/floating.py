@@ -202,7 +202,8 @@ def _drop_bodies(grid: SparseGrid, comps: Components, drop: np.ndarray) -> None:
     dropped = np.zeros(comps.count, dtype=np.bool_)
     dropped[drop] = True
     if grid.n_bricks:
-        _lk.drop_voxels(grid.bricks, comps.local, comps.offset, comps.node_body.astype(np.int64), dropped)
+        _lk.set_body_voxels(grid.bricks, comps.local, comps.offset, comps.node_body.astype(np.int64), dropped,
+                            np.float32(1.0), np.float32(0.0))
     tiles = comps.tile_node >= 0
     if tiles.any():
         kill = tiles.copy()

@@ -326,6 +326,9 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
         carved._buf = None
     with timer.stage("verify"):
         face_part, part_fab, n_shells = split_parts(out, carved_parts, fab_of_body)
+        # gaps (overall and per pair) measured exactly on marching cubes' even triangles; the
+        # simplified print's are bounded below from them (sdfjoint.simplify.Simplification)
+        raw_gaps = part_gaps(out, face_part, part_fab, d=d, voxel=settings.voxel)
     raw_triangles = int(len(out.faces))
     with timer.stage("simplify"):
         from .simplify import simplify_print
@@ -338,8 +341,9 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
             from . import _audit_kernels as _ak
 
             n_shells = _ak.shells(out.faces, len(out.vertices))  # of the mesh written
-        # gaps (overall and per pair) and edge/vertex defects, measured once for both reports
-        gaps = part_gaps(out, face_part, part_fab, d=d, voxel=settings.voxel)
+        # the gaps of the print written: no surface moved farther from its raw one than
+        # deviation_to_raw, so no two parts came closer by more than twice that
+        gaps = _gaps_less(raw_gaps, 2.0 * simplified.deviation_to_raw_mm)
         defects = mesh_defects(out)
         checks = check_parts(out, n_shells, face_part, part_fab, outside_input, d=d, voxel=settings.voxel,
                              gaps=gaps, defects=defects)
@@ -402,7 +406,8 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
                    "fabrication_bodies": fab_bodies, "printed_bodies": printed_bodies,
                    "accepted_joints": len(accepted), "expected_parts": expected,
                    "parts_match": n_parts == expected == carved_parts.count, **checks,
-                   "triangles": int(len(out.faces)), "triangles_raw": raw_triangles},
+                   "triangles": int(len(out.faces)), "triangles_raw": raw_triangles,
+                   "min_gap_raw_mm": (round(raw_gaps[0], 4) if math.isfinite(raw_gaps[0]) else None)},
         "simplify": simplified.to_json(),
         "seconds": {k: round(v, 3) for k, v in timer.seconds.items()},
     }
@@ -417,6 +422,14 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
         del gaps, defects
     report["seconds"] = {k: round(v, 3) for k, v in timer.seconds.items()}
     return CarveResult(out, face_part, report, carved if keep_grid else None)
+
+
+def _gaps_less(gaps: tuple, by: float) -> tuple:
+    """``part_gaps``' (smallest, pair, per-pair) with every distance lowered by ``by`` mm (at least 0)."""
+    best, pair, pairs = gaps
+    if by <= 0:
+        return gaps
+    return (max(best - by, 0.0), pair, {k: max(v - by, 0.0) for k, v in pairs.items()})
 
 
 #: Bodies smaller than this (mm³) that hold no joint's ball or socket are removed, whatever else.

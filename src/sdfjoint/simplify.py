@@ -8,7 +8,10 @@ merge), large prints in a pool of processes over the cores, by Manifold's
 edge collapses (manifold3d, ``Manifold.simplify``),
 whose error stays within a tolerance measured against the nearby face
 planes and whose result is manifold by construction. A part whose result
-is not closed, manifold and of the same Euler characteristic is kept raw.
+is not closed and manifold, has another number of surfaces or more handles,
+or whose measured deviation exceeds the bound, is simplified again within
+half and a quarter of it, and kept raw when those fail too (handles
+narrower than the bound may close, and are counted).
 The deviation is then measured, not assumed: :func:`surface_deviation`
 samples both surfaces densely and measures each sample's exact distance to
 the other (a two-sided Hausdorff estimate).
@@ -45,11 +48,17 @@ class Simplification:
     deviation_max_mm, deviation_mean_mm : float
         Largest and mean distance between the simplified and the raw surface,
         over dense samples of both (:func:`surface_deviation`).
+    deviation_to_raw_mm : float
+        The largest distance from the simplified surface to the raw one: no
+        two parts came closer by more than twice this (the gap bound).
     parts_kept_raw : int
-        Parts whose simplification failed the topology check twice and that
-        are written as marching cubes made them.
+        Parts whose simplification failed the topology check and that are
+        written as marching cubes made them.
+    handles_closed : int
+        Handles (tunnels) narrower than the bound that the simplification
+        closed (the parts keep their surfaces, closed and manifold).
     seconds : float
-        Simplification time (the measurement not included).
+        Simplification time, the deviation measure included.
     library : str
     """
 
@@ -58,13 +67,15 @@ class Simplification:
     triangles_after: int
     deviation_max_mm: float = 0.0
     deviation_mean_mm: float = 0.0
+    deviation_to_raw_mm: float = 0.0
     parts_kept_raw: int = 0
+    handles_closed: int = 0
     seconds: float = 0.0
     library: str = "manifold3d"
 
     def to_json(self) -> dict:
         d = asdict(self)
-        for k in ("max_error_mm", "deviation_max_mm", "deviation_mean_mm"):
+        for k in ("max_error_mm", "deviation_max_mm", "deviation_mean_mm", "deviation_to_raw_mm"):
             d[k] = round(float(d[k]), 5)
         d["seconds"] = round(self.seconds, 3)
         return d
@@ -93,30 +104,53 @@ def _import_manifold():
     return manifold3d
 
 
-def _simplify_checked(args) -> tuple[np.ndarray, np.ndarray, bool]:
-    """A part simplified within ``err`` and whether it kept its topology (raw when not): a pool's task."""
-    v, f, err = args
-    sv, sf = _simplify_part(_import_manifold(), v, f, err)
-    if _topology_ok(sv, sf, len(v) - len(f) // 2):
-        return sv, sf, True
-    return v, f, False
+#: Each part is tried at the bound, then at these fractions of it, before it is kept raw.
+_RETRIES = (1.0, 0.5, 0.25)
+
+
+def _simplify_checked(args) -> tuple:
+    """A part simplified within ``err`` and measured (a pool's task).
+
+    Returns ``(vertices, faces, ok, handles closed, deviation, samples)``:
+    the first result, at the bound or at a retry's smaller one, that passes
+    the topology check (:func:`_handles_closed`) and whose measured deviation
+    from the raw part (:func:`surface_deviation`, ``samples`` each way) is
+    within ``err``; the raw part (``ok`` False, deviation 0) when none does.
+    """
+    from .extract import PrintMesh
+
+    v, f, err, samples = args
+    m3 = _import_manifold()
+    raw = PrintMesh(v, f)
+    for frac in _RETRIES:
+        sv, sf = _simplify_part(m3, v, f, err * frac)
+        closed = _handles_closed(v, f, sv, sf)
+        if closed is None:
+            continue
+        dev = surface_deviation(PrintMesh(sv, sf), raw, window=2.0 * err, samples=samples)
+        if dev["max_mm"] <= err:
+            return sv, sf, True, closed, dev, samples
+    zero = {"max_mm": 0.0, "mean_mm": 0.0, "to_raw_max_mm": 0.0, "from_raw_max_mm": 0.0, "beyond_window": 0}
+    return v, f, False, 0, zero, samples
 
 
 #: Prints with more triangles than this are simplified by a pool of processes, one part per task.
 POOL_TRIANGLES = 400_000
 
 
-def _simplify_parts(parts, err: float, progress=None) -> list:
+def _simplify_parts(parts, err: float, samples: int, progress=None) -> list:
     """``_simplify_checked`` of every part: in a pool of processes (spawned, so no thread state of
-    the parent is inherited) over the cores when the print is large, largest parts first."""
+    the parent is inherited) over the cores when the print is large, largest parts first.
+    ``samples`` are shared by the parts in proportion to their triangles (at least 20,000 each)."""
     import os
 
     n = sum(len(f) for _, f in parts)
+    tasks = [(v, f, err, max(20_000, int(samples * len(f) / max(n, 1)))) for v, f in parts]
     workers = min(len(parts), os.cpu_count() or 1)
     if n <= POOL_TRIANGLES or workers < 2:
         out = []
-        for k, (v, f) in enumerate(parts):
-            out.append(_simplify_checked((v, f, err)))
+        for k, t in enumerate(tasks):
+            out.append(_simplify_checked(t))
             if progress:
                 progress("simplify", (k + 1) / len(parts))
         return out
@@ -126,7 +160,7 @@ def _simplify_parts(parts, err: float, progress=None) -> list:
     order = sorted(range(len(parts)), key=lambda k: -len(parts[k][1]))
     out: list = [None] * len(parts)
     with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-        futures = {k: pool.submit(_simplify_checked, (parts[k][0], parts[k][1], err)) for k in order}
+        futures = {k: pool.submit(_simplify_checked, tasks[k]) for k in order}
         for done, k in enumerate(order, start=1):
             out[k] = futures[k].result()
             if progress:
@@ -142,22 +176,35 @@ def _simplify_part(m3, v: np.ndarray, f: np.ndarray, err: float) -> tuple[np.nda
     return np.asarray(out.vert_properties[:, :3], dtype=np.float64), np.asarray(out.tri_verts, dtype=np.int64)
 
 
-def _topology_ok(v: np.ndarray, f: np.ndarray, euler: int) -> bool:
-    """Closed, oriented, manifold and of Euler characteristic ``euler`` (sdfjoint.verify.mesh_defects)."""
+def _handles_closed(v: np.ndarray, f: np.ndarray, sv: np.ndarray, sf: np.ndarray) -> int | None:
+    """How many handles the simplified part (sv, sf) closed, or None when it is not a sound print of (v, f).
+
+    Sound: closed, oriented and manifold (:func:`sdfjoint.verify.mesh_defects`),
+    no zero-area triangle, as many surfaces as before, and no handle opened
+    (Euler characteristic V - E + F not lower). Closing a handle narrower than
+    the error bound (Manifold removes such features) raises the characteristic
+    by 2 per handle; its surface stays within the bound, measured after.
+    """
     from .extract import PrintMesh
     from .verify import mesh_defects
 
-    if len(f) < 4:
-        return False
-    open_f, pinched = mesh_defects(PrintMesh(v, f))
+    if len(sf) < 4:
+        return None
+    simp = PrintMesh(sv, sf)
+    open_f, pinched = mesh_defects(simp)
     if open_f.any() or pinched.any():
-        return False
+        return None
     # no degenerate (zero-area) triangles: a collapse must not fold a face onto a line
-    e1 = v[f[:, 1]] - v[f[:, 0]]
-    e2 = v[f[:, 2]] - v[f[:, 0]]
+    e1 = sv[sf[:, 1]] - sv[sf[:, 0]]
+    e2 = sv[sf[:, 2]] - sv[sf[:, 0]]
     if not (np.linalg.norm(np.cross(e1, e2), axis=1) > 0).all():
-        return False
-    return len(v) - len(f) // 2 == euler
+        return None
+    if simp.face_components()[1] != PrintMesh(v, f).face_components()[1]:
+        return None
+    rise = (len(sv) - len(sf) // 2) - (len(v) - len(f) // 2)
+    if rise < 0 or rise % 2:
+        return None
+    return rise // 2
 
 
 def _split(mesh, face_part: np.ndarray):
@@ -172,7 +219,8 @@ def _split(mesh, face_part: np.ndarray):
 
 
 def simplify_print(mesh, face_part: np.ndarray, *, max_error: float, max_triangles: int | None = None,
-                   error_cap: float | None = None, progress=None) -> tuple[object, np.ndarray, Simplification]:
+                   error_cap: float | None = None, samples: int = 300_000,
+                   progress=None) -> tuple[object, np.ndarray, Simplification]:
     """Simplify every part of ``mesh`` (labels ``face_part``) within ``max_error`` mm.
 
     Parameters
@@ -189,6 +237,8 @@ def simplify_print(mesh, face_part: np.ndarray, *, max_error: float, max_triangl
         reported (``max_error_mm``).
     error_cap : float, optional
         The largest bound a budget may ask for (default ``4 * max_error``).
+    samples : int
+        Samples of the deviation measure each way, over all parts.
 
     Returns
     -------
@@ -212,11 +262,18 @@ def simplify_print(mesh, face_part: np.ndarray, *, max_error: float, max_triangl
     err = float(max_error)
     while True:
         verts, faces, labels = [], [], []
-        base, raw_kept = 0, 0
-        for p, (sv, sf, ok) in enumerate(_simplify_parts(parts, err, progress)):
+        base, raw_kept, handles = 0, 0, 0
+        dev_max = dev_to_raw = dev_sum = 0.0
+        n_samples = 0
+        for p, (sv, sf, ok, closed, dev, ns) in enumerate(_simplify_parts(parts, err, samples, progress)):
+            handles += closed
             if not ok:
                 raw_kept += 1
-                log.warning("part %d: simplified mesh failed the topology check; kept raw", p)
+                log.warning("part %d: no simplification within %.4g mm passed the checks; kept raw", p, err)
+            dev_max = max(dev_max, dev["max_mm"])
+            dev_to_raw = max(dev_to_raw, dev["to_raw_max_mm"])
+            dev_sum += dev["mean_mm"] * ns
+            n_samples += ns
             verts.append(sv)
             faces.append(sf + base)
             labels.append(np.full(len(sf), p, dtype=np.int64))
@@ -230,28 +287,35 @@ def simplify_print(mesh, face_part: np.ndarray, *, max_error: float, max_triangl
                     max_triangles)
     res = PrintMesh(np.concatenate(verts), np.concatenate(faces))
     part = np.concatenate(labels)
-    seconds = time.perf_counter() - t0
-    dev = surface_deviation(res, mesh, window=2.0 * err)
-    return res, part, Simplification(err, n_before, int(len(res.faces)), dev["max_mm"], dev["mean_mm"],
-                                     raw_kept, seconds)
+    return res, part, Simplification(err, n_before, int(len(res.faces)), dev_max, dev_sum / max(n_samples, 1),
+                                     dev_to_raw, raw_kept, handles, time.perf_counter() - t0)
 
 
-def _sample_surface(mesh, n: int, rng: np.random.Generator) -> np.ndarray:
-    """``n`` points on ``mesh`` uniform by area, plus up to ``n`` of its vertices (corners, creases)."""
+def _sample_surface(mesh, n: int, rng: np.random.Generator, chunk: int = 1 << 20) -> np.ndarray:
+    """``n`` points on ``mesh`` uniform by area, plus up to ``n`` of its vertices (corners, creases).
+
+    The areas are computed a chunk of faces at a time and only the sampled
+    faces' corners are gathered, so a raw print of tens of millions of
+    triangles costs one float per face.
+    """
     v, f = mesh.vertices, mesh.faces
-    a = v[f[:, 0]]
-    e1 = v[f[:, 1]] - a
-    e2 = v[f[:, 2]] - a
-    area = 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
+    area = np.empty(len(f))
+    for s in range(0, len(f), chunk):
+        t = v[f[s:s + chunk]]
+        area[s:s + chunk] = np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
     total = float(area.sum())
+    corners = v if len(v) <= n else v[rng.integers(0, len(v), n)]
     if total <= 0 or n <= 0:
-        return v[:max(n, 1)].copy()
-    cdf = np.cumsum(area) / total
+        return corners.copy()
+    cdf = np.cumsum(area)
+    del area
+    cdf /= total
     q = np.minimum(np.searchsorted(cdf, rng.random(n)), len(f) - 1)
+    del cdf
+    a, b, c = v[f[q, 0]], v[f[q, 1]], v[f[q, 2]]
     r1 = np.sqrt(rng.random(n))[:, None]
     r2 = rng.random(n)[:, None]
-    pts = a[q] + e1[q] * (r1 * (1 - r2)) + e2[q] * (r1 * r2)
-    corners = v if len(v) <= n else v[rng.integers(0, len(v), n)]
+    pts = a + (b - a) * (r1 * (1 - r2)) + (c - a) * (r1 * r2)
     return np.concatenate([pts, corners])
 
 

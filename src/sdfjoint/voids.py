@@ -81,7 +81,7 @@ def fill_voids(grid: SparseGrid, *, fill: bool = True) -> VoidFill:
     -------
     VoidFill
     """
-    from . import _void_kernels as _vk
+    from . import _label_kernels as _lk
     from .topology import components
 
     # the outside, zero samples included, labelled as the inside of the negated grid
@@ -99,8 +99,8 @@ def fill_voids(grid: SparseGrid, *, fill: bool = True) -> VoidFill:
         void = np.zeros(comps.count, dtype=np.bool_)
         void[voids] = True
         if grid.n_bricks:
-            _vk.fill_voxels(grid.bricks, comps.local, comps.offset, comps.node_body.astype(np.int64), void,
-                            np.float32(_LEAST * grid.voxel))
+            _lk.set_body_voxels(grid.bricks, comps.local, comps.offset, comps.node_body.astype(np.int64), void,
+                                np.float32(-1.0), np.float32(_LEAST * grid.voxel))
         tiles = comps.tile_node >= 0
         if tiles.any():
             fill_t = tiles.copy()
