@@ -53,6 +53,11 @@ class CarveSettings:
     #: simplification's error bound (mm) after marching cubes; None: simplify.default_max_error; 0: none
     max_error: float | None = None
     max_triangles: int | None = None  # a budget for the print's triangles (the bound may grow to 4x)
+    scale_factor: float = 1.1  # s of the scale axis transform (Miklos et al. 2010)
+    #: per-joint settings keyed by the child link's bone name (``--joints`` file), over ``default_joint``
+    joints: dict = field(default_factory=dict)
+    default_joint: "JointSpec | None" = None
+    joints_file: str | None = None  # where ``joints`` came from (named in errors and the report)
 
     def simplify_error(self) -> float:
         """The error bound (mm) the print is simplified within (sdfjoint.simplify)."""
@@ -61,11 +66,6 @@ class CarveSettings:
         if self.max_error is not None:
             return float(self.max_error)
         return default_max_error(self.voxel, self.printer.clearance)
-    scale_factor: float = 1.1  # s of the scale axis transform (Miklos et al. 2010)
-    #: per-joint settings keyed by the child link's bone name (``--joints`` file), over ``default_joint``
-    joints: dict = field(default_factory=dict)
-    default_joint: "JointSpec | None" = None
-    joints_file: str | None = None  # where ``joints`` came from (named in errors and the report)
 
     def joint_spec(self, child_name: str) -> "JointSpec":
         """The user's JointSpec for the joint whose child link is ``child_name`` (§5.2)."""
