@@ -137,7 +137,11 @@ def test_shared_models_carve(shared_models, tmp_path, name):
     assert o["all_watertight"] and o["parts_match"]
     assert o["parts"] == o["accepted_joints"] + o["fabrication_bodies"]
     assert o["gap_ok"] and o["inside_input_ok"]
-    assert out.stat().st_size > 0
+    assert out.stat().st_size == o["file_bytes"] > 0
+    sp = rep["simplify"]  # simplified within its bound, measured, with every part still sound
+    assert sp["triangles_after"] < 0.2 * sp["triangles_before"] and sp["parts_kept_raw"] == 0
+    assert sp["deviation_max_mm"] <= sp["max_error_mm"]
+    assert rep["print_checks"]["ok"]
 
 
 def test_save_grid_writes_a_vdb_level_set(tmp_path, chain):
@@ -171,7 +175,7 @@ def test_robot_floating_pieces(shared_models, tmp_path, mode, bodies):
     """RobotExpressive's solid has pieces floating free of its body: kept, dropped or attached."""
     out = tmp_path / "robot.stl"
     rc = main(["carve", str(shared_models / "RobotExpressive.glb"), "-o", str(out), "--voxel", "0.25",
-               "--clearance", "0.6", "--floating", mode, "-q"])
+               "--clearance", "0.6", "--floating", mode, "--max-error", "0", "-q"])  # the raw print
     rep = json.loads((tmp_path / "robot.report.json").read_text())
     assert rc == 0
     assert len(rep["floating_pieces"]) == 2
