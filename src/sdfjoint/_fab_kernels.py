@@ -1126,6 +1126,24 @@ def _unit_normal(tv, f):
     return nx / nn, ny / nn, nz / nn, nn
 
 
+@nb.njit(cache=True, inline="always")
+def _face_sample(pieces, f, smp, gx, gy, gz):
+    """Sample ``smp`` (0..6) of face f for the buried test: its centroid (0), a corner (1..3) or an
+    edge midpoint (4..6), each pulled 5 % towards the centroid ``g`` so that it lies inside the face."""
+    if smp == 0:
+        tx, ty, tz = gx, gy, gz
+    elif smp < 4:
+        v = smp - 1
+        tx, ty, tz = pieces[f, v, 0], pieces[f, v, 1], pieces[f, v, 2]
+    else:
+        v = smp - 4
+        v2 = (v + 1) % 3
+        tx = 0.5 * (pieces[f, v, 0] + pieces[f, v2, 0])
+        ty = 0.5 * (pieces[f, v, 1] + pieces[f, v2, 1])
+        tz = 0.5 * (pieces[f, v, 2] + pieces[f, v2, 2])
+    return gx + 0.95 * (tx - gx), gy + 0.95 * (ty - gy), gz + 0.95 * (tz - gz)
+
+
 @nb.njit(cache=True, parallel=True)
 def classify(pieces, tv, eps, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2, cls):
     """Which triangles (or pieces of them) bound the solid of the mesh ``tv``?
@@ -1150,20 +1168,7 @@ def classify(pieces, tv, eps, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2, 
         gz = (pieces[f, 0, 2] + pieces[f, 1, 2] + pieces[f, 2, 2]) / 3.0
         n_sep = 0
         for smp in range(7):
-            if smp == 0:
-                tx, ty, tz = gx, gy, gz
-            elif smp < 4:
-                v = smp - 1
-                tx, ty, tz = pieces[f, v, 0], pieces[f, v, 1], pieces[f, v, 2]
-            else:
-                v = smp - 4
-                v2 = (v + 1) % 3
-                tx = 0.5 * (pieces[f, v, 0] + pieces[f, v2, 0])
-                ty = 0.5 * (pieces[f, v, 1] + pieces[f, v2, 1])
-                tz = 0.5 * (pieces[f, v, 2] + pieces[f, v2, 2])
-            sx = gx + 0.95 * (tx - gx)
-            sy = gy + 0.95 * (ty - gy)
-            sz = gz + 0.95 * (tz - gz)
+            sx, sy, sz = _face_sample(pieces, f, smp, gx, gy, gz)
             if _separates(sx, sy, sz, nx, ny, nz, tv, h, nbs,
                           boff0, btri0, boff1, btri1, boff2, btri2):
                 n_sep += 1
@@ -1236,20 +1241,7 @@ def classify_closed(pieces, tv, eps, h, nbs, boff0, btri0, boff1, btri1, boff2, 
         gz = (pieces[f, 0, 2] + pieces[f, 1, 2] + pieces[f, 2, 2]) / 3.0
         n_sep = 0
         for smp in range(7):
-            if smp == 0:
-                tx, ty, tz = gx, gy, gz
-            elif smp < 4:
-                v = smp - 1
-                tx, ty, tz = pieces[f, v, 0], pieces[f, v, 1], pieces[f, v, 2]
-            else:
-                v = smp - 4
-                v2 = (v + 1) % 3
-                tx = 0.5 * (pieces[f, v, 0] + pieces[f, v2, 0])
-                ty = 0.5 * (pieces[f, v, 1] + pieces[f, v2, 1])
-                tz = 0.5 * (pieces[f, v, 2] + pieces[f, v2, 2])
-            sx = gx + 0.95 * (tx - gx)
-            sy = gy + 0.95 * (ty - gy)
-            sz = gz + 0.95 * (tz - gz)
+            sx, sy, sz = _face_sample(pieces, f, smp, gx, gy, gz)
             if _separates_closed(sx, sy, sz, nx, ny, nz, ax, tv, h, nbs,
                                  boff0, btri0, boff1, btri1, boff2, btri2):
                 n_sep += 1

@@ -173,26 +173,10 @@ def cylinder_character(
     blend = _check_blend(blend)
 
     rows = n_links * rings_per_link + 1
-    y = np.linspace(0.0, length, rows)
     theta = 2 * np.pi * np.arange(segments) / segments
-    ring = np.stack([radius * np.cos(theta), np.zeros(segments), -radius * np.sin(theta)], axis=1)
-    side = np.repeat(ring[None], rows, axis=0)
-    side[:, :, 1] = y[:, None]
-    vertices = np.concatenate([side.reshape(-1, 3), [[0.0, 0.0, 0.0], [0.0, length, 0.0]]])
-    bottom, top = rows * segments, rows * segments + 1
-
-    r, s = np.meshgrid(np.arange(rows - 1), np.arange(segments), indexing="ij")
-    a = r * segments + s
-    b = r * segments + (s + 1) % segments
-    c, d = b + segments, a + segments
-    quads = np.stack([np.stack([a, b, c], -1), np.stack([a, c, d], -1)], axis=2).reshape(-1, 3)
-    s1 = np.arange(segments)
-    s2 = (s1 + 1) % segments
-    cap_bottom = np.stack([np.full(segments, bottom), s2, s1], axis=1)
-    last = (rows - 1) * segments
-    cap_top = np.stack([np.full(segments, top), last + s1, last + s2], axis=1)
-    faces = np.concatenate([quads, cap_bottom, cap_top]).astype(np.int64)
-    faces = _orient_outward(vertices, faces)
+    ring = np.stack([np.cos(theta), np.zeros(segments), -np.sin(theta)], axis=1)
+    vertices, faces = _revolve(np.full(rows, radius), np.linspace(0.0, length, rows), ring, np.zeros(3),
+                               np.eye(3), length)
 
     h = length / n_links
     weights = _chain_weights(vertices[:, 1] / h, np.arange(1, n_links, dtype=np.float64), blend)
