@@ -504,8 +504,8 @@ def shell_volumes(faces, vertices, ref, root, vol):
         det = a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0)
         r = _find(par, faces[q, 0])
         vol[r] += det / 6.0
-        for k in range(3):
-            root[faces[q, k]] = r
+        for c in range(3):
+            root[faces[q, c]] = r
     n = 0
     for v in range(nv):
         if root[v] == v:

@@ -441,12 +441,17 @@ def _cmd_verify(args) -> int:
               f"{ov.get('voids', 0)} sealed voids" + (f" ({ov['voids_mm3']:.3g} mm³)" if ov.get("voids") else ""))
         print("\n".join(l for l in print_checks_lines(res) if not l.startswith("  error: ")))
         print("time      " + " | ".join(f"{k} {v:.1f} s" for k, v in res.get("seconds", {}).items()))
+    return _verify_exit(res, args.quiet)
+
+
+def _verify_exit(res: dict, quiet: bool) -> int:
+    """One ``check failed:`` line per failed check and exit 1, or "all checks passed" and 0."""
     for line in res["failed"]:
         print(f"sdfjoint: check failed: {line}", file=sys.stderr)
     if res["failed"]:
         print(f"sdfjoint: error: {len(res['failed'])} checks failed", file=sys.stderr)
         return 1
-    if not args.quiet:
+    if not quiet:
         print("all checks passed")
     return 0
 
@@ -464,14 +469,7 @@ def _verify_mesh_only(mesh: Path, js: Path | None, quiet: bool) -> int:
               f"checks): {o['shells']} surfaces, {'watertight' if o['watertight'] else 'NOT watertight'}, "
               f"{'manifold' if o['manifold'] else 'NOT manifold'}, {o['voids']} sealed voids"
               + (f" ({o['voids_mm3']:.3g} mm³)" if o["voids"] else ""))
-    for line in res["failed"]:
-        print(f"sdfjoint: check failed: {line}", file=sys.stderr)
-    if res["failed"]:
-        print(f"sdfjoint: error: {len(res['failed'])} checks failed", file=sys.stderr)
-        return 1
-    if not quiet:
-        print("all checks passed")
-    return 0
+    return _verify_exit(res, quiet)
 
 
 def _cmd_tune(args) -> int:

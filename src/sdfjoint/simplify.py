@@ -91,7 +91,7 @@ def default_max_error(voxel: float, d: float) -> float:
     most the bound, so a quarter of the margin ``d - voxel`` above the checked
     gap leaves that check half its margin.
     """
-    return float(min(voxel / 4.0, max(d - voxel, 0.0) / 4.0)) if d > voxel else float(voxel / 4.0)
+    return float(min(voxel, d - voxel) / 4.0) if d > voxel else float(voxel / 4.0)
 
 
 def _import_manifold():
@@ -103,6 +103,9 @@ def _import_manifold():
             "or pass --max-error 0 to write the raw marching cubes mesh") from exc
     return manifold3d
 
+
+#: The deviation of a surface from itself (:func:`surface_deviation`'s keys).
+_NO_DEVIATION = {"max_mm": 0.0, "mean_mm": 0.0, "to_raw_max_mm": 0.0, "from_raw_max_mm": 0.0, "beyond_window": 0}
 
 #: Each part is tried at the bound, then at these fractions of it, before it is kept raw.
 _RETRIES = (1.0, 0.5, 0.25)
@@ -122,16 +125,16 @@ def _simplify_checked(args) -> tuple:
     v, f, err, samples = args
     m3 = _import_manifold()
     raw = PrintMesh(v, f)
+    surfaces = raw.face_components()[1]
     for frac in _RETRIES:
         sv, sf = _simplify_part(m3, v, f, err * frac)
-        closed = _handles_closed(v, f, sv, sf)
+        closed = _handles_closed(v, f, surfaces, sv, sf)
         if closed is None:
             continue
         dev = surface_deviation(PrintMesh(sv, sf), raw, window=2.0 * err, samples=samples)
         if dev["max_mm"] <= err:
             return sv, sf, True, closed, dev, samples
-    zero = {"max_mm": 0.0, "mean_mm": 0.0, "to_raw_max_mm": 0.0, "from_raw_max_mm": 0.0, "beyond_window": 0}
-    return v, f, False, 0, zero, samples
+    return v, f, False, 0, dict(_NO_DEVIATION), samples
 
 
 #: Prints with more triangles than this are simplified by a pool of processes, one part per task.
@@ -176,8 +179,9 @@ def _simplify_part(m3, v: np.ndarray, f: np.ndarray, err: float) -> tuple[np.nda
     return np.asarray(out.vert_properties[:, :3], dtype=np.float64), np.asarray(out.tri_verts, dtype=np.int64)
 
 
-def _handles_closed(v: np.ndarray, f: np.ndarray, sv: np.ndarray, sf: np.ndarray) -> int | None:
-    """How many handles the simplified part (sv, sf) closed, or None when it is not a sound print of (v, f).
+def _handles_closed(v: np.ndarray, f: np.ndarray, surfaces: int, sv: np.ndarray, sf: np.ndarray) -> int | None:
+    """How many handles the simplified part (sv, sf) closed, or None when it is not a sound print of (v, f),
+    which has ``surfaces`` connected surfaces.
 
     Sound: closed, oriented and manifold (:func:`sdfjoint.verify.mesh_defects`),
     no zero-area triangle, as many surfaces as before, and no handle opened
@@ -199,7 +203,7 @@ def _handles_closed(v: np.ndarray, f: np.ndarray, sv: np.ndarray, sf: np.ndarray
     e2 = sv[sf[:, 2]] - sv[sf[:, 0]]
     if not (np.linalg.norm(np.cross(e1, e2), axis=1) > 0).all():
         return None
-    if simp.face_components()[1] != PrintMesh(v, f).face_components()[1]:
+    if simp.face_components()[1] != surfaces:
         return None
     rise = (len(sv) - len(sf) // 2) - (len(v) - len(f) // 2)
     if rise < 0 or rise % 2:
@@ -381,7 +385,7 @@ def surface_deviation(simplified, raw, *, window: float, samples: int = 150_000,
     from ._meshquery import MeshQuery
 
     if not len(simplified.faces) or not len(raw.faces):
-        return {"max_mm": 0.0, "mean_mm": 0.0, "to_raw_max_mm": 0.0, "from_raw_max_mm": 0.0, "beyond_window": 0}
+        return dict(_NO_DEVIATION)
     rng = np.random.default_rng(seed)
     ps = _sample_surface(simplified, samples, rng)
     pr = _sample_surface(raw, samples, rng)

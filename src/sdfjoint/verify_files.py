@@ -251,7 +251,7 @@ def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress
 def verify_mesh(mesh_path) -> dict:
     """The checks a print mesh allows without its carve's report: surfaces, watertight, manifold, voids.
 
-    For any STL or 3MF: every edge must be shared by exactly two oppositely
+    For any STL, 3MF or PLY: every edge must be shared by exactly two oppositely
     oriented faces and every vertex must have one fan of faces
     (:func:`sdfjoint.verify.mesh_defects`), and no closed surface may face
     inwards (:func:`sdfjoint.audit.sealed_voids`: a sealed cavity). Returns
@@ -262,7 +262,7 @@ def verify_mesh(mesh_path) -> dict:
 
     _check_mesh_path(mesh_path)
     mesh = read_print_mesh(mesh_path)
-    labels, n_shells = mesh.face_components()
+    n_shells = mesh.face_components()[1]
     bad_face, pinched = mesh_defects(mesh)
     n_voids, void_mm3 = sealed_voids(mesh)
     open_f = int(bad_face.sum())

@@ -6,8 +6,9 @@ enclosed by the solid. Characters get them from closed inner shells (a mouth
 or helmet modelled as a closed surface inside the body) and from overlapping
 pieces whose union encloses a pocket. A printer cannot clear them: resin and
 PolyJet printers trap liquid resin or support material inside. The paper's
-fabrication mesh is the solid's outer boundary (§3.1, "we compute the union
-of all mesh pieces"); :func:`fill_voids` makes the grid agree with it.
+fabrication mesh is one "manifold, closed surface mesh" unifying the input's
+components (§3.1); :func:`fill_voids` makes the grid's solid have no other
+boundary than its outer one.
 
 The outside's bodies are labelled by :func:`sdfjoint.topology.components` on
 the negated grid (its inside is the original outside); every body that holds
