@@ -42,10 +42,10 @@ def clearance_for(voxel: float) -> float:
 
 
 #: every module run_carve imports on its way (timed apart, as the floor's import of pyopenvdb is)
-STAGE_MODULES = ("sdfjoint.load", "sdfjoint.segment", "sdfjoint.fabrication", "sdfjoint.floating",
-                 "sdfjoint.topology", "sdfjoint.scale_axis", "sdfjoint.locate", "sdfjoint.joints",
-                 "sdfjoint.hinge", "sdfjoint.carve", "sdfjoint.collisions", "sdfjoint.motion",
-                 "sdfjoint.audit", "sdfjoint.extract", "sdfjoint.verify", "sdfjoint._meshquery")
+STAGE_MODULES = ("sdfjoint.io.load", "sdfjoint.rig.segment", "sdfjoint.solid.fabrication", "sdfjoint.solid.floating",
+                 "sdfjoint.grid.labels", "sdfjoint.solid.scale_axis", "sdfjoint.rig.locate", "sdfjoint.joints.ball",
+                 "sdfjoint.joints.hinge", "sdfjoint.carving.hulls", "sdfjoint.carving.collisions", "sdfjoint.checks.motion",
+                 "sdfjoint.checks.audit", "sdfjoint.mesh.extract", "sdfjoint.checks.parts", "sdfjoint.mesh.query")
 
 
 def _start_numba() -> None:
@@ -65,10 +65,10 @@ def _peak_mb() -> float:
 
 
 def one(model: str, voxel: float, height: float, what: str) -> dict:
-    from sdfjoint.load import load_skinned
+    from sdfjoint.io.load import load_skinned
 
     if what == "floor":
-        from sdfjoint.grid import import_openvdb
+        from sdfjoint.grid.sparse import import_openvdb
 
         vdb = import_openvdb("the benchmark floor")
         import numpy as np

@@ -17,11 +17,11 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests"))
 from test_collisions import A_MIN, D, SPEC, VOX, assert_no_overlap, cone_grid, hull_at, place_chain  # noqa: E402
 
-import sdfjoint.collisions as C  # noqa: E402
-from sdfjoint.carve import JointHull  # noqa: E402
-from sdfjoint.grid import SparseGrid  # noqa: E402
-from sdfjoint.joints import design_joint  # noqa: E402
-from sdfjoint.locate import JointLocation  # noqa: E402
+import sdfjoint.carving.collisions as C  # noqa: E402
+from sdfjoint.carving.hulls import JointHull  # noqa: E402
+from sdfjoint.grid.sparse import SparseGrid  # noqa: E402
+from sdfjoint.joints.ball import design_joint  # noqa: E402
+from sdfjoint.rig.locate import JointLocation  # noqa: E402
 
 
 def report(name, grid, hulls):

@@ -20,7 +20,7 @@ def main() -> int:
     a = ap.parse_args()
     import trimesh
 
-    from sdfjoint._meshquery import MeshQuery
+    from sdfjoint.mesh.query import MeshQuery
 
     m = trimesh.creation.icosphere(subdivisions=6, radius=75.0)
     q = MeshQuery(m.vertices, m.faces)

@@ -45,12 +45,12 @@ def _peak_mb() -> float:
 def one(model: str, voxel: float, height: float, what: str) -> dict:
     import numpy as np
 
-    from sdfjoint.load import load_skinned
+    from sdfjoint.io.load import load_skinned
 
     mesh = load_skinned(model, height=height)
     warm = max(1.0, 8 * voxel)
     if what == "floor":
-        from sdfjoint.grid import import_openvdb
+        from sdfjoint.grid.sparse import import_openvdb
 
         vdb = import_openvdb("the benchmark floor")
         pts = np.ascontiguousarray(mesh.vertices, dtype=np.float32)
@@ -68,8 +68,8 @@ def one(model: str, voxel: float, height: float, what: str) -> dict:
                 "active_voxels": int(g.activeVoxelCount()), "peak_mb": _peak_mb(),
                 "triangles": int(len(mesh.faces))}
 
-    from sdfjoint.fabrication import build_fabrication_grid
-    from sdfjoint.segment import segment
+    from sdfjoint.solid.fabrication import build_fabrication_grid
+    from sdfjoint.rig.segment import segment
 
     build_fabrication_grid(mesh.vertices, mesh.faces, voxel=warm)
     segment(mesh)

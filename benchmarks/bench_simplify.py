@@ -6,8 +6,8 @@ candidate at each error bound, and the result is measured, not assumed:
 * time (seconds, one process, after a warm-up on a small part);
 * triangles after (and the ratio to before);
 * the distance between the simplified and the raw surface: largest and mean over dense samples,
-  both ways (a Hausdorff estimate; ``sdfjoint.simplify.surface_deviation``);
-* topology: every part closed, manifold and oriented (``sdfjoint.verify.mesh_defects``), the same
+  both ways (a Hausdorff estimate; ``sdfjoint.mesh.simplify.surface_deviation``);
+* topology: every part closed, manifold and oriented (``sdfjoint.checks.parts.mesh_defects``), the same
   Euler characteristic as before, and the smallest gap between parts.
 
     .venv/bin/python benchmarks/bench_simplify.py PRINT.stl [--errors 0.02 0.05] [--json out.json]
@@ -66,10 +66,10 @@ def main() -> int:
     ap.add_argument("--voxel", type=float, default=0.2, help="voxel of the carve (mm)")
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
-    from sdfjoint.extract import PrintMesh
-    from sdfjoint.simplify import surface_deviation
-    from sdfjoint.verify import mesh_defects, min_gaps
-    from sdfjoint.verify_files import read_print_mesh
+    from sdfjoint.mesh.extract import PrintMesh
+    from sdfjoint.mesh.simplify import surface_deviation
+    from sdfjoint.checks.parts import mesh_defects, min_gaps
+    from sdfjoint.checks.files import read_print_mesh
 
     raw = read_print_mesh(a.mesh)
     parts = _parts(raw)

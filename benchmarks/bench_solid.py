@@ -19,11 +19,11 @@ HERE = Path(__file__).resolve().parent
 
 
 def run(path: Path, voxel: float, height: float) -> dict:
-    from sdfjoint._meshquery import MeshQuery
-    from sdfjoint.fabrication import build_fabrication_grid
-    from sdfjoint.load import load_skinned
-    from sdfjoint.locate import exposed_faces
-    from sdfjoint.scale_axis import scale_axis
+    from sdfjoint.mesh.query import MeshQuery
+    from sdfjoint.solid.fabrication import build_fabrication_grid
+    from sdfjoint.io.load import load_skinned
+    from sdfjoint.rig.locate import exposed_faces
+    from sdfjoint.solid.scale_axis import scale_axis
 
     t = {}
     t0 = time.perf_counter()

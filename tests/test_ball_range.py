@@ -9,7 +9,7 @@ circle is the body's) at 0.15 mm voxels and measures the carved voxel geometry:
   voxel × the section's boundary length of the analytic one (the boundary moved
   by at most that much; measured: ≤ 0.06 voxel for A1/A2, ≤ 0.51 voxel for A3,
   whose crease between ball and neck the trilinear reading rounds);
-* range, beyond-range, capture and gap with :func:`sdfjoint.motion.check_joint_motion`.
+* range, beyond-range, capture and gap with :func:`sdfjoint.checks.motion.check_joint_motion`.
 """
 
 import math
@@ -18,12 +18,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from sdfjoint.carve import JointHull, carve
-from sdfjoint.grid import SparseGrid
-from sdfjoint.joints import Opening, optimize_ball_socket
-from sdfjoint.locate import JointLocation
-from sdfjoint.motion import JointParts, check_joint_motion
-from sdfjoint.topology import components
+from sdfjoint.carving.hulls import JointHull, carve
+from sdfjoint.grid.sparse import SparseGrid
+from sdfjoint.joints.ball import Opening, optimize_ball_socket
+from sdfjoint.rig.locate import JointLocation
+from sdfjoint.checks.motion import JointParts, check_joint_motion
+from sdfjoint.grid.labels import components
 
 VOX = 0.15
 LENGTH = 14.0
@@ -190,7 +190,7 @@ def test_friction_bumps_sit_in_their_dimples_and_grip_when_turned():
     v, part = parts.parts_at(b + (RB + j.d + 2 * VOX) * radial)  # past the dimple: the socket wall
     assert (v < 0).all() and (part == parts.parent).all()
     # turning the ball half a bump spacing about n pushes the bumps into the wall by r_b − d
-    from sdfjoint.joints import _rot_axis
+    from sdfjoint.joints.ball import _rot_axis
 
     M = np.stack([f, a, n], axis=1)
     twist = M @ _rot_axis(np.array([0, 0, 1.0]), math.pi / 6) @ M.T

@@ -8,11 +8,11 @@ import json
 import numpy as np
 import pytest
 
-from sdfjoint.calibrate import (AREA_FACTORS, build_plate, default_clearances, default_radii, label_mesh, plan,
+from sdfjoint.tools.calibrate import (AREA_FACTORS, build_plate, default_clearances, default_radii, label_mesh, plan,
                                 write_plate)
 from sdfjoint.cli import main
 from sdfjoint.errors import SettingsError
-from sdfjoint.joints import optimize_ball_socket
+from sdfjoint.joints.ball import optimize_ball_socket
 from sdfjoint.printers import get_printer
 
 D = (0.3, 0.4)
@@ -125,9 +125,9 @@ def test_cli_writes_plate_and_legend(tmp_path, capsys):
 
 
 def test_hinges_asked_for_where_not_built(monkeypatch):
-    import sdfjoint.settings
+    import sdfjoint.joints.settings
 
-    monkeypatch.setattr(sdfjoint.settings, "hinge_available", lambda: False)
+    monkeypatch.setattr(sdfjoint.joints.settings, "hinge_available", lambda: False)
     with pytest.raises(SettingsError, match="hinge joints are not available"):
         plan(clearance=0.3, min_area=10.0, types=("ball", "hinge"))
     specs, _ = plan(clearance=0.3, min_area=10.0, types=("ball",))

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from sdfjoint.carve import JointHull, carve, carve_in_place, joints_collide, outside_input, uncarve
-from sdfjoint.grid import SparseGrid
-from sdfjoint.topology import components
-from sdfjoint.joints import optimize_ball_socket
-from sdfjoint.locate import JointLocation
+from sdfjoint.carving.hulls import JointHull, carve, carve_in_place, joints_collide, outside_input, uncarve
+from sdfjoint.grid.sparse import SparseGrid
+from sdfjoint.grid.labels import components
+from sdfjoint.joints.ball import optimize_ball_socket
+from sdfjoint.rig.locate import JointLocation
 
 VOX = 0.1
 RADIUS = 5.0
@@ -165,7 +165,7 @@ def test_ball_is_captured_and_moves_through_its_range(cylinder):
 # -- kernels against plain numpy references ---------------------------------------------
 import math  # noqa: E402
 
-from sdfjoint import _carve_kernels as K  # noqa: E402
+from sdfjoint.carving import _kernels as K  # noqa: E402
 
 
 def _rand_points(n, radius, seed=0):

@@ -13,13 +13,13 @@ import math
 import numpy as np
 import pytest
 
-from sdfjoint.carve import JointHull, joints_collide
-from sdfjoint.collisions import (hulls_collide, naive_on_grid, naive_resolution, resolve_collisions,
+from sdfjoint.carving.hulls import JointHull, joints_collide
+from sdfjoint.carving.collisions import (hulls_collide, naive_on_grid, naive_resolution, resolve_collisions,
                                  resolve_on_grid)
-from sdfjoint.grid import SparseGrid
-from sdfjoint.joints import design_joint, optimize_ball_socket
-from sdfjoint.locate import JointLocation
-from sdfjoint.settings import JointSpec
+from sdfjoint.grid.sparse import SparseGrid
+from sdfjoint.joints.ball import design_joint, optimize_ball_socket
+from sdfjoint.rig.locate import JointLocation
+from sdfjoint.joints.settings import JointSpec
 
 VOX = 0.15
 D = 0.3
@@ -115,7 +115,7 @@ def test_coarse_to_fine_collision_test_agrees_with_the_lattice_test(finger):
 def _lattice_hit(grid, a, b, inflate):
     """hulls_collide's criterion by brute force: every lattice point lo + i·step in the boxes'
     intersection, both volumes below inflate + tol and the nearest voxel below tol."""
-    from sdfjoint.carve import overlap_box
+    from sdfjoint.carving.hulls import overlap_box
 
     box = overlap_box(a, b, inflate)
     if box is None:

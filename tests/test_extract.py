@@ -11,9 +11,9 @@ import pytest
 import trimesh
 
 from sdfjoint.errors import SettingsError
-from sdfjoint.extract import PrintMesh, extract_mesh, write_mesh
-from sdfjoint.fabrication import build_fabrication_grid
-from sdfjoint.grid import BRICK, SparseGrid
+from sdfjoint.mesh.extract import PrintMesh, extract_mesh, write_mesh
+from sdfjoint.solid.fabrication import build_fabrication_grid
+from sdfjoint.grid.sparse import BRICK, SparseGrid
 
 VOX = 0.25
 R = 6.0
@@ -223,7 +223,7 @@ def test_unknown_suffix_raises_and_leaves_nothing(sphere_mesh, tmp_path):
 
 
 def test_failed_write_leaves_no_partial_file(sphere_mesh, tmp_path, monkeypatch):
-    import sdfjoint.extract as ex
+    import sdfjoint.mesh.extract as ex
 
     def boom(mesh, fh, name, **k):
         fh.write(b"half a file")
@@ -268,7 +268,7 @@ def test_degenerate_or_doubled_faces_are_not_watertight(sphere_mesh):
 # --------------------------------------------------------------------------- #
 def _reference_triangles(g, level):
     """Outward triangles (T, 3, 3) of the classic table on the dense, padded, nudged lattice."""
-    from sdfjoint._mc_kernels import _CORNERS, _EDGES, case_table
+    from sdfjoint.mesh._mc_kernels import _CORNERS, _EDGES, case_table
 
     band, lev = np.float32(g.band), np.float32(level)
     eps = np.float32(1e-3 * g.voxel)

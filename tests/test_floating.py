@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from sdfjoint.errors import SettingsError
-from sdfjoint.floating import FloatingPiece, handle_floating
-from sdfjoint.grid import SparseGrid
-from sdfjoint.topology import components
+from sdfjoint.solid.floating import FloatingPiece, handle_floating
+from sdfjoint.grid.sparse import SparseGrid
+from sdfjoint.grid.labels import components
 
 VOXEL = 0.25
 BAND = 1.0
@@ -176,13 +176,13 @@ def test_drop_and_attach_piece_with_inside_tiles():
 
 def test_floating_kernels_match_numpy():
     """The gap search's grouping (a counting sort by body is the stable argsort) and boxes."""
-    from sdfjoint import _floating_kernels as fk
+    from sdfjoint.solid import _floating_kernels as fk
 
     rng = np.random.default_rng(7)
     body = rng.choice(5, 20000, p=[0.7, 0.1, 0.1, 0.1, 0.0]).astype(np.int64)
     pts = rng.normal(size=(len(body), 3)) * 10
     vals = rng.random(len(body))
-    from sdfjoint._fab_kernels import csr_from_keys
+    from sdfjoint.solid._fab_kernels import csr_from_keys
 
     cuts, order = csr_from_keys(body, np.arange(len(body), dtype=np.int64), 5)
     assert np.array_equal(order, np.argsort(body, kind="stable"))
@@ -231,7 +231,7 @@ def test_auto_needs_a_fuse_gap(three):
 
 
 def test_min_printable_volume_is_a_ball_of_cross_section_a_min():
-    from sdfjoint.floating import min_printable_volume
+    from sdfjoint.solid.floating import min_printable_volume
 
     r = math.sqrt(10.0 / math.pi)
     assert min_printable_volume(10.0, 0.3) == pytest.approx(4 / 3 * math.pi * r ** 3)
@@ -240,7 +240,7 @@ def test_min_printable_volume_is_a_ball_of_cross_section_a_min():
 
 def test_gap_is_the_least_surface_distance_either_way_round():
     """The gap search looks the smaller body up in the larger's tree: the same gap whichever is the piece."""
-    from sdfjoint.floating import _Body, _gap, _surface_voxels
+    from sdfjoint.solid.floating import _Body, _gap, _surface_voxels
 
     g, _ = _grid(BIG, SMALL)
     comps = components(g)

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from skimage.measure import marching_cubes
 
-from sdfjoint import _gap_kernels as _gk
-from sdfjoint._meshquery import MeshQuery
-from sdfjoint.extract import PrintMesh
-from sdfjoint.verify import min_gaps_labelled
+from sdfjoint.checks import _gap_kernels as _gk
+from sdfjoint.mesh.query import MeshQuery
+from sdfjoint.mesh.extract import PrintMesh
+from sdfjoint.checks.parts import min_gaps_labelled
 
 
 def _seg_d2(p, a, b):

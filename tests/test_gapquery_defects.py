@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from skimage.measure import marching_cubes
 
-from sdfjoint import _audit_kernels as _ak
-from sdfjoint import _fab_kernels as _fk
-from sdfjoint.extract import PrintMesh
-from sdfjoint.verify import mesh_defects
+from sdfjoint.checks import _audit_kernels as _ak
+from sdfjoint.solid import _fab_kernels as _fk
+from sdfjoint.mesh.extract import PrintMesh
+from sdfjoint.checks.parts import mesh_defects
 
 
 def ball(voxel=0.25, r=1.0):

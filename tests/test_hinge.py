@@ -12,12 +12,12 @@ import pytest
 from scipy import ndimage
 from skimage.measure import perimeter
 
-from sdfjoint.carve import JointHull, carve
+from sdfjoint.carving.hulls import JointHull, carve
 from sdfjoint.errors import SettingsError
-from sdfjoint.grid import SparseGrid
-from sdfjoint.hinge import Hinge, hinge_areas, hinge_geometry, optimize_hinge, parent_section
-from sdfjoint.joints import joint_frame
-from sdfjoint.locate import JointLocation
+from sdfjoint.grid.sparse import SparseGrid
+from sdfjoint.joints.hinge import Hinge, hinge_areas, hinge_geometry, optimize_hinge, parent_section
+from sdfjoint.joints.ball import joint_frame
+from sdfjoint.rig.locate import JointLocation
 
 VOX = 0.1
 #: in-plane sampling of the carved SDF for section areas (trilinear), mm
@@ -219,8 +219,8 @@ def test_pin_is_captured(carved):
 
 
 def test_motion_check_passes(carved):
-    motion = pytest.importorskip("sdfjoint.motion")
-    from sdfjoint.topology import components
+    motion = pytest.importorskip("sdfjoint.checks.motion")
+    from sdfjoint.grid.labels import components
 
     res = motion.check_joint_motion(carved.out, components(carved.out), carved.hull)
     assert res.ok, res
@@ -309,8 +309,8 @@ def test_bad_settings_raise():
 
 
 def test_design_joint_builds_a_hinge():
-    from sdfjoint.joints import design_joint
-    from sdfjoint.settings import JointSpec
+    from sdfjoint.joints.ball import design_joint
+    from sdfjoint.joints.settings import JointSpec
 
     j = design_joint(JointSpec(type="hinge", gamma_f_deg=40, gamma_b_deg=20, frame_rotation_deg=30),
                      5.0, 0.3, a_min=3.0)
@@ -338,8 +338,8 @@ def test_friction_bumps_on_the_knuckle():
 
 
 def test_carved_hinge_with_bumps_moves_and_holds():
-    motion = pytest.importorskip("sdfjoint.motion")
-    from sdfjoint.topology import components
+    motion = pytest.importorskip("sdfjoint.checks.motion")
+    from sdfjoint.grid.labels import components
 
     cv = Carved(5.0, 0.3, 40.0, 30.0, None, bumps=(0.7, 3))
     b = cv.hull.bump_centres()
@@ -400,8 +400,8 @@ SWINGS = [(30.0, 0.0), (60.0, 60.0), (80.0, 10.0), (85.0, 85.0)]
 @pytest.mark.parametrize("gf,gb", SWINGS)
 def test_objective_kernel_matches_the_vectorised_objective(gf, gb):
     """_hinge_opt_kernels.min_area_u is hinge._min_area_u (A3's plane search, its floor) at one point."""
-    from sdfjoint import _hinge_opt_kernels as ho
-    from sdfjoint.hinge import _min_area_u
+    from sdfjoint.joints import _hinge_kernels as ho
+    from sdfjoint.joints.hinge import _min_area_u
 
     r_max, d = 6.0, 0.3
     g = (math.radians(gf), math.radians(gb))
@@ -417,7 +417,7 @@ def test_objective_kernel_matches_the_vectorised_objective(gf, gb):
 def test_hinge_nelder_mead_walks_scipys_simplex(gf, gb):
     from scipy.optimize import minimize
 
-    from sdfjoint import _hinge_opt_kernels as ho
+    from sdfjoint.joints import _hinge_kernels as ho
 
     fix = (5.0, 0.3, math.radians(gf), math.radians(gb))
     x0 = np.array([0.4, 0.5, 0.6])
@@ -431,8 +431,8 @@ def test_hinge_nelder_mead_walks_scipys_simplex(gf, gb):
 
 
 def test_grid_kernel_is_the_first_maximum_of_the_grid():
-    from sdfjoint import _hinge_opt_kernels as ho
-    from sdfjoint.hinge import _min_area_u
+    from sdfjoint.joints import _hinge_kernels as ho
+    from sdfjoint.joints.hinge import _min_area_u
 
     fix = (5.0, 0.3, math.radians(70), math.radians(20))
     axes = [np.linspace(0.1, 0.9, 9), np.linspace(0.0, 1.0, 11), np.linspace(0.3, 1.0, 7)]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sdfjoint.errors import SettingsError
-from sdfjoint.joints import ball_socket_areas, optimize_ball_socket
+from sdfjoint.joints.ball import ball_socket_areas, optimize_ball_socket
 
 
 def brute_force(r_max, d, beta, n=1200):
@@ -73,8 +73,8 @@ def test_bad_settings_raise():
 
 
 # -- ranges φ(θ) (§5.2 User-Intervention, Fig. 8) ---------------------------------------
-from sdfjoint.joints import Opening, design_joint, joint_frame  # noqa: E402
-from sdfjoint.settings import JointSpec  # noqa: E402
+from sdfjoint.joints.ball import Opening, design_joint, joint_frame  # noqa: E402
+from sdfjoint.joints.settings import JointSpec  # noqa: E402
 
 
 def brute_force_opening(r_max, d, op, n=260):

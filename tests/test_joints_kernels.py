@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-import sdfjoint._socket_kernels as sk
-from sdfjoint.joints import _CONSTANT_TABLE, Opening, _min_area_uv, ball_socket_areas, optimize_ball_socket
+import sdfjoint.joints._ball_kernels as sk
+from sdfjoint.joints.ball import _CONSTANT_TABLE, Opening, _min_area_uv, ball_socket_areas, optimize_ball_socket
 
 RANGES = {"constant": Opening.constant(math.radians(5)), "wide": Opening.constant(math.radians(40)),
           "ellipse": Opening(math.radians(15), math.radians(35)),
@@ -83,7 +83,7 @@ def test_constraint_jacobian_is_scipys_finite_difference():
     from scipy.optimize import minimize
     from scipy.optimize._numdiff import approx_derivative
 
-    from sdfjoint.joints import _FD_STEP, _SLSQP_LB, _SLSQP_UB, _fd_jacobian
+    from sdfjoint.joints.ball import _FD_STEP, _SLSQP_LB, _SLSQP_UB, _fd_jacobian
 
     fix = _fixed(RANGES["constant"], 5.0, 0.3)
     scale = sk.grid_search(32, *fix)[0]

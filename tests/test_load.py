@@ -14,8 +14,8 @@ from scipy.spatial import cKDTree
 
 from sdfjoint import synthetic
 from sdfjoint.errors import InputError, MissingDependencyError, SdfjointError, SettingsError
-from sdfjoint.load import load_skinned
-from sdfjoint.skinned import SkinnedMesh
+from sdfjoint.io.load import load_skinned
+from sdfjoint.io.skinned import SkinnedMesh
 
 # Cylinder defaults of skinned_cylinder: 3 links, r = 5, length = 30, 48 segments, 8 rings per link.
 N_LINKS, RADIUS, LENGTH, SEGMENTS, RINGS = 3, 5.0, 30.0, 48, 8

@@ -21,8 +21,8 @@ import pytest
 
 from sdfjoint import synthetic
 from sdfjoint.errors import InputError, MissingDependencyError
-from sdfjoint.load import load_skinned
-from sdfjoint.segment import segment
+from sdfjoint.io.load import load_skinned
+from sdfjoint.rig.segment import segment
 
 
 def _need_assimp() -> str:
@@ -30,7 +30,7 @@ def _need_assimp() -> str:
     if tool is None:
         pytest.skip("the assimp command-line tool is not installed (apt-get install assimp-utils)")
     try:
-        from sdfjoint.load_assimp import _library
+        from sdfjoint.io.assimp import _library
 
         _library()
     except MissingDependencyError as exc:
@@ -184,7 +184,7 @@ def test_missing_file_and_directory(tmp_path):
 def test_missing_pyassimp_is_missing_dependency(tmp_path, monkeypatch, cylinder_files):
     import builtins
 
-    import sdfjoint.load_assimp as la
+    import sdfjoint.io.assimp as la
 
     real_import = builtins.__import__
 

@@ -1,6 +1,6 @@
 """The loader's pygltflib model of a glTF file (§3.1).
 
-:func:`sdfjoint.load._read_document` builds the pygltflib dataclasses of the
+:func:`sdfjoint.io.load._read_document` builds the pygltflib dataclasses of the
 parts it reads (scenes, nodes, meshes, skins, accessors, buffer views, buffers)
 straight from the parsed JSON instead of through ``GLTF2.from_json``.  These
 tests check that the model is the one ``from_json`` gives, and that properties
@@ -19,7 +19,7 @@ import pytest
 
 from sdfjoint import synthetic
 from sdfjoint.errors import InputError
-from sdfjoint.load import _read_document, load_skinned
+from sdfjoint.io.load import _read_document, load_skinned
 
 SMALL = dict(n_links=3, segments=8, rings_per_link=2)
 #: The GLTF2 properties the loader reads.

@@ -18,7 +18,7 @@ import pytest
 
 from sdfjoint import synthetic
 from sdfjoint.errors import InputError
-from sdfjoint.load import load_skinned
+from sdfjoint.io.load import load_skinned
 
 SMALL = dict(n_links=2, segments=8, rings_per_link=2)
 

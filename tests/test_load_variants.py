@@ -16,7 +16,7 @@ from scipy.spatial import cKDTree
 
 from sdfjoint import synthetic
 from sdfjoint.errors import InputError
-from sdfjoint.load import load_skinned
+from sdfjoint.io.load import load_skinned
 
 HEIGHT = 150.0
 _DTYPES = {5120: "<i1", 5121: "u1", 5122: "<i2", 5123: "<u2", 5125: "<u4", 5126: "<f4"}

@@ -10,13 +10,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sdfjoint.extract import extract_mesh
-from sdfjoint.fabrication import build_fabrication_grid
-from sdfjoint.load import load_skinned
+from sdfjoint.mesh.extract import extract_mesh
+from sdfjoint.solid.fabrication import build_fabrication_grid
+from sdfjoint.io.load import load_skinned
 from sdfjoint.pipeline import CarveSettings, PrinterSettings, run_carve
-from sdfjoint.segment import mesh_pieces, segment
+from sdfjoint.rig.segment import mesh_pieces, segment
 from sdfjoint.synthetic import ROBOT_BONES, outer_area, robot_character, robot_pieces, skinned_robot
-from sdfjoint.topology import components
+from sdfjoint.grid.labels import components
 
 HEIGHT = 70.0
 VOXEL = 0.3

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from sdfjoint._meshquery import MeshQuery
+from sdfjoint.mesh.query import MeshQuery
 
 
 def lattice_blocks(lo, hi, step, block=8):

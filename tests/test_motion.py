@@ -1,4 +1,4 @@
-"""sdfjoint.motion: generic range/capture/gap checks of one joint on a carved grid."""
+"""sdfjoint.checks.motion: generic range/capture/gap checks of one joint on a carved grid."""
 
 import math
 from dataclasses import dataclass
@@ -6,12 +6,12 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from sdfjoint.carve import JointHull, carve
-from sdfjoint.grid import SparseGrid
-from sdfjoint.joints import optimize_ball_socket
-from sdfjoint.locate import JointLocation
-from sdfjoint.motion import JointMotion, check_joint_motion
-from sdfjoint.topology import components
+from sdfjoint.carving.hulls import JointHull, carve
+from sdfjoint.grid.sparse import SparseGrid
+from sdfjoint.joints.ball import optimize_ball_socket
+from sdfjoint.rig.locate import JointLocation
+from sdfjoint.checks.motion import JointMotion, check_joint_motion
+from sdfjoint.grid.labels import components
 
 VOX = 0.15
 R = 3.5
@@ -68,7 +68,7 @@ def test_generic_joint_without_play_uses_d(setup):
     _, h, out, comps = setup
     from dataclasses import replace
 
-    from sdfjoint.motion import _fibonacci
+    from sdfjoint.checks.motion import _fibonacci
 
     a, n, f = h.frame()
     play = h.joint.capture_play(_fibonacci(26), a, n, f)
@@ -89,7 +89,7 @@ def test_generic_joint_without_play_uses_d(setup):
 def test_pulls_meet_the_socket_one_voxel_past_their_play(setup):
     """Each of the 26 pulls: free up to its play, in the socket a voxel past it (the rim's edge too)."""
     _, h, out, comps = setup
-    from sdfjoint.motion import JointParts, _fibonacci
+    from sdfjoint.checks.motion import JointParts, _fibonacci
 
     parts = JointParts(out, comps, h)
     a, n, f = h.frame()
@@ -106,12 +106,12 @@ def test_overlap_kernel_matches_scipy_trilinear(setup):
     """The numba pose kernel against scipy's map_coordinates on the parent's own field."""
     from scipy import ndimage
 
-    from sdfjoint.motion import JointParts
+    from sdfjoint.checks.motion import JointParts
 
     _, h, out, comps = setup
     parts = JointParts(out, comps, h)
     rng = np.random.default_rng(1)
-    from sdfjoint.joints import _rot_axis
+    from sdfjoint.joints.ball import _rot_axis
 
     for k in range(4):
         R = _rot_axis(rng.normal(size=3), 0.2 * rng.random())
@@ -129,7 +129,7 @@ def test_parent_field_is_the_parents_own_distance(setup):
     _, h, out, comps = setup
     from scipy import ndimage
 
-    from sdfjoint.motion import JointParts
+    from sdfjoint.checks.motion import JointParts
 
     parts = JointParts(out, comps, h)
     edt = ndimage.distance_transform_edt(~parts.P, sampling=VOX)

@@ -1,4 +1,4 @@
-"""sdfjoint.motion's fast pose sweep: the same overlaps as reading every point, and the bounds it skips by.
+"""sdfjoint.checks.motion's fast pose sweep: the same overlaps as reading every point, and the bounds it skips by.
 
 The sweep (``JointParts._depths``) skips shell points that a lower bound of the
 parent's field per bin of (ρ, z) about the joint centre shows cannot reach a
@@ -13,14 +13,14 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from sdfjoint import _motion_kernels as mk
-from sdfjoint.carve import JointHull, carve
-from sdfjoint.grid import SparseGrid
-from sdfjoint.hinge import optimize_hinge
-from sdfjoint.joints import _rot_axis, optimize_ball_socket
-from sdfjoint.locate import JointLocation
-from sdfjoint.motion import _BIN, _DIAG, SHELL_VOXELS, JointParts, _fibonacci, check_joint_motion
-from sdfjoint.topology import components
+from sdfjoint.checks import _motion_kernels as mk
+from sdfjoint.carving.hulls import JointHull, carve
+from sdfjoint.grid.sparse import SparseGrid
+from sdfjoint.joints.hinge import optimize_hinge
+from sdfjoint.joints.ball import _rot_axis, optimize_ball_socket
+from sdfjoint.rig.locate import JointLocation
+from sdfjoint.checks.motion import _BIN, _DIAG, SHELL_VOXELS, JointParts, _fibonacci, check_joint_motion
+from sdfjoint.grid.labels import components
 
 VOX = 0.15
 
@@ -284,7 +284,7 @@ def test_within_is_numpys_distance_test():
     d /= np.linalg.norm(d, axis=1)[:, None]
     # points at random distances, and points within rounding of the radius from a centre
     pts = np.concatenate([c[0] + rng.uniform(0, 2, (3000, 1)) * d, c[1] + 0.7 * d])
-    from sdfjoint.motion import _within
+    from sdfjoint.checks.motion import _within
 
     ref = np.linalg.norm(pts[:, None, :] - c[None], axis=2).min(axis=1) <= 0.7
     assert np.array_equal(_within(pts, c, 0.7), ref)

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from sdfjoint.cli import main
-from sdfjoint.fabrication import build_fabrication_grid
-from sdfjoint.load import load_skinned
+from sdfjoint.solid.fabrication import build_fabrication_grid
+from sdfjoint.io.load import load_skinned
 from sdfjoint.pipeline import CarveSettings, PrinterSettings, run_carve
 from sdfjoint.synthetic import skinned_cylinder
-from sdfjoint.verify import min_gaps
+from sdfjoint.checks.parts import min_gaps
 
 VOXEL = 0.15
 D = 0.3

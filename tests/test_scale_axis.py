@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 import trimesh
 
-from sdfjoint._meshquery import MeshQuery
+from sdfjoint.mesh.query import MeshQuery
 from sdfjoint.errors import SettingsError
-from sdfjoint.fabrication import build_fabrication_grid
-from sdfjoint.grid import SparseGrid
-from sdfjoint.load import load_skinned
-from sdfjoint.locate import NO_AXIS_POINT, locate_joints
-from sdfjoint.scale_axis import ScaleAxis, axis_point_on_plane, scale_axis
-from sdfjoint.segment import segment
+from sdfjoint.solid.fabrication import build_fabrication_grid
+from sdfjoint.grid.sparse import SparseGrid
+from sdfjoint.io.load import load_skinned
+from sdfjoint.rig.locate import NO_AXIS_POINT, locate_joints
+from sdfjoint.solid.scale_axis import ScaleAxis, axis_point_on_plane, scale_axis
+from sdfjoint.rig.segment import segment
 from sdfjoint.synthetic import skinned_cylinder
 
 VOX = 0.25
@@ -226,7 +226,7 @@ def test_thin_regions_are_found_where_the_solid_narrows():
     """A dumbbell: two balls joined by a thin rod; only the rod is below A_min."""
     import math
 
-    from sdfjoint.scale_axis import ScaleAxis, thin_regions
+    from sdfjoint.solid.scale_axis import ScaleAxis, thin_regions
 
     # a synthetic axis: balls of radius 6 at both ends, a rod of radius 1 between
     xs = np.arange(-20, 20.01, 0.5)
@@ -242,7 +242,7 @@ def test_thin_regions_are_found_where_the_solid_narrows():
 
 def test_thin_tips_are_told_from_necks():
     """A cone-like spike: thin only at its end, which joins nothing else."""
-    from sdfjoint.scale_axis import ScaleAxis, thin_regions
+    from sdfjoint.solid.scale_axis import ScaleAxis, thin_regions
 
     xs = np.arange(0, 20.01, 0.5)
     radii = 6.0 - 0.28 * xs  # 6 mm at the base, 0.4 mm at the tip

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from sdfjoint.errors import SettingsError
-from sdfjoint.load import load_skinned
-from sdfjoint.segment import segment
+from sdfjoint.io.load import load_skinned
+from sdfjoint.rig.segment import segment
 from sdfjoint.synthetic import skinned_cylinder, skinned_star
 
 

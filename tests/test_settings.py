@@ -11,11 +11,11 @@ import pytest
 
 from sdfjoint.cli import main
 from sdfjoint.errors import SettingsError
-from sdfjoint.joints import design_joint, joint_frame
-from sdfjoint.load import load_skinned
+from sdfjoint.joints.ball import design_joint, joint_frame
+from sdfjoint.io.load import load_skinned
 from sdfjoint.pipeline import CarveSettings, PrinterSettings, run_carve
-from sdfjoint.segment import segment
-from sdfjoint.settings import (KEYS, JointSpec, format_joint_settings, hinge_available, load_joint_settings)
+from sdfjoint.rig.segment import segment
+from sdfjoint.joints.settings import (KEYS, JointSpec, format_joint_settings, hinge_available, load_joint_settings)
 from sdfjoint.synthetic import cylinder_character, skinned_cylinder, write_character
 
 VOXEL = 0.15
@@ -117,15 +117,15 @@ def test_per_joint_range_overrides_defaults(tmp_path, chain):
 
 def test_frame_rotation_turns_the_hull_frame():
     """JointSpec.frame_rotation_deg -> joint.frame_rotation -> the hull's frame [a, n, f] (§5.2)."""
-    from sdfjoint.carve import JointHull, Zone
-    from sdfjoint.locate import JointLocation
+    from sdfjoint.carving.hulls import JointHull, Zone
+    from sdfjoint.rig.locate import JointLocation
 
     n = np.array([0.3, -0.2, 0.93])
     n /= np.linalg.norm(n)
     loc = JointLocation(transition=0, center=np.zeros(3), normal=n, r_max=4.0)
     zone = Zone(u=np.array([1.0, 0, 0]), v=np.array([0, 1.0, 0]), a0=0, b0=0, z0=0, step=0.1, dz=0.1,
                 sdf=np.zeros((1, 1, 1)), radius=4.0, z_lo=-4.0, z_top=4.0)
-    from sdfjoint import _carve_kernels as k
+    from sdfjoint.carving import _kernels as k
 
     rows = {}
     for deg in (0.0, 30.0):
@@ -160,7 +160,7 @@ def _moved(a, b) -> float:
 @pytest.mark.parametrize("kind, table", [
     ("elliptical ball", 'type = "ball"\nphi_a_deg = 25.0\nphi_b_deg = 5.0\n'),
     pytest.param("hinge", 'type = "hinge"\n', marks=pytest.mark.skipif(
-        not hinge_available(), reason="hinges (sdfjoint.hinge) not built yet")),
+        not hinge_available(), reason="hinges (sdfjoint.joints.hinge) not built yet")),
 ])
 def test_frame_rotation_changes_the_hull(tmp_path, pair, kind, table):
     """Turning the frame about n moves a hull that is not round about n (a hinge, an elliptical range)."""
@@ -249,9 +249,9 @@ def test_bad_file_is_one_line_no_output(tmp_path, capsys, chain, body, message):
 
 
 def test_hinge_without_the_hinge_module_is_a_clear_error(tmp_path, chain, capsys, monkeypatch):
-    import sdfjoint.settings
+    import sdfjoint.joints.settings
 
-    monkeypatch.setattr(sdfjoint.settings, "hinge_available", lambda: False)  # a build without sdfjoint.hinge
+    monkeypatch.setattr(sdfjoint.joints.settings, "hinge_available", lambda: False)  # a build without sdfjoint.joints.hinge
     glb, _ = chain
     toml = tmp_path / "hinge.toml"
     toml.write_text('[joints."link2"]\ntype = "hinge"\n')

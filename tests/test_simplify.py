@@ -11,10 +11,10 @@ import trimesh
 pytest.importorskip("manifold3d")
 
 from sdfjoint.cli import main  # noqa: E402
-from sdfjoint.extract import PrintMesh, extract_mesh  # noqa: E402
-from sdfjoint.grid import SparseGrid  # noqa: E402
-from sdfjoint.simplify import _Buckets, default_max_error, simplify_print, surface_deviation  # noqa: E402
-from sdfjoint.verify import mesh_defects  # noqa: E402
+from sdfjoint.mesh.extract import PrintMesh, extract_mesh  # noqa: E402
+from sdfjoint.grid.sparse import SparseGrid  # noqa: E402
+from sdfjoint.mesh.simplify import _Buckets, default_max_error, simplify_print, surface_deviation  # noqa: E402
+from sdfjoint.checks.parts import mesh_defects  # noqa: E402
 
 VOXEL = 0.25
 
@@ -99,7 +99,7 @@ def test_zero_error_writes_the_raw_mesh():
 
 
 def test_bucketed_distances_equal_the_bvh_within_the_window():
-    from sdfjoint._meshquery import MeshQuery
+    from sdfjoint.mesh.query import MeshQuery
 
     raw = _mesh_of(lambda p: np.linalg.norm(p, axis=-1) - 5.0, np.full(3, -7.0), np.full(3, 7.0))
     rng = np.random.default_rng(0)
@@ -120,7 +120,7 @@ def test_default_error_is_tied_to_voxel_and_clearance():
 
 def test_carve_writes_simplified_stl_ply_and_part_files(tmp_path):
     from sdfjoint.synthetic import skinned_cylinder
-    from sdfjoint.verify_files import read_print_mesh
+    from sdfjoint.checks.files import read_print_mesh
 
     glb = skinned_cylinder(tmp_path / "chain.glb", n_links=3, radius=4.0, length=45.0)
     parts_dir = tmp_path / "parts"

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from sdfjoint.audit import sealed_voids
+from sdfjoint.checks.audit import sealed_voids
 from sdfjoint.cli import fixes_for, main
-from sdfjoint.extract import PrintMesh
-from sdfjoint.verify_files import read_print_mesh
+from sdfjoint.mesh.extract import PrintMesh
+from sdfjoint.checks.files import read_print_mesh
 from sdfjoint.synthetic import skinned_speckled
 
 VOID_MM3 = 4.0 / 3.0 * math.pi * 2.0 ** 3
@@ -166,9 +166,9 @@ def test_verify_reports_voids_in_any_stl(tmp_path, capsys):
 
 def test_crumbs_chips_below_the_printable_volume_whole_bodies_below_a_cubic_mm():
     """A chip the cuts broke off a body goes below min_volume; a whole input body only below 1 mm³."""
-    from sdfjoint.grid import SparseGrid
+    from sdfjoint.grid.sparse import SparseGrid
     from sdfjoint.pipeline import _find_crumbs
-    from sdfjoint.topology import components
+    from sdfjoint.grid.labels import components
 
     voxel = 0.2
     lo, hi = np.array([-8.0, -8.0, -4.0]), np.array([14.0, 8.0, 4.0])

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from sdfjoint.grid import SparseGrid
-from sdfjoint.topology import components
+from sdfjoint.grid.sparse import SparseGrid
+from sdfjoint.grid.labels import components
 
 
 def balls(centres, radii, n=72, vox=0.5):
@@ -126,8 +126,8 @@ def test_reused_labels_equal_a_fresh_labelling():
 def test_dropping_bodies_relabels_as_a_fresh_labelling():
     """drop_bodies (labels moved in place as the pool compacts, only the crumbs' bricks labelled
     again) gives the labels of :func:`components` of the grid with those bodies removed."""
-    from sdfjoint.floating import _drop_bodies
-    from sdfjoint.topology import drop_bodies
+    from sdfjoint.solid.floating import _drop_bodies
+    from sdfjoint.grid.labels import drop_bodies
 
     rng = np.random.default_rng(5)
     small = [(2.0 + 4 * a, 2.0 + 4 * b, 26.0 + 4 * c) for a in range(0, 8, 2) for b in range(0, 8, 3)
@@ -154,8 +154,8 @@ def test_dropping_bodies_relabels_as_a_fresh_labelling():
 def test_marching_cubes_vertices_take_the_body_of_their_edges_inside_end():
     """body_of_vertices: every vertex of the grid's marching cubes surface in the body (by dense
     labels) of the inside sample of the lattice edge it lies on."""
-    from sdfjoint import _label_kernels as _lk
-    from sdfjoint.extract import extract_mesh
+    from sdfjoint.grid import _label_kernels as _lk
+    from sdfjoint.mesh.extract import extract_mesh
 
     sdf, vox = balls([(10, 10, 10), (22, 10, 10), (16, 24, 20)], [5.5, 5.5, 4])
     g = SparseGrid.from_dense(sdf, (0, 0, 0), vox, 3 * vox)

@@ -7,7 +7,7 @@ import pytest
 from sdfjoint.cli import main
 from sdfjoint.errors import SettingsError
 from sdfjoint.synthetic import skinned_star
-from sdfjoint.tune import candidate_voxels, dot_mm, measure, parse_dpi, printer_dpi, tune
+from sdfjoint.tools.tune import candidate_voxels, dot_mm, measure, parse_dpi, printer_dpi, tune
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +35,7 @@ def test_candidates_span_half_d_to_the_printer_dot():
 
 
 def test_measured_error_shrinks_with_the_voxel_and_is_a_fraction_of_it(star):
-    from sdfjoint.load import load_skinned
+    from sdfjoint.io.load import load_skinned
 
     m = load_skinned(star, height=40.0)
     coarse, fine = measure(m.vertices, m.faces, 0.2), measure(m.vertices, m.faces, 0.1)

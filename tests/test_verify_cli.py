@@ -6,15 +6,15 @@ import math
 import numpy as np
 import pytest
 
-from sdfjoint import _audit_kernels as _ak
-from sdfjoint import _fab_kernels as _fk
+from sdfjoint.checks import _audit_kernels as _ak
+from sdfjoint.solid import _fab_kernels as _fk
 from sdfjoint.cli import main
-from sdfjoint.extract import PrintMesh, write_mesh
-from sdfjoint.grid import SparseGrid
-from sdfjoint.motion import check_joint_motion
+from sdfjoint.mesh.extract import PrintMesh, write_mesh
+from sdfjoint.grid.sparse import SparseGrid
+from sdfjoint.checks.motion import check_joint_motion
 from sdfjoint.synthetic import skinned_cylinder
-from sdfjoint.topology import components
-from sdfjoint.verify_files import read_print_mesh
+from sdfjoint.grid.labels import components
+from sdfjoint.checks.files import read_print_mesh
 
 VOXEL = 0.15
 D = 0.3
@@ -123,8 +123,8 @@ def test_carve_fails_when_a_joint_cannot_move_through_its_range(carved, tmp_path
     glb = carved[0]
     from dataclasses import replace
 
-    import sdfjoint.audit as audit
-    from sdfjoint.joints import Opening
+    import sdfjoint.checks.audit as audit
+    from sdfjoint.joints.ball import Opening
 
     def overshoot(grid, comps, hull, *, voxel):
         wide = 3 * hull.joint.beta
@@ -174,7 +174,7 @@ class _Tilt:
     contact_radius = 2.0
 
     def range_rotations(self, a, n, f, step):
-        from sdfjoint.joints import _rot_axis
+        from sdfjoint.joints.ball import _rot_axis
 
         inside = [_rot_axis(a, t) for t in np.linspace(-math.radians(5), math.radians(5), 5)]
         return np.array(inside), np.array([_rot_axis(a, s * math.radians(15)) for s in (-1, 1)])
@@ -244,7 +244,7 @@ def test_verify_without_a_report_checks_the_mesh_alone(carved, tmp_path, capsys)
 
 
 def test_verify_reads_3mf_and_binary_stl_alike(carved, tmp_path):
-    from sdfjoint.verify_files import verify_files
+    from sdfjoint.checks.files import verify_files
 
     _, out, report, _ = carved
     stl = read_print_mesh(out)
@@ -270,7 +270,7 @@ def test_verify_refuses_a_report_without_joint_classes(carved, tmp_path, capsys)
 def test_verify_rechecks_a_hinge_with_its_own_range(carved, tmp_path, capsys):
     """A hinge is rebuilt from its class in the report and gets the same motion check as a ball;
     the same files with the report's swing widened fail the range sweep."""
-    from sdfjoint.settings import hinge_available
+    from sdfjoint.joints.settings import hinge_available
 
     if not hinge_available():
         pytest.skip("hinges not built")
@@ -286,7 +286,7 @@ def test_verify_rechecks_a_hinge_with_its_own_range(carved, tmp_path, capsys):
     hinges = [j for j in res["joints"] if j["type"] == "hinge"]
     assert hinges and res["ok"]
     for j in hinges:
-        assert j["class"].endswith(".Hinge") and j["motion"]["checker"] == "sdfjoint.motion"
+        assert j["class"].endswith(".Hinge") and j["motion"]["checker"] == "sdfjoint.checks.motion"
         assert j["motion"]["n_inside"] > 0 and j["range_ok"] and j["capture_ok"]
     rep = json.loads(out.with_name("h.report.json").read_text())
     for j in rep["print_checks"]["joints"]:
@@ -302,7 +302,7 @@ def test_verify_rechecks_a_hinge_with_its_own_range(carved, tmp_path, capsys):
 def test_closed_clean_keeps_the_same_triangles_as_the_general_clean():
     """The hash-table clean of the closed path: same soup v[f] as clean_triangles
     (welds, -0.0 == 0.0, non-finite, degenerate and same-cycle duplicates dropped)."""
-    from sdfjoint.fabrication import _clean_closed, clean_triangles
+    from sdfjoint.solid.fabrication import _clean_closed, clean_triangles
 
     rng = np.random.default_rng(7)
     for trial in range(20):
@@ -324,7 +324,7 @@ def test_closed_grid_full_band_only_in_boxes_keeps_signs_and_box_values():
     same values in bricks meeting a box, and the same values below 1.5 voxels elsewhere."""
     import trimesh
 
-    from sdfjoint.fabrication import build_fabrication_grid
+    from sdfjoint.solid.fabrication import build_fabrication_grid
 
     outer = trimesh.creation.icosphere(subdivisions=3, radius=3.0)
     inner = trimesh.creation.icosphere(subdivisions=3, radius=1.5)  # a cavity: inward faces

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from sdfjoint.grid import SparseGrid
-from sdfjoint.topology import components
-from sdfjoint.voids import fill_voids
+from sdfjoint.grid.sparse import SparseGrid
+from sdfjoint.grid.labels import components
+from sdfjoint.solid.voids import fill_voids
 
 VOXEL = 0.25
 BAND = 0.75

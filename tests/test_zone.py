@@ -1,7 +1,7 @@
 """The joint's zone (§5.3, carve.build_zone) and its numba kernels against scipy references.
 
 ``reference_build_zone`` is the zone as it was built before the kernels of
-``sdfjoint._zone_kernels``: the fabrication grid sampled on the whole lattice,
+``sdfjoint.carving._zone_kernels``: the fabrication grid sampled on the whole lattice,
 the piece found by ``scipy.ndimage.label``, grown by ``binary_dilation`` and
 turned into a signed distance by two ``distance_transform_edt``. The kernels
 must give the same zone: the same lattice, the same piece (so the same
@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-import sdfjoint._zone_kernels as zk
-from sdfjoint.carve import ZONE_LOOP_FACTOR, JointHull, Zone, ZoneError, build_zone
-from sdfjoint.grid import BRICK, SparseGrid
-from sdfjoint.joints import design_joint
-from sdfjoint.locate import JointLocation, plane_basis
-from sdfjoint.settings import JointSpec
+import sdfjoint.carving._zone_kernels as zk
+from sdfjoint.carving.hulls import ZONE_LOOP_FACTOR, JointHull, Zone, ZoneError, build_zone
+from sdfjoint.grid.sparse import BRICK, SparseGrid
+from sdfjoint.joints.ball import design_joint
+from sdfjoint.rig.locate import JointLocation, plane_basis
+from sdfjoint.joints.settings import JointSpec
 
 VOX = 0.15
 D = 0.3
@@ -287,12 +287,12 @@ def test_fox_zones_match_the_reference(shared_models):
     path = os.path.join(shared_models, "Fox.glb")
     if not os.path.exists(path):
         pytest.skip("Fox.glb not available")
-    from sdfjoint.fabrication import build_fabrication_grid
-    from sdfjoint.load import load_skinned
-    from sdfjoint.locate import locate_joints
-    from sdfjoint._meshquery import MeshQuery
-    from sdfjoint.locate import exposed_faces
-    from sdfjoint.segment import segment
+    from sdfjoint.solid.fabrication import build_fabrication_grid
+    from sdfjoint.io.load import load_skinned
+    from sdfjoint.rig.locate import locate_joints
+    from sdfjoint.mesh.query import MeshQuery
+    from sdfjoint.rig.locate import exposed_faces
+    from sdfjoint.rig.segment import segment
 
     mesh = load_skinned(path, height=150.0)
     seg = segment(mesh)

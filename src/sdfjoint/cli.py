@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from ._atomic import write_bytes_atomic
+from .io.atomic import write_bytes_atomic
 from .errors import SdfjointError, SettingsError
 
 OUTPUT_SUFFIXES = (".stl", ".3mf", ".ply")
@@ -138,7 +138,7 @@ def _build_parser() -> argparse.ArgumentParser:
 
 
 def _add_verify_tune(sub) -> None:
-    """The ``verify`` and ``tune`` subcommands (sdfjoint.verify_files, sdfjoint.tune)."""
+    """The ``verify`` and ``tune`` subcommands (sdfjoint.checks.files, sdfjoint.tools.tune)."""
     v = sub.add_parser(
         "verify", help="re-check a carved print from its files (parts, gaps, range, capture, watertight)",
         description="Re-run the print checks of 'sdfjoint carve' on the written mesh and its report "
@@ -188,7 +188,7 @@ def _add_verify_tune(sub) -> None:
 
 
 def _add_calibrate(sub) -> None:
-    """The ``calibrate`` subcommand (sdfjoint.calibrate, §6)."""
+    """The ``calibrate`` subcommand (sdfjoint.tools.calibrate, §6)."""
     from .printers import DEFAULT_PRINTER, PROFILES
 
     k = sub.add_parser(
@@ -225,9 +225,9 @@ def _add_calibrate(sub) -> None:
 
 
 def _cmd_calibrate(args) -> int:
-    from .calibrate import build_plate, legend_text, write_plate
+    from .tools.calibrate import build_plate, legend_text, write_plate
     from .printers import get_printer
-    from .settings import hinge_available
+    from .joints.settings import hinge_available
 
     out = Path(args.output)
     if out.suffix.lower() not in OUTPUT_SUFFIXES:
@@ -284,8 +284,8 @@ class _Progress:
 
 
 def _write_vdb(grid, path: Path) -> None:
-    from ._atomic import atomic_path
-    from .grid import import_openvdb
+    from .io.atomic import atomic_path
+    from .grid.sparse import import_openvdb
 
     vdb = import_openvdb("--save-grid")
     g = grid.to_vdb("carved")
@@ -295,7 +295,7 @@ def _write_vdb(grid, path: Path) -> None:
 
 def _cmd_carve(args) -> int:
     from .pipeline import CarveSettings, PrinterSettings, run_carve
-    from .extract import write_mesh
+    from .mesh.extract import write_mesh
 
     out = Path(args.output)
     if out.suffix.lower() not in OUTPUT_SUFFIXES and args.format is None:
@@ -311,7 +311,7 @@ def _cmd_carve(args) -> int:
     if args.save_grid:
         if Path(args.save_grid).suffix.lower() != ".vdb":
             raise SettingsError(f"--save-grid must end in .vdb, got '{Path(args.save_grid).name}'")
-        from .grid import import_openvdb
+        from .grid.sparse import import_openvdb
 
         import_openvdb("--save-grid")  # fail before the long work, not after
     from .printers import get_printer
@@ -330,7 +330,7 @@ def _cmd_carve(args) -> int:
         max_error=args.max_error, max_triangles=args.max_triangles,
         scale_factor=args.scale_factor)
     if args.joints:
-        from .settings import JointSpec, load_joint_settings
+        from .joints.settings import JointSpec, load_joint_settings
 
         settings.joints_file = str(args.joints)
         settings.default_joint, settings.joints = load_joint_settings(args.joints).resolve(
@@ -385,7 +385,7 @@ def _cmd_carve(args) -> int:
 
 
 def _cmd_inspect(args) -> int:
-    from .inspection import format_summary, inspect_mesh, render_segmentation, write_json
+    from .tools.inspection import format_summary, inspect_mesh, render_segmentation, write_json
 
     png = Path(args.png) if args.png else Path.cwd() / (Path(args.input).stem + ".segmentation.png")
     if png.suffix.lower() != ".png":
@@ -406,7 +406,7 @@ def _cmd_inspect(args) -> int:
         write_json(info, args.json)
     print(format_summary(info))
     if args.write_joints:
-        from .inspection import write_joint_settings_for
+        from .tools.inspection import write_joint_settings_for
 
         write_joint_settings_for(mesh, seg, args.write_joints)
     print(f"wrote      {png}" + "".join(f", {x}" for x in (args.json, args.write_joints) if x))
@@ -423,7 +423,7 @@ def _check_out(path, suffix: str, flag: str) -> Path:
 
 
 def _cmd_verify(args) -> int:
-    from .verify_files import verify_files
+    from .checks.files import verify_files
 
     mesh = Path(args.mesh)
     report = Path(args.report) if args.report else mesh.with_name(mesh.stem + ".report.json")
@@ -458,7 +458,7 @@ def _verify_exit(res: dict, quiet: bool) -> int:
 
 def _verify_mesh_only(mesh: Path, js: Path | None, quiet: bool) -> int:
     """``sdfjoint verify`` of a mesh with no report beside it: the checks the mesh alone allows."""
-    from .verify_files import verify_mesh
+    from .checks.files import verify_mesh
 
     res = verify_mesh(mesh)
     if js:
@@ -474,7 +474,7 @@ def _verify_mesh_only(mesh: Path, js: Path | None, quiet: bool) -> int:
 
 def _cmd_tune(args) -> int:
     from .printers import get_printer
-    from .tune import format_table, parse_dpi, plot, printer_dpi, tune
+    from .tools.tune import format_table, parse_dpi, plot, printer_dpi, tune
 
     png = _check_out(args.output, ".png", "--output")
     js = _check_out(args.json, ".json", "--json") if args.json else None

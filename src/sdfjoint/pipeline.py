@@ -47,9 +47,9 @@ class CarveSettings:
     max_bytes: int = 8 * 2**30
     centres: str = "scale-axis"  # or "section": largest inscribed sphere in the cross-section
     #: pieces floating free of the main body: "auto" (fuse within d, drop specks, keep the rest),
-    #: "keep", "drop" or "attach" (sdfjoint.floating)
+    #: "keep", "drop" or "attach" (sdfjoint.solid.floating)
     floating: str = "auto"
-    keep_voids: bool = False  # keep sealed cavities of the solid instead of filling them (sdfjoint.voids)
+    keep_voids: bool = False  # keep sealed cavities of the solid instead of filling them (sdfjoint.solid.voids)
     #: simplification's error bound (mm) after marching cubes; None: simplify.default_max_error; 0: none
     max_error: float | None = None
     max_triangles: int | None = None  # a budget for the print's triangles (the bound may grow to 4x)
@@ -60,8 +60,8 @@ class CarveSettings:
     joints_file: str | None = None  # where ``joints`` came from (named in errors and the report)
 
     def simplify_error(self) -> float:
-        """The error bound (mm) the print is simplified within (sdfjoint.simplify)."""
-        from .simplify import default_max_error
+        """The error bound (mm) the print is simplified within (sdfjoint.mesh.simplify)."""
+        from .mesh.simplify import default_max_error
 
         if self.max_error is not None:
             return float(self.max_error)
@@ -69,7 +69,7 @@ class CarveSettings:
 
     def joint_spec(self, child_name: str) -> "JointSpec":
         """The user's JointSpec for the joint whose child link is ``child_name`` (§5.2)."""
-        from .settings import JointSpec
+        from .joints.settings import JointSpec
 
         if child_name in self.joints:
             return self.joints[child_name]
@@ -123,7 +123,7 @@ class CarveSettings:
         if self.height / self.voxel > 20000:
             raise SettingsError(f"--voxel {self.voxel:g} mm is too fine for a {self.height:g} mm "
                                 "character (more than 20000 voxels along its height)")
-        from .settings import validate_joint_specs
+        from .joints.settings import validate_joint_specs
 
         warnings += validate_joint_specs(self)
         return warnings
@@ -181,19 +181,19 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     with ``keep_grid`` also the carved grid (otherwise its bricks are freed once
     meshed). Nothing is written to disk here.
     """
-    from .carve import JointHull, ZoneError, carve_in_place, outside_input as carve_outside, uncarve
-    from .extract import extract_mesh
-    from .fabrication import build_fabrication_grid
-    from .joints import design_joint
-    from .load import load_skinned
-    from .locate import exposed_faces, locate_joints
-    from .floating import handle_floating, min_printable_volume
-    from .voids import fill_voids
-    from .scale_axis import scale_axis, thin_regions
-    from ._meshquery import MeshQuery
-    from .segment import segment
-    from .topology import components
-    from .verify import check_parts, mesh_defects, part_gaps, separated_joints, split_parts
+    from .carving.hulls import JointHull, ZoneError, carve_in_place, outside_input as carve_outside, uncarve
+    from .mesh.extract import extract_mesh
+    from .solid.fabrication import build_fabrication_grid
+    from .joints.ball import design_joint
+    from .io.load import load_skinned
+    from .rig.locate import exposed_faces, locate_joints
+    from .solid.floating import handle_floating, min_printable_volume
+    from .solid.voids import fill_voids
+    from .solid.scale_axis import scale_axis, thin_regions
+    from .mesh.query import MeshQuery
+    from .rig.segment import segment
+    from .grid.labels import components
+    from .checks.parts import check_parts, mesh_defects, part_gaps, separated_joints, split_parts
 
     warnings = settings.validate()
     timer = _Timer(progress)
@@ -202,7 +202,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
 
     with timer.stage("load"):
         mesh = load_skinned(path, height=settings.height)
-    from .settings import check_joint_settings
+    from .joints.settings import check_joint_settings
 
     with timer.stage("segment"):
         parents = check_joint_settings(settings, mesh, None, warnings)
@@ -254,9 +254,9 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
             except ZoneError as exc:
                 rejected.append((loc, j, str(exc)))
     # §5.4: shrink colliding joints (centres fixed), exclude one only when a group
-    # cannot be resolved otherwise (sdfjoint.collisions)
+    # cannot be resolved otherwise (sdfjoint.carving.collisions)
     with timer.stage("collisions"):
-        from .collisions import resolve_on_grid
+        from .carving.collisions import resolve_on_grid
 
         child_of = [mesh.link_names[seg.transitions[h.location.transition].child] for h in candidates]
         resolution = resolve_on_grid(grid, candidates, [settings.joint_spec(c) for c in child_of],
@@ -301,7 +301,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
         crumbs = _find_crumbs(carved_parts, accepted, settings.voxel, min_volume,
                               fab_comp.body_of_points(carved_parts.representative_points()))
         if len(crumbs):
-            from .topology import drop_bodies
+            from .grid.labels import drop_bodies
 
             # relabelled over the carved labels (no third label array), only the bricks that held a crumb
             carved_parts = drop_bodies(carved, carved_parts, crumbs)
@@ -315,7 +315,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     # range sweep and capture need the carved grid's values (audit.py); they run before
     # meshing so that their dense blocks never share memory with the print mesh
     with timer.stage("motion"):
-        from .audit import joint_description, joint_motions
+        from .checks.audit import joint_description, joint_motions
 
         motions = joint_motions(carved, carved_parts, accepted, voxel=settings.voxel)
     with timer.stage("mesh"):
@@ -327,18 +327,18 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     with timer.stage("verify"):
         face_part, part_fab, n_shells = split_parts(out, carved_parts, fab_of_body)
         # gaps (overall and per pair) measured exactly on marching cubes' even triangles; the
-        # simplified print's are bounded below from them (sdfjoint.simplify.Simplification)
+        # simplified print's are bounded below from them (sdfjoint.mesh.simplify.Simplification)
         raw_gaps = part_gaps(out, face_part, part_fab, d=d, voxel=settings.voxel)
     raw_triangles = int(len(out.faces))
     with timer.stage("simplify"):
-        from .simplify import simplify_print
+        from .mesh.simplify import simplify_print
 
         out, face_part, simplified = simplify_print(out, face_part, max_error=settings.simplify_error(),
                                                     max_triangles=settings.max_triangles,
                                                     progress=timer.within("simplify"))
     with timer.stage("verify"):
         if simplified.triangles_after != raw_triangles:
-            from . import _audit_kernels as _ak
+            from .checks import _audit_kernels as _ak
 
             n_shells = _ak.shells(out.faces, len(out.vertices))  # of the mesh written
         # the gaps of the print written: no surface moved farther from its raw one than
@@ -412,7 +412,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
         "seconds": {k: round(v, 3) for k, v in timer.seconds.items()},
     }
     with timer.stage("print checks"):  # per joint and overall (issue 5, audit.py)
-        from .audit import audit_print
+        from .checks.audit import audit_print
 
         report["print_checks"] = audit_print(
             out, face_part, carved_parts, [joint_description(h) for h in accepted], motions,
@@ -440,7 +440,7 @@ def _find_crumbs(carved_parts, hulls, voxel: float, min_volume: float, fab_of_bo
     """Carved bodies to remove: no joint's ball or socket in them, and too small to print.
 
     A chip (a body cut off a fabrication body that also has other carved
-    bodies) is a crumb below ``min_volume`` (:func:`sdfjoint.floating.min_printable_volume`:
+    bodies) is a crumb below ``min_volume`` (:func:`sdfjoint.solid.floating.min_printable_volume`:
     it would rattle loose in a joint's gap); a whole fabrication body, which
     the floating-piece policy has already judged, only below ``CRUMB_MM3``.
     """
@@ -461,7 +461,7 @@ def _find_crumbs(carved_parts, hulls, voxel: float, min_volume: float, fab_of_bo
 
 def _joint_settings_report(settings: CarveSettings) -> dict:
     """The joint settings a carve used (§5.2): file, defaults, and each bone's spec."""
-    from .settings import default_spec
+    from .joints.settings import default_spec
 
     dflt = default_spec(settings)
     return {"file": settings.joints_file, "defaults": dflt.values(),

@@ -1212,8 +1212,8 @@ def outer_area(vertices: np.ndarray, faces: np.ndarray, pieces: np.ndarray | Non
     of the other pieces <= 1/2). `pieces` gives the piece of each triangle;
     by default the connected components of the mesh.
     """
-    from .fabrication import winding_numbers
-    from .segment import mesh_pieces
+    from .solid.fabrication import winding_numbers
+    from .rig.segment import mesh_pieces
 
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)

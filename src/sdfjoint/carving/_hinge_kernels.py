@@ -1,0 +1,81 @@
+"""numba kernel for the hinge's joint hull (private; geometry in sdfjoint.joints.hinge, §5.2–5.3).
+
+The hinge's fields live in the parameter row's HINGE0 block (offsets below);
+the shared fields (centre, n, frame a/f, D, zone stack, ZLO/ZTOP) are those of
+``_carve_kernels``. With signed distances (negative inside) and local
+coordinates x = q·a, y = q·f, z = q·n, ρ = sqrt(y² + z²), φ = atan2(y, z):
+
+* parent keeps  PK = ({z <= h} \\ (S ∪ O)) ∪ {ρ <= p}
+* child keeps   CK = ({|x| <= b/2 − d} ∩ {ρ >= r} ∩ ({ρ <= L} ∪ N)) ∪ T
+* hull          H  = Z \\ (PK ∪ CK),  sdf_H = max(sdf_Z, −sdf_PK, −sdf_CK)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+from ._kernels import (AX, AY, AZ, CX, CY, CZ, D, FX, FY, FZ, HINGE0, NX, NY, NZ, UX, UY, UZ,
+                             VX, VY, VZ, ZLO, ZTOP, zone_lookup)
+
+#: hinge block: slot radius R, hole radius r, pin radius p = r − d, half width b/2,
+#: knuckle radius L = R − d, wedge half-angle α, parent top h, swings γf, γb,
+#: neck clip radius ρ_n, opening clip radius ρ_o
+(HR, HRI, HPIN, HHB, HL, HALPHA, HH, HGF, HGB, HRN, HRO) = range(HINGE0, HINGE0 + 11)
+
+
+@nb.njit(cache=True, inline="always")
+def _ray_distance(y, z, t):
+    """Distance from (y, z) to the ray from 0 at angle t (from +z towards +y)."""
+    st = math.sin(t)
+    ct = math.cos(t)
+    if y * st + z * ct >= 0.0:
+        return abs(y * ct - z * st)
+    return math.sqrt(y * y + z * z)
+
+
+@nb.njit(cache=True, inline="always")
+def sector_sdf(y, z, t1, t2):
+    """Exact 2D signed distance to the sector t1 <= φ <= t2 (−π < t1 < t2 < π), apex at 0."""
+    phi = math.atan2(y, z)
+    dd = min(_ray_distance(y, z, t1), _ray_distance(y, z, t2))
+    if t1 <= phi <= t2:
+        return -dd
+    return dd
+
+
+@nb.njit(cache=True)
+def hinge_hull_sdf_point(prm, zone, x, y, z):
+    """Signed distance to the removed volume (the joint hull) of a hinge; negative inside."""
+    qx = x - prm[CX]
+    qy = y - prm[CY]
+    qz = z - prm[CZ]
+    zz = qx * prm[NX] + qy * prm[NY] + qz * prm[NZ]
+    xa = qx * prm[AX] + qy * prm[AY] + qz * prm[AZ]
+    yf = qx * prm[FX] + qy * prm[FY] + qz * prm[FZ]
+    rho = math.sqrt(yf * yf + zz * zz)
+    ax = abs(xa)
+    d = prm[D]
+    hb = prm[HHB]
+    alpha = prm[HALPHA]
+    gf = prm[HGF]
+    gb = prm[HGB]
+    h = prm[HH]
+    # parent keeps {z <= h} minus slot S and opening O, plus the pin
+    slot = max(ax - hb, rho - prm[HR])
+    opening = max(max(ax - hb, rho - prm[HRO]), sector_sdf(yf, zz, -(alpha + gb), alpha + gf))
+    pk = max(zz - h, -min(slot, opening))
+    pk = min(pk, rho - prm[HPIN])
+    # child keeps the knuckle and the eroded, clipped neck in its strip, plus T
+    neck = max(sector_sdf(yf, zz, -alpha, alpha) + d, rho - prm[HRN])
+    ck = max(max(ax - (hb - d), prm[HRI] - rho), min(rho - prm[HL], neck))
+    hd = h + d
+    tf = hd - (zz * math.cos(gf) - yf * math.sin(gf))
+    tb = hd - (zz * math.cos(gb) + yf * math.sin(gb))
+    ck = min(ck, max(tf, tb))
+    a = qx * prm[UX] + qy * prm[UY] + qz * prm[UZ]
+    b = qx * prm[VX] + qy * prm[VY] + qz * prm[VZ]
+    side = zone_lookup(prm, zone, a, b, zz)
+    zn = max(side, max(prm[ZLO] - zz, zz - prm[ZTOP]))
+    return max(zn, max(-pk, -ck))

@@ -1,0 +1,151 @@
+"""Numba kernels of the closed-mesh path of ``sdfjoint verify``.
+
+Reading and cleaning a print mesh of millions of triangles without the
+row-wise numpy passes (``np.cross`` over (F, 3) copies, ``np.lexsort`` of
+every corner) that dominated :func:`sdfjoint.checks.files.verify_files`.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+
+@nb.njit(cache=True, parallel=True)
+def nondegenerate(v, f, keep):
+    """``keep[i]``: triangle i has three distinct vertices and a non-zero normal
+    (``np.cross`` of its edges from corner 0, the same float operations)."""
+    for i in nb.prange(f.shape[0]):
+        a = f[i, 0]
+        b = f[i, 1]
+        c = f[i, 2]
+        if a == b or b == c or c == a:
+            keep[i] = False
+            continue
+        e1x = v[b, 0] - v[a, 0]
+        e1y = v[b, 1] - v[a, 1]
+        e1z = v[b, 2] - v[a, 2]
+        e2x = v[c, 0] - v[a, 0]
+        e2y = v[c, 1] - v[a, 1]
+        e2z = v[c, 2] - v[a, 2]
+        nx = e1y * e2z - e1z * e2y
+        ny = e1z * e2x - e1x * e2z
+        nz = e1x * e2y - e1y * e2x
+        keep[i] = nx != 0.0 or ny != 0.0 or nz != 0.0
+
+
+@nb.njit(cache=True, parallel=True)
+def projected_areas(tv):
+    """(sum of triangle areas, sum of the three axis-projected areas), voxel^2."""
+    n = tv.shape[0]
+    area = np.zeros(n)
+    proj = np.zeros(n)
+    for i in nb.prange(n):
+        e1x = tv[i, 1, 0] - tv[i, 0, 0]
+        e1y = tv[i, 1, 1] - tv[i, 0, 1]
+        e1z = tv[i, 1, 2] - tv[i, 0, 2]
+        e2x = tv[i, 2, 0] - tv[i, 0, 0]
+        e2y = tv[i, 2, 1] - tv[i, 0, 1]
+        e2z = tv[i, 2, 2] - tv[i, 0, 2]
+        nx = abs(e1y * e2z - e1z * e2y) * 0.5
+        ny = abs(e1z * e2x - e1x * e2z) * 0.5
+        nz = abs(e1x * e2y - e1y * e2x) * 0.5
+        area[i] = np.sqrt(nx * nx + ny * ny + nz * nz)
+        proj[i] = nx + ny + nz
+    return area.sum(), proj.sum()
+
+
+@nb.njit(cache=True, inline="always")
+def _mix(x):
+    x ^= x >> np.uint64(33)
+    x *= np.uint64(0xFF51AFD7ED558CCD)
+    x ^= x >> np.uint64(33)
+    x *= np.uint64(0xC4CEB9FE1A85EC53)
+    x ^= x >> np.uint64(33)
+    return x
+
+
+@nb.njit(cache=True)
+def weld_rows(rows, inv):
+    """Weld bit-identical rows of ``rows`` (N, 3) unsigned ints (uint32 or uint64).
+
+    Open addressing on the three words; ``inv[i]`` gets the welded index of
+    row i (in order of first appearance). Returns the first row of each welded
+    vertex.
+    """
+    n = rows.shape[0]
+    size = 1
+    while size < 2 * n:
+        size *= 2
+    mask = np.uint64(size - 1)
+    table = np.full(size, -1, dtype=np.int64)
+    first = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        x = rows[i, 0]
+        y = rows[i, 1]
+        z = rows[i, 2]
+        h = _mix(np.uint64(x) ^ _mix(np.uint64(y) ^ _mix(np.uint64(z)))) & mask
+        while True:
+            j = table[h]
+            if j < 0:
+                table[h] = m
+                first[m] = i
+                inv[i] = m
+                m += 1
+                break
+            c = first[j]
+            if rows[c, 0] == x and rows[c, 1] == y and rows[c, 2] == z:
+                inv[i] = j
+                break
+            h = (h + np.uint64(1)) & mask
+    return first[:m].copy()
+
+
+def weld_bits(bits, inv):
+    """Weld corners with bit-identical float32 positions (``bits``: (N, 3) uint32); see :func:`weld_rows`."""
+    return weld_rows(bits, inv)
+
+
+def weld_values(v, inv):
+    """Weld rows of ``v`` (N, 3) float64 with equal values (-0.0 == 0.0; no NaN); see :func:`weld_rows`.
+
+    Adding 0.0 turns -0.0 into 0.0, after which equal values have equal bits.
+    """
+    return weld_rows(np.ascontiguousarray(np.asarray(v, dtype=np.float64) + 0.0).view(np.uint64), inv)
+
+
+@nb.njit(cache=True)
+def first_of_cycles(f):
+    """Triangles (M, 3) int64 that are the first with their three vertices in
+    the same cyclic order (a duplicate of opposite orientation is another key)."""
+    n = f.shape[0]
+    size = 1
+    while size < 2 * n:
+        size *= 2
+    mask = np.uint64(size - 1)
+    table = np.full(size, -1, dtype=np.int64)
+    keep = np.zeros(n, dtype=np.bool_)
+    cf = np.empty((n, 3), dtype=np.int64)
+    for i in range(n):
+        a = f[i, 0]
+        b = f[i, 1]
+        c = f[i, 2]
+        if b < a and b <= c:
+            a, b, c = b, c, a
+        elif c < a and c < b:
+            a, b, c = c, a, b
+        cf[i, 0] = a
+        cf[i, 1] = b
+        cf[i, 2] = c
+        h = _mix(np.uint64(a) ^ _mix(np.uint64(b) ^ _mix(np.uint64(c)))) & mask
+        while True:
+            j = table[h]
+            if j < 0:
+                table[h] = i
+                keep[i] = True
+                break
+            if cf[j, 0] == a and cf[j, 1] == b and cf[j, 2] == c:
+                break
+            h = (h + np.uint64(1)) & mask
+    return keep
