@@ -19,7 +19,8 @@ import pytest
 
 from sdfjoint import synthetic
 from sdfjoint.errors import InputError
-from sdfjoint.io.load import _read_document, load_skinned
+from sdfjoint.io.gltf import read_document as _read_document
+from sdfjoint.io.load import load_skinned
 
 SMALL = dict(n_links=3, segments=8, rings_per_link=2)
 #: The GLTF2 properties the loader reads.

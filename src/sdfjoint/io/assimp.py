@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError, MissingDependencyError
-from .load import _check_height, _Loader, _Part
+from .assemble import Part, PartsReader, check_height, nearest_link, placed, rigid_part
 from .skinned import LeftOut, SkinnedMesh
 
 __all__ = ["load_assimp"]
@@ -65,8 +65,6 @@ _TRIANGULATE = 0x8
 _VALIDATE = 0x400
 # aiMetadataType
 _AI_BOOL, _AI_INT32, _AI_UINT64, _AI_FLOAT, _AI_DOUBLE = 0, 1, 2, 3, 4
-#: Largest dense (vertices x links, float64) weight table built, as in the glTF loader.
-MAX_WEIGHT_BYTES = 4 << 30
 
 
 @dataclass
@@ -132,14 +130,13 @@ def load_assimp(path: str | os.PathLike, *, height: float = 150.0) -> SkinnedMes
     path : str or path-like
         The input file; assimp picks the importer from its suffix and contents.
     height : float, optional
-        Height in mm of the character along Z after loading (default 150).
+        As for :func:`sdfjoint.io.load.load_skinned`: mm along Z (default 150).
 
     Returns
     -------
     SkinnedMesh
-        Rest-pose mesh in the print frame (mm, Z up, standing on z = 0, centred
-        on x = y = 0), welded, with per-vertex weights over the bone links.
-        ``link_node`` holds depth-first indices of the bone nodes.
+        As :func:`~sdfjoint.io.load.load_skinned` returns it; the links are the
+        bone nodes, and ``link_node`` holds their depth-first indices.
 
     Raises
     ------
@@ -151,7 +148,7 @@ def load_assimp(path: str | os.PathLike, *, height: float = 150.0) -> SkinnedMes
     MissingDependencyError
         If pyassimp or libassimp is not installed.
     """
-    height = _check_height(height)
+    height = check_height(height)
     path = Path(path)
     name = path.name or str(path)
     if not path.exists():
@@ -194,7 +191,7 @@ def _string(s: Any) -> str:
     return bytes(s.data[: s.length]).decode("utf-8", "replace")
 
 
-class _SceneReader:
+class _SceneReader(PartsReader):
     """Reads one imported aiScene into a SkinnedMesh."""
 
     def __init__(self, lib: _Lib, scene: Any, name: str, source: str) -> None:
@@ -202,9 +199,6 @@ class _SceneReader:
         self.scene = scene
         self.name = name
         self.source = source
-
-    def fail(self, message: str) -> InputError:
-        return InputError(f"{self.name}: {message}")
 
     # -- scene pieces ------------------------------------------------------------
 
@@ -283,16 +277,15 @@ class _SceneReader:
         flat = ctypes.cast(ptr, ctypes.POINTER(ctypes.c_float))
         return np.ctypeslib.as_array(flat, shape=(n * 3,)).reshape(n, 3).astype(np.float64)
 
-    def _triangles(self, mesh: Any) -> tuple[np.ndarray, int]:
-        tris, other = [], 0
+    def _triangles(self, mesh: Any) -> np.ndarray:
+        """The triangles of `mesh` (points and lines, which triangulation leaves, are skipped)."""
+        tris = []
         for f in range(mesh.mNumFaces):
             face = mesh.mFaces[f]
             if face.mNumIndices == 3:
                 ix = face.mIndices
                 tris.append((ix[0], ix[1], ix[2]))
-            else:
-                other += 1
-        return np.array(tris, dtype=np.int64).reshape(-1, 3), other
+        return np.array(tris, dtype=np.int64).reshape(-1, 3)
 
     # -- top level -----------------------------------------------------------------
 
@@ -323,24 +316,19 @@ class _SceneReader:
         link_of_node = {n: l for l, n in enumerate(link_node)}
         n_links = len(link_node)
 
-        def nearest_link(node: int) -> int:
-            while node >= 0:
-                if node in link_of_node:
-                    return link_of_node[node]
-                node = self.node_parent[node]
-            return -1
-
-        link_parent = np.array([nearest_link(self.node_parent[n]) for n in link_node], dtype=np.int64)
+        link_parent = np.array(
+            [nearest_link(self.node_parent[n], self.node_parent, link_of_node) for n in link_node], dtype=np.int64
+        )
         link_names = [self.node_names[n] for n in link_node]
         axis, axis_note = self._axis_matrix(meta)
 
-        parts: list[_Part] = []
+        parts: list[Part] = []
         left_out: list[LeftOut] = []
         labels: set[str] = set()
         used: set[int] = set()
         for node, mesh_list in enumerate(self.node_meshes):
             node_name = self.node_names[node]
-            owner = nearest_link(node)
+            owner = nearest_link(node, self.node_parent, link_of_node)
             world = self.node_world[node]
             for m in mesh_list:
                 if not 0 <= m < len(meshes):
@@ -368,67 +356,38 @@ class _SceneReader:
         if not parts:
             raise self.fail("no mesh has bones or hangs under a bone node, so there is no character to load")
 
-        # Reuse the glTF loader's frame change, weld and scaling (it reads only `fail`).
-        assembled = _Loader._assemble(self, parts, height)  # type: ignore[arg-type]
-        vertices, faces, weights, piece, counts, mm_per_unit = assembled
-        n_skinned = sum(p.skinned for p in parts)
-        info: dict[str, Any] = {
-            "format": meta.get("SourceAsset_Format", Path(self.source).suffix.lstrip(".").lower()),
-            "meshes": len(meshes),
-            "primitives": len(parts),
-            "skinned_primitives": n_skinned,
-            "rigid_primitives": len(parts) - n_skinned,
-            "skins": sum(1 for b in bones if b),
-            "links": n_links,
-            "influences": max(p.influences for p in parts),
-            "left_out": len(left_out),
-            "up_axis": axis_note,
-            **counts,
-        }
+        mesh = self.skinned_mesh(
+            parts, left_out, height, link_names=link_names, link_parent=link_parent, link_node=link_node,
+            source=self.source, meshes=len(meshes), skins=sum(1 for b in bones if b),
+            found_first={"format": meta.get("SourceAsset_Format", Path(self.source).suffix.lstrip(".").lower())},
+            found_last={"up_axis": axis_note},
+        )
         if "UnitScaleFactor" in meta:
             factor = float(meta["UnitScaleFactor"])
-            info["unit_scale_factor"] = factor
-            info["declared_mm_per_unit"] = 10.0 * factor
-        log.debug("loaded %s: %s", self.name, info)
-        return SkinnedMesh(
-            vertices=vertices,
-            faces=faces,
-            weights=weights,
-            piece=piece,
-            pieces=[p.label for p in parts],
-            link_names=link_names,
-            link_parent=link_parent,
-            link_node=np.array(link_node, dtype=np.int64),
-            mm_per_unit=mm_per_unit,
-            left_out=left_out,
-            source=self.source,
-            info=info,
-        )
+            mesh.info["unit_scale_factor"] = factor
+            mesh.info["declared_mm_per_unit"] = 10.0 * factor
+        log.debug("loaded %s: %s", self.name, mesh.info)
+        return mesh
 
     def _part(
         self, mesh: Any, mesh_bones: list[Any], world: np.ndarray, owner: int, link_of_node: dict[int, int],
         by_name: dict[str, int], n_links: int, label: str,
-    ) -> _Part | None:
+    ) -> Part | None:
         n = int(mesh.mNumVertices)
         if n == 0 or not mesh.mVertices:
             return None
-        triangles, _ = self._triangles(mesh)
+        triangles = self._triangles(mesh)
         if len(triangles) == 0:
             return None
         if triangles.max() >= n:
             raise self.fail(f"mesh '{label}' has a vertex index {int(triangles.max())} out of range for {n} vertices")
+        subject = f"mesh '{label}'"
         positions = self._vec3(mesh.mVertices, n)
-        if not np.all(np.isfinite(positions)):
-            bad = int(np.count_nonzero(~np.all(np.isfinite(positions), axis=1)))
-            raise self.fail(f"mesh '{label}' has {bad} vertices with NaN or infinite positions")
-        need = n * n_links * 8
-        if need > MAX_WEIGHT_BYTES:
-            raise self.fail(f"mesh '{label}' has {n} vertices over {n_links} links: its weight table is too large")
-        posed = positions @ world[:3, :3].T + world[:3, 3]
-        weights = np.zeros((n, n_links))
+        self.check_positions(positions, subject)
+        self.check_weight_memory(n, n_links, subject)
         if not mesh_bones:
-            weights[:, owner] = 1.0
-            return _Part(label, posed, triangles, weights, False, 1)
+            return rigid_part(label, positions, triangles, world, owner, n_links)
+        weights = np.zeros((n, n_links))
         vw = np.dtype([("v", "<u4"), ("w", "<f4")])
         for bone in mesh_bones:
             k = int(bone.mNumWeights)
@@ -440,21 +399,10 @@ class _SceneReader:
             if pairs["v"].max() >= n:
                 raise self.fail(f"bone '{_string(bone.mName)}' weights vertex {int(pairs['v'].max())} of mesh "
                                 f"'{label}', which has {n}")
-            w = pairs["w"].astype(np.float64)
-            if not np.all(np.isfinite(w)):
-                raise self.fail(f"mesh '{label}' has NaN or infinite skinning weights")
-            if w.min() < -1e-6:
-                raise self.fail(f"mesh '{label}' has negative skinning weights (down to {w.min():.3g})")
-            np.add.at(weights[:, link], pairs["v"].astype(np.int64), np.clip(w, 0.0, None))
-        total = weights.sum(axis=1)
-        zero = total <= 0
-        if zero.any():
-            if owner >= 0:  # unweighted vertices of a mesh under a bone follow that bone
-                weights[zero, owner] = 1.0
-                total = weights.sum(axis=1)
-            else:
-                raise self.fail(f"mesh '{label}' has {int(zero.sum())} of {n} vertices whose skinning weights "
-                                "are all zero")
-        weights /= total[:, None]
+            w = self.checked_weights(pairs["w"].astype(np.float64), subject)
+            np.add.at(weights[:, link], pairs["v"].astype(np.int64), w)
+        if owner >= 0:  # unweighted vertices of a mesh under a bone follow that bone
+            weights[weights.sum(axis=1) <= 0, owner] = 1.0
+        weights = self.normalised_weights(weights, subject)
         influences = int(np.count_nonzero(weights, axis=1).max())
-        return _Part(label, posed, triangles, weights, True, influences)
+        return Part(label, placed(positions, world), triangles, weights, True, influences)
