@@ -7,7 +7,9 @@ import pytest
 
 from sdfjoint.cli import main
 from sdfjoint.tools.inspection import format_summary, inspect_character, inspect_mesh, render_segmentation
-from sdfjoint.synthetic import skinned_cylinder, skinned_star, write_bad_gltf
+from sdfjoint.synthetic import skinned_cylinder, skinned_star
+
+from fixtures.badfiles import write_bad_gltf
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

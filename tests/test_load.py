@@ -17,6 +17,8 @@ from sdfjoint.errors import InputError, MissingDependencyError, SdfjointError, S
 from sdfjoint.io.load import load_skinned
 from sdfjoint.io.skinned import SkinnedMesh
 
+from fixtures.badfiles import BAD_KINDS, write_bad_gltf
+
 # Cylinder defaults of skinned_cylinder: 3 links, r = 5, length = 30, 48 segments, 8 rings per link.
 N_LINKS, RADIUS, LENGTH, SEGMENTS, RINGS = 3, 5.0, 30.0, 48, 8
 CYL_VERTICES = (N_LINKS * RINGS + 1) * SEGMENTS + 2
@@ -273,7 +275,7 @@ def test_synthetic_rejects_bad_parameters(make, kwargs):
 
 def test_write_bad_gltf_rejects_unknown_kind(tmp_path):
     with pytest.raises(SettingsError, match="unknown bad-file kind"):
-        synthetic.write_bad_gltf(tmp_path / "x.glb", "nonsense")
+        write_bad_gltf(tmp_path / "x.glb", "nonsense")
 
 
 # ----------------------------------------------------------------------------
@@ -366,9 +368,9 @@ def test_skin_without_character_is_input_error(tmp_path):
 
 
 @pytest.mark.parametrize("suffix", [".glb", ".gltf"])
-@pytest.mark.parametrize("kind", synthetic.BAD_KINDS)
+@pytest.mark.parametrize("kind", BAD_KINDS)
 def test_bad_input_is_input_error(tmp_path, kind, suffix):
-    path = synthetic.write_bad_gltf(tmp_path / f"bad{suffix}", kind)
+    path = write_bad_gltf(tmp_path / f"bad{suffix}", kind)
     with pytest.raises(InputError) as caught:
         load_skinned(path)
     message = str(caught.value)
@@ -391,7 +393,7 @@ def test_bad_input_is_input_error(tmp_path, kind, suffix):
     ],
 )
 def test_bad_input_messages_say_what_is_wrong(tmp_path, kind, words):
-    path = synthetic.write_bad_gltf(tmp_path / "bad.glb", kind)
+    path = write_bad_gltf(tmp_path / "bad.glb", kind)
     with pytest.raises(InputError, match=words):
         load_skinned(path)
 

@@ -24,6 +24,8 @@ from sdfjoint.errors import InputError, MissingDependencyError
 from sdfjoint.io.load import load_skinned
 from sdfjoint.rig.segment import segment
 
+from fixtures.badfiles import write_bad_gltf
+
 
 def _need_assimp() -> str:
     tool = shutil.which("assimp")
@@ -139,7 +141,7 @@ def test_rigid_piece_and_pedestal(tmp_path, fmt):
 
 
 def test_no_skin_is_input_error(tmp_path):
-    glb = synthetic.write_bad_gltf(tmp_path / "noskin.glb", "no_skin")
+    glb = write_bad_gltf(tmp_path / "noskin.glb", "no_skin")
     out = _export(glb, tmp_path / "noskin.dae")
     with pytest.raises(InputError, match="has no skin: sdfjoint needs a skinned mesh"):
         load_skinned(out)

@@ -20,6 +20,8 @@ from sdfjoint import synthetic
 from sdfjoint.errors import InputError
 from sdfjoint.io.load import load_skinned
 
+from fixtures.badfiles import write_bad_gltf
+
 SMALL = dict(n_links=2, segments=8, rings_per_link=2)
 
 
@@ -149,7 +151,7 @@ def test_data_uri_shorter_than_declared_is_refused_before_decoding(tmp_path):
 
 
 def test_glb_chunk_shorter_than_declared_buffer_is_refused(tmp_path):
-    path = synthetic.write_bad_gltf(tmp_path / "bad.glb", "lying_buffer")
+    path = write_bad_gltf(tmp_path / "bad.glb", "lying_buffer")
     _refused(path, "buffer 0 declares", "only")
 
 

@@ -114,7 +114,7 @@ def test_voxel_above_half_clearance_warns(tmp_path, chain, capsys):
 
 @pytest.mark.parametrize("kind", ["not_gltf", "no_skin", "truncated", "nan_positions"])
 def test_bad_files_one_line_error_no_output(tmp_path, capsys, kind):
-    from sdfjoint.synthetic import write_bad_gltf
+    from fixtures.badfiles import write_bad_gltf
 
     bad = write_bad_gltf(tmp_path / f"bad_{kind}.glb", kind)
     out = tmp_path / "out.stl"
