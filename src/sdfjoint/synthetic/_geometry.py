@@ -89,13 +89,11 @@ def capped_cylinder(p0: Any, p1: Any, radius: float, edge: float) -> tuple[np.nd
     segments = max(8, int(math.ceil(2 * math.pi * radius / edge)))
     rings = max(1, int(math.ceil(length / edge)))
     caps = max(1, int(math.ceil(radius / edge)))
-    theta = 2 * np.pi * np.arange(segments) / segments
-    ring = np.stack([np.cos(theta), np.zeros(segments), -np.sin(theta)], axis=1)
     # profile (radius, height) from the bottom centre round to the top centre
     prof_r = np.concatenate([np.linspace(0, radius, caps + 1)[1:], np.full(rings - 1, radius),
                              np.linspace(radius, 0, caps + 1)[:-1]])
     prof_y = np.concatenate([np.zeros(caps), np.linspace(0, length, rings + 1)[1:-1], np.full(caps, length)])
-    return revolve(prof_r, prof_y, ring, p0, _frame_to(p1 - p0), length)
+    return revolve(prof_r, prof_y, segments, p0, _frame_to(p1 - p0), length)
 
 
 def uv_sphere(centre: Any, radius: float, edge: float) -> tuple[np.ndarray, np.ndarray]:
@@ -104,16 +102,15 @@ def uv_sphere(centre: Any, radius: float, edge: float) -> tuple[np.ndarray, np.n
     segments = max(8, int(math.ceil(2 * math.pi * radius / edge)))
     stacks = max(4, segments // 2)
     phi = np.pi * np.arange(1, stacks) / stacks
-    theta = 2 * np.pi * np.arange(segments) / segments
-    ring = np.stack([np.cos(theta), np.zeros(segments), -np.sin(theta)], axis=1)
-    return revolve(radius * np.sin(phi), radius * (1 - np.cos(phi)), ring, centre - [0, radius, 0],
+    return revolve(radius * np.sin(phi), radius * (1 - np.cos(phi)), segments, centre - [0, radius, 0],
                    np.eye(3), 2 * radius)
 
 
-def revolve(prof_r: np.ndarray, prof_y: np.ndarray, ring: np.ndarray, base: np.ndarray, rot: np.ndarray,
+def revolve(prof_r: np.ndarray, prof_y: np.ndarray, segments: int, base: np.ndarray, rot: np.ndarray,
             top: float) -> tuple[np.ndarray, np.ndarray]:
     """Surface of revolution of a profile about local +Y, closed by the two poles (0, 0) and (0, top)."""
-    segments = len(ring)
+    theta = 2 * np.pi * np.arange(segments) / segments
+    ring = np.stack([np.cos(theta), np.zeros(segments), -np.sin(theta)], axis=1)
     rows = len(prof_r)
     side = prof_r[:, None, None] * ring[None]
     side[:, :, 1] = prof_y[:, None]

@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import SettingsError
 from ._base import Character, at_least, check_blend, positive
 from ._geometry import icosphere, orient_outward, revolve
-from .writer import write_character
+from .writer import write_generated
 
 __all__ = [
     "cylinder_character",
@@ -88,9 +88,7 @@ def cylinder_character(
     blend = check_blend(blend)
 
     rows = n_links * rings_per_link + 1
-    theta = 2 * np.pi * np.arange(segments) / segments
-    ring = np.stack([np.cos(theta), np.zeros(segments), -np.sin(theta)], axis=1)
-    vertices, faces = revolve(np.full(rows, radius), np.linspace(0.0, length, rows), ring, np.zeros(3),
+    vertices, faces = revolve(np.full(rows, radius), np.linspace(0.0, length, rows), segments, np.zeros(3),
                               np.eye(3), length)
 
     h = length / n_links
@@ -271,52 +269,35 @@ def speckled_character(
                      joint_parent=base.joint_parent, joint_origins=base.joint_origins)
 
 
-def skinned_cylinder(
-    path: str | os.PathLike,
-    *,
-    n_links: int = 3,
-    radius: float = 5.0,
-    length: float = 30.0,
-    segments: int = 48,
-    rings_per_link: int = 8,
-    blend: float = 0.15,
-    seed: int | None = 0,
-    **write_options: Any,
-) -> Path:
-    """Write :func:`cylinder_character` as a glTF file (see :func:`write_character`).
+def skinned_cylinder(path: str | os.PathLike, *, seed: int | None = 0, **options: Any) -> Path:
+    """Write :func:`cylinder_character` as a glTF file.
 
     The cylinder runs along glTF +Y from ``y = 0`` to ``y = length`` with
-    `n_links` joints in a chain, the root at the bottom; `write_options` are
-    passed to :func:`write_character`.
+    ``n_links`` joints in a chain, the root at the bottom.  `options` are the
+    keywords of :func:`cylinder_character` (``n_links``, ``radius``,
+    ``length``, ``segments``, ``rings_per_link``, ``blend``) and of
+    :func:`write_character` (``weights``, ``draco``, ``rigid_under``, ...),
+    whose `seed` this is.
     """
-    character = cylinder_character(
-        n_links=n_links, radius=radius, length=length, segments=segments, rings_per_link=rings_per_link, blend=blend
-    )
-    return write_character(path, character, seed=seed, **write_options)
+    return write_generated(path, cylinder_character, seed=seed, options=options)
 
 
-def skinned_star(
-    path: str | os.PathLike,
-    *,
-    arms: int = 3,
-    links_per_arm: int = 2,
-    hub_radius: float = 6.0,
-    arm_radius: float = 3.0,
-    arm_length: float = 20.0,
-    blend: float = 0.15,
-    voxel: float | None = None,
-    seed: int | None = 0,
-    **write_options: Any,
-) -> Path:
-    """Write :func:`star_character` (a hub with `arms` limbs, branching links) as glTF."""
-    character = star_character(
-        arms=arms, links_per_arm=links_per_arm, hub_radius=hub_radius, arm_radius=arm_radius,
-        arm_length=arm_length, blend=blend, voxel=voxel,
-    )
-    return write_character(path, character, seed=seed, **write_options)
+def skinned_star(path: str | os.PathLike, *, seed: int | None = 0, **options: Any) -> Path:
+    """Write :func:`star_character` (a hub with ``arms`` limbs, branching links) as glTF.
+
+    `options` are the keywords of :func:`star_character` (``arms``,
+    ``links_per_arm``, ``hub_radius``, ``arm_radius``, ``arm_length``,
+    ``blend``, ``voxel``) and of :func:`write_character`, whose `seed` this is.
+    """
+    return write_generated(path, star_character, seed=seed, options=options)
 
 
 def skinned_speckled(path: str | os.PathLike, *, seed: int | None = 0, character_seed: int = 0,
                      **options: Any) -> Path:
-    """Write :func:`speckled_character` (`options` are its keywords) as glTF (:func:`write_character`)."""
-    return write_character(path, speckled_character(seed=character_seed, **options), seed=seed)
+    """Write :func:`speckled_character` as glTF.
+
+    `character_seed` is the `seed` of :func:`speckled_character` (where the
+    specks go), `seed` that of :func:`write_character`; `options` are the
+    keywords of either.
+    """
+    return write_generated(path, speckled_character, seed=seed, options={**options, "seed": character_seed})

@@ -14,7 +14,7 @@ import numpy as np
 
 from ._base import Character, positive
 from ._geometry import capped_cylinder, grid_box, uv_sphere
-from .writer import write_character
+from .writer import write_generated
 
 __all__ = ["ROBOT_BONES", "outer_area", "robot_character", "robot_pieces", "skinned_robot"]
 
@@ -153,18 +153,12 @@ def outer_area(vertices: np.ndarray, faces: np.ndarray, pieces: np.ndarray | Non
     return total
 
 
-def skinned_robot(
-    path: str | os.PathLike,
-    *,
-    edge: float = 1.5,
-    seed: int | None = 0,
-    draco: bool = False,
-    **write_options: Any,
-) -> Path:
+def skinned_robot(path: str | os.PathLike, *, seed: int | None = 0, **options: Any) -> Path:
     """Write :func:`robot_character` (33 rigid overlapping pieces, 18 bones) as glTF.
 
-    `draco` compresses the mesh with KHR_draco_mesh_compression (needs
-    DracoPy); `write_options` are passed to :func:`write_character` (e.g.
+    `options` are the ``edge`` of :func:`robot_character` and the keywords of
+    :func:`write_character`, whose `seed` this is (e.g. ``draco=True``
+    compresses the mesh with KHR_draco_mesh_compression, needing DracoPy;
     ``rigid_under=`` adds an unskinned box parented to a bone).
     """
-    return write_character(path, robot_character(edge=edge), seed=seed, draco=draco, **write_options)
+    return write_generated(path, robot_character, seed=seed, options=options)

@@ -13,12 +13,13 @@ writers that edit the document in between (the bad-file fixtures of the tests).
 from __future__ import annotations
 
 import base64
+import inspect
 import json
 import math
 import os
 import struct
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -26,10 +27,11 @@ from ..errors import SettingsError
 from ._base import Character, at_least, positive
 from ._geometry import box, rotation
 
-__all__ = ["gltf_document", "quaternion", "save_gltf", "write_character"]
+__all__ = ["gltf_document", "quaternion", "save_gltf", "write_character", "write_generated"]
 
-# glTF component types; buffer view targets.
+# glTF component types and their dtypes; buffer view targets.
 _FLOAT, _UBYTE, _USHORT, _UINT = 5126, 5121, 5123, 5125
+_DTYPE = {_FLOAT: "<f4", _UBYTE: "u1", _USHORT: "<u2", _UINT: "<u4"}
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
 
 
@@ -82,7 +84,7 @@ class _Blob:
 
     def accessor(self, array: np.ndarray, component: int, kind: str, *, target: int | None = None,
                  normalized: bool = False, minmax: bool = False, data: bool = True) -> int:
-        dtype = {_FLOAT: "<f4", _UBYTE: "u1", _USHORT: "<u2", _UINT: "<u4"}[component]
+        dtype = _DTYPE[component]
         array = np.ascontiguousarray(array, dtype=dtype)
         entry: dict[str, Any] = {"componentType": component, "count": int(len(array)), "type": kind}
         if data:
@@ -98,7 +100,7 @@ class _Blob:
 
     def sparse(self, accessor: int, rows: np.ndarray, values: np.ndarray, component: int) -> None:
         """Add a sparse substitution of `rows` by `values` to `accessor`."""
-        dtype = {_FLOAT: "<f4", _UBYTE: "u1", _USHORT: "<u2", _UINT: "<u4"}[component]
+        dtype = _DTYPE[component]
         index_type = _USHORT if rows.max() < 65536 else _UINT
         rows = np.ascontiguousarray(rows, dtype="<u2" if index_type == _USHORT else "<u4")
         self.accessors[accessor]["sparse"] = {
@@ -452,3 +454,15 @@ def write_character(
     doc["accessors"] = blob.accessors
     return save_gltf(path, doc, bytes(blob.data), buffer=buffer)
 
+
+def write_generated(path: str | os.PathLike, generator: Callable[..., Character], *, seed: int | None,
+                    options: dict[str, Any]) -> Path:
+    """Make a character with `generator` and write it with :func:`write_character`.
+
+    `generator` gets the `options` named in its signature; :func:`write_character`
+    gets the others and `seed`.  The ``skinned_*`` writers are this for their
+    character's generator.
+    """
+    own = inspect.signature(generator).parameters
+    character = generator(**{k: v for k, v in options.items() if k in own})
+    return write_character(path, character, seed=seed, **{k: v for k, v in options.items() if k not in own})
