@@ -9,7 +9,8 @@ import trimesh
 
 from sdfjoint.mesh.query import MeshQuery
 from sdfjoint.errors import SettingsError
-from sdfjoint.solid.fabrication import build_fabrication_grid, clean_triangles, winding_numbers
+from sdfjoint.mesh.winding import clean_triangles, winding_numbers
+from sdfjoint.solid.fabrication import build_fabrication_grid
 
 VOX = 0.25
 
@@ -363,8 +364,8 @@ def _overlapping_soup():
 
 
 def test_binned_totals_match_one_bin_holding_every_triangle():
-    from sdfjoint.solid import _fab_kernels as fk
-    from sdfjoint.solid.fabrication import _Bins, _bin_size
+    from sdfjoint.mesh import _winding_kernels as fk
+    from sdfjoint.mesh.winding import _Bins, _bin_size
 
     tv, nvox = _overlapping_soup()
     rng = np.random.default_rng(4)
@@ -391,8 +392,9 @@ def test_binned_totals_match_one_bin_holding_every_triangle():
 
 
 def test_piece_candidate_lists_give_the_binned_answer():
-    from sdfjoint.solid import _fab_kernels as fk
-    from sdfjoint.solid.fabrication import _Bins, _bin_size, _split4
+    from sdfjoint.mesh.winding import _Bins, _bin_size
+    from sdfjoint.solid import _classify_kernels as fk
+    from sdfjoint.solid.fabrication import _split4
 
     tv, nvox = _overlapping_soup()
     bins = _Bins(tv, nvox, _bin_size(tv, nvox))

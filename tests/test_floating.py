@@ -182,7 +182,7 @@ def test_floating_kernels_match_numpy():
     body = rng.choice(5, 20000, p=[0.7, 0.1, 0.1, 0.1, 0.0]).astype(np.int64)
     pts = rng.normal(size=(len(body), 3)) * 10
     vals = rng.random(len(body))
-    from sdfjoint.solid._fab_kernels import csr_from_keys
+    from sdfjoint.mesh._winding_kernels import csr_from_keys
 
     cuts, order = csr_from_keys(body, np.arange(len(body), dtype=np.int64), 5)
     assert np.array_equal(order, np.argsort(body, kind="stable"))

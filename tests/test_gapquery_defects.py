@@ -5,7 +5,7 @@ import pytest
 from skimage.measure import marching_cubes
 
 from sdfjoint.checks import _audit_kernels as _ak
-from sdfjoint.solid import _fab_kernels as _fk
+from sdfjoint.mesh import _topology_kernels as _fk
 from sdfjoint.mesh.extract import PrintMesh
 from sdfjoint.checks.parts import mesh_defects
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from sdfjoint.checks import _audit_kernels as _ak
-from sdfjoint.solid import _fab_kernels as _fk
+from sdfjoint.mesh import _topology_kernels as _fk
 from sdfjoint.cli import main
 from sdfjoint.mesh.extract import PrintMesh, write_mesh
 from sdfjoint.grid.sparse import SparseGrid

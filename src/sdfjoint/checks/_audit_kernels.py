@@ -149,7 +149,7 @@ def _chunk_fill(faces, off, cnt, vf, absolute):
 def vertex_faces_csr(faces, nv):
     """Faces around each vertex, ``vf[off[v]:off[v+1]]`` in increasing face order (int32 ids where
     they fit), counted and filled in parallel over contiguous face ranges: the same table as
-    :func:`sdfjoint.solid._fab_kernels.vertex_faces_csr`."""
+    :func:`sdfjoint.mesh._topology_kernels.vertex_faces_csr`."""
     nch = int(max(1, min(nb.get_num_threads(), 4, len(faces) // 65536)))
     cnt = _chunk_counts(faces, nv, nch)
     off = np.empty(nv + 1, dtype=np.int64)
@@ -398,7 +398,7 @@ def part_face_counts_chunked(face_part, n_parts, nch):
 @nb.njit(cache=True, parallel=True)
 def vertex_shells(faces, nv, nch):
     """Number of connected surfaces (faces joined through shared vertices), as
-    :func:`sdfjoint.solid._fab_kernels.vertex_connected_shells` counts them.
+    :func:`sdfjoint.mesh._topology_kernels.vertex_connected_shells` counts them.
 
     Each of ``nch`` contiguous face ranges joins its vertices in a union-find
     of its own (vertex v of range ch is node ``ch * nv + v`` of one forest);

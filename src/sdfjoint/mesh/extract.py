@@ -19,6 +19,7 @@ from xml.sax.saxutils import escape, quoteattr
 
 import numpy as np
 
+from . import _topology_kernels as _tk
 from ..io.atomic import atomic_path
 from ..errors import SettingsError
 from ..grid.sparse import BRICK, SparseGrid
@@ -68,9 +69,7 @@ class PrintMesh:
         """Signed volume in mm^3 (divergence theorem; positive when oriented outward)."""
         if not len(self.faces):
             return 0.0
-        from ..solid import _fab_kernels as _fk
-
-        return float(_fk.signed_volume(self.vertices, self.faces))
+        return float(_tk.signed_volume(self.vertices, self.faces))
 
     def area(self) -> float:
         """Surface area in mm^2."""
@@ -81,11 +80,9 @@ class PrintMesh:
 
     def _vertex_faces(self):
         """Faces around each vertex (CSR), cached for the current ``faces`` array."""
-        from ..solid import _fab_kernels as _fk
-
         cache = self.__dict__.get("_vf_cache")
         if cache is None or cache[0] is not self.faces:
-            cache = (self.faces, _fk.vertex_faces_csr(self.faces, len(self.vertices)))
+            cache = (self.faces, _tk.vertex_faces_csr(self.faces, len(self.vertices)))
             self.__dict__["_vf_cache"] = cache
         return cache[1]
 
@@ -93,19 +90,17 @@ class PrintMesh:
         """Every edge shared by exactly two faces that traverse it in opposite directions."""
         if not len(self.faces):
             return False
-        from ..solid import _fab_kernels as _fk
-
         if self.faces.min() < 0 or self.faces.max() >= len(self.vertices):
             return False
         cache = self.__dict__.get("_vf_cache")
         if cache is not None and cache[0] is self.faces:
             off, vf = cache[1]
-            return int(_fk.star_edge_defects(self.faces, 0, len(self.vertices), off, vf)) == 0
+            return int(_tk.star_edge_defects(self.faces, 0, len(self.vertices), off, vf)) == 0
         # not cached: the faces around a range of vertices at a time (a big mesh's whole
         # table would take 12 bytes a face), each directed edge checked at its tail
         nv = len(self.vertices)
         deg = np.zeros(nv + 1, dtype=np.int64)
-        _fk._count_vertex_faces(self.faces, deg)  # no int64 copy of the faces, as bincount makes
+        _tk._count_vertex_faces(self.faces, deg)  # no int64 copy of the faces, as bincount makes
         deg = deg[1:]
         chunks = max(1, -(-3 * len(self.faces) // (1 << 25)))
         step = -(-nv // chunks)
@@ -113,19 +108,17 @@ class PrintMesh:
             v1 = min(nv, v0 + step)
             off = np.zeros(v1 - v0 + 1, dtype=np.int64)
             np.cumsum(deg[v0:v1], out=off[1:])
-            vf = _fk.range_fill_vertex_faces(self.faces, v0, v1, off)
-            if int(_fk.star_edge_defects(self.faces, v0, v1, off, vf)):
+            vf = _tk.range_fill_vertex_faces(self.faces, v0, v1, off)
+            if int(_tk.star_edge_defects(self.faces, v0, v1, off, vf)):
                 return False
         return True
 
     def face_components(self) -> tuple[np.ndarray, int]:
         """Connected surface of each face (through shared edges) and how many there are."""
-        from ..solid import _fab_kernels as _fk
-
         if not len(self.faces):
             return np.zeros(0, dtype=np.int64), 0
         off, vf = self._vertex_faces()
-        labels, n = _fk.face_components(self.faces, off, vf)
+        labels, n = _tk.face_components(self.faces, off, vf)
         return labels, int(n)
 
     def submesh(self, face_mask: np.ndarray) -> "PrintMesh":
@@ -138,13 +131,11 @@ class PrintMesh:
 
     def split(self) -> list["PrintMesh"]:
         """Connected bodies (faces connected through shared edges), largest first."""
-        from ..solid import _fab_kernels as _fk
-
         m = len(self.faces)
         if m == 0:
             return []
         off, vf = self._vertex_faces()
-        labels, n = _fk.face_components(self.faces, off, vf)
+        labels, n = _tk.face_components(self.faces, off, vf)
         if n == 1:
             return [PrintMesh(self.vertices.copy(), self.faces.copy())]
         order = np.argsort(labels, kind="stable")
@@ -168,7 +159,7 @@ class PrintMesh:
         given to the smallest shell that contains it (winding number at one of
         its vertices); shells are never merged. Largest volume first.
         """
-        from ..solid.fabrication import winding_numbers
+        from .winding import winding_numbers
 
         comps = self.split()
         vols = np.array([c.volume() for c in comps])

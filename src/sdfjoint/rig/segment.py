@@ -253,7 +253,7 @@ def contact_points(mesh: SkinnedMesh, labels: np.ndarray) -> dict:
     """
     from scipy.spatial import cKDTree
 
-    from ..solid.fabrication import winding_numbers
+    from ..mesh.winding import winding_numbers
 
     V, F = mesh.vertices, mesh.faces
     piece = mesh_pieces(F, len(V))

@@ -53,12 +53,16 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from . import _classify_kernels as _clk
 from . import _closed_kernels as _ck
-from . import _fab_kernels as _fk
+from . import _sdf_kernels as _sk
+from . import _sign_kernels as _sgk
 from ..errors import InputError, SettingsError
 from ..grid.sparse import BRICK, SparseGrid
+from ..mesh._winding_kernels import csr_from_keys
+from ..mesh.winding import _Bins, _bin_size, _watertight, clean_triangles
 
-__all__ = ["FabricationGrid", "build_fabrication_grid", "winding_numbers", "clean_triangles"]
+__all__ = ["FabricationGrid", "build_fabrication_grid"]
 
 Progress = Optional[Callable[[str, float], None]]
 
@@ -132,60 +136,9 @@ class FabricationGrid:
     n_ties: int = 0
     timings: dict = field(default_factory=dict)
 
-
 # --------------------------------------------------------------------------- #
 # input cleaning
 # --------------------------------------------------------------------------- #
-def clean_triangles(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Weld identical vertices; drop non-finite, zero-area and duplicate triangles.
-
-    Duplicates are triangles with the same three (welded) vertices in the same
-    cyclic order; a duplicate with the opposite orientation is kept (it cancels
-    in the winding number, as it should).
-
-    Parameters
-    ----------
-    vertices : (V, 3) array_like of float
-    faces : (F, 3) array_like of int
-
-    Returns
-    -------
-    vertices : (V', 3) float64 ndarray
-    faces : (F', 3) int64 ndarray
-    """
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces)
-    if v.ndim != 2 or v.shape[1] != 3:
-        raise InputError(f"vertices must be an (N, 3) array, got shape {v.shape}")
-    if f.ndim != 2 or f.shape[1] != 3:
-        raise InputError(f"faces must be an (M, 3) array of triangles, got shape {f.shape}")
-    if not np.issubdtype(f.dtype, np.integer):
-        raise InputError("faces must hold integer vertex indices")
-    f = f.astype(np.int64)
-    if len(f) and (f.min() < 0 or f.max() >= len(v)):
-        raise InputError("face indices out of range of the vertices")
-    finite = np.isfinite(v).all(axis=1)
-    f = f[finite[f].all(axis=1)]
-    if len(f) == 0:
-        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
-    used = np.unique(f)
-    vu, inv = np.unique(v[used], axis=0, return_inverse=True)
-    remap = np.empty(len(v), dtype=np.int64)
-    remap[used] = inv.reshape(-1)
-    f = remap[f]
-    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])]
-    tri = vu[f]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    f = f[(n != 0).any(axis=1)]
-    # canonical rotation (smallest index first, orientation kept), then unique
-    r = np.argmin(f, axis=1)
-    idx = (r[:, None] + np.arange(3)[None, :]) % 3
-    fc = np.take_along_axis(f, idx, axis=1)
-    _, first = np.unique(fc, axis=0, return_index=True)
-    f = f[np.sort(first)]
-    return vu, f
-
-
 def _clean_closed(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`clean_triangles` with hash tables instead of ``np.unique(axis=0)``.
 
@@ -228,60 +181,6 @@ def _clean_closed(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, 
 def _report(progress: Progress, stage: str, fraction: float) -> None:
     if progress is not None:
         progress(stage, float(fraction))
-
-
-class _Bins:
-    """Triangles binned by their projection on each axis plane (voxel units)."""
-
-    def __init__(self, tv: np.ndarray, nvox: np.ndarray, h: float) -> None:
-        self.h = float(h)
-        self.nbs = np.maximum(np.ceil((np.asarray(nvox, dtype=np.float64) + 1.0) / h), 1).astype(np.int64)
-        self.off = []
-        self.tri = []
-        self.nbytes = 0
-        nf = len(tv)
-        for axis in range(3):
-            u, w = (axis + 1) % 3, (axis + 2) % 3
-            counts = np.empty(nf, dtype=np.int64)
-            _fk.count_bins(tv, axis, self.h, self.nbs[u], self.nbs[w], counts)
-            toff = np.zeros(nf + 1, dtype=np.int64)
-            np.cumsum(counts, out=toff[1:])
-            key = np.empty(toff[-1], dtype=np.int64)
-            val = np.empty(toff[-1], dtype=np.int32)
-            _fk.fill_bins(tv, axis, self.h, self.nbs[u], self.nbs[w], toff, key, val)
-            off, tri = _fk.csr_from_keys(key, val, int(self.nbs[u] * self.nbs[w]))
-            self.off.append(off)
-            self.tri.append(tri)
-            self.nbytes += off.nbytes + tri.nbytes
-
-    def args(self) -> tuple:
-        return (self.h, self.nbs, self.off[0], self.tri[0], self.off[1], self.tri[1],
-                self.off[2], self.tri[2])
-
-
-def _bin_size(tv: np.ndarray, nvox: np.ndarray) -> float:
-    """Bin edge (voxel units): a quarter of the median triangle size, at least
-    one voxel, at most 2048^2 bins per axis plane."""
-    ext = tv.max(axis=1) - tv.min(axis=1)
-    size = float(np.median(ext.max(axis=1))) if len(tv) else 1.0
-    h = max(size / 4.0, 1.0)
-    return max(h, float(np.max(nvox)) / 2048.0)
-
-
-def _watertight(f: np.ndarray) -> bool:
-    """Is every directed edge ``a -> b`` matched by as many ``b -> a``?
-
-    Then the triangles form closed, consistently oriented surfaces (a 2-cycle,
-    any number of pieces, self-intersecting or not) and the signed crossing
-    count of every ray is the winding number itself.
-    """
-    if len(f) == 0:
-        return False
-    a = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
-    b = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
-    n = int(max(a.max(), b.max())) + 1
-    return bool(np.array_equal(np.sort(a * n + b), np.sort(b * n + a)))
-
 
 def _split4(t: np.ndarray) -> np.ndarray:
     """Midpoint subdivision of triangles (M, 3, 3) into 4 each, orientation kept."""
@@ -459,7 +358,7 @@ def build_fabrication_grid(
 
     _report(progress, "classify", 0.0)
     t0 = time.perf_counter()
-    classify = _fk.classify_closed if watertight else _fk.classify
+    classify = _clk.classify_closed if watertight else _clk.classify
     if closed:
         # every triangle bounds the solid: no bins (one bin per axis plane, empty,
         # for the kernels' signature) and no classification, nor a copy of tv
@@ -519,7 +418,7 @@ def build_fabrication_grid(
     mark = np.zeros(tuple(int(x) for x in nbr), dtype=np.uint8)
     counts = np.empty(len(kept), dtype=np.int64)
     if len(kept):
-        _fk.mark_bricks(tvd, kept, band_voxels, mark, counts)
+        _sk.mark_bricks(tvd, kept, band_voxels, mark, counts)
     n_pairs = int(counts.sum())
     k_bricks = int(np.count_nonzero(mark))
     estimated = int(
@@ -559,8 +458,8 @@ def build_fabrication_grid(
     pair_slot = np.empty(n_pairs, dtype=np.int32)
     pair_tri = np.empty(n_pairs, dtype=np.int32)
     if len(kept):
-        _fk.fill_pairs(tvd, kept, band_voxels, grid.index, toff, pair_slot, pair_tri)
-    boff, btri = _fk.csr_from_keys(pair_slot, pair_tri, len(coords))
+        _sk.fill_pairs(tvd, kept, band_voxels, grid.index, toff, pair_slot, pair_tri)
+    boff, btri = csr_from_keys(pair_slot, pair_tri, len(coords))
     del pair_slot, pair_tri, toff, counts
     timings["mark"] = time.perf_counter() - t0
     _report(progress, "mark", 1.0)
@@ -571,21 +470,21 @@ def build_fabrication_grid(
     grid.new_bricks(len(coords))  # spare slots for the carve's new bricks (untouched: free)
     # the mixed pieces' ray candidates, once per piece (a piece meets several bricks)
     cbound = np.empty(len(tvd), dtype=np.int64)
-    _fk.candidate_bounds(tvd, clsd, bins.h, bins.nbs, bins.off[0], bins.off[1], bins.off[2], cbound)
+    _clk.candidate_bounds(tvd, clsd, bins.h, bins.nbs, bins.off[0], bins.off[1], bins.off[2], cbound)
     cstart = np.zeros(len(tvd), dtype=np.int64)
     if len(tvd) > 1:
         np.cumsum(cbound[:-1], out=cstart[1:])
     clst = np.empty(int(cbound.sum()), dtype=np.int32)
     caoff = np.empty((len(tvd), 4), dtype=np.int64)
-    _fk.candidate_lists(tvd, clsd, tv, *bins.args(), cstart, clst, caoff)
+    _clk.candidate_lists(tvd, clsd, tv, *bins.args(), cstart, clst, caoff)
     del cbound, cstart
     vcache = np.zeros((len(tvd), 3), dtype=np.int8)
     if n_full:
-        _fk.rasterise(grid.bricks[:n_full], grid.coords[:n_full], boff[:n_full + 1], btri, tvd,
+        _sk.rasterise(grid.bricks[:n_full], grid.coords[:n_full], boff[:n_full + 1], btri, tvd,
                       band_voxels, voxel, clsd, _CLASSIFY_EPS, tv, bins.h, bins.nbs, clst, caoff, vcache)
     if n_full < len(coords):
         near = min(band_voxels, _SPECK_VOXELS + 0.5)
-        _fk.rasterise(grid.bricks[n_full:], grid.coords[n_full:], boff[n_full:], btri, tvd,
+        _sk.rasterise(grid.bricks[n_full:], grid.coords[n_full:], boff[n_full:], btri, tvd,
                       near, voxel, clsd, _CLASSIFY_EPS, tv, bins.h, bins.nbs, clst, caoff, vcache)
     del boff, btri, bins, tvd, clsd, clst, caoff, vcache
     timings["distance"] = time.perf_counter() - t0
@@ -602,23 +501,23 @@ def build_fabrication_grid(
         u, w = (axis + 1) % 3, (axis + 2) % 3
         nu, nw = int(shape[u]), int(shape[w])
         cnt = np.empty(len(tv), dtype=np.int64)
-        _fk.count_crossings(tv, axis, nu, nw, cnt)
+        _sgk.count_crossings(tv, axis, nu, nw, cnt)
         coff = np.zeros(len(tv) + 1, dtype=np.int64)
         np.cumsum(cnt, out=coff[1:])
         m = int(coff[-1])
         col = np.empty(m, dtype=np.int64)
         tt = np.empty(m, dtype=np.float64)
         sg = np.empty(m, dtype=np.int8)
-        _fk.fill_crossings(tv, axis, nu, nw, coff, col, tt, sg)
-        csr.extend(_fk.sort_crossings(col, tt, sg, nu * nw))
+        _sgk.fill_crossings(tv, axis, nu, nw, coff, col, tt, sg)
+        csr.extend(_sgk.sort_crossings(col, tt, sg, nu * nw))
         del col, tt, sg, cnt, coff
         n_cross += m
         _report(progress, "sign", 0.2 * (axis + 1))
     tie = np.zeros(grid.bricks.shape, dtype=np.bool_)
     if len(coords):
-        _fk.sign_bricks(grid.bricks, grid.coords, shape, *csr, _INSIDE_FLOOR * voxel, tie)
+        _sgk.sign_bricks(grid.bricks, grid.coords, shape, *csr, _INSIDE_FLOOR * voxel, tie)
     tile_tie = np.zeros(grid.index.shape, dtype=np.bool_)
-    _fk.sign_tiles(grid.index, grid.tile, grid.bricks, shape, *csr, tie, tile_tie)
+    _sgk.sign_tiles(grid.index, grid.tile, grid.bricks, shape, *csr, tie, tile_tie)
     del csr
     n_ties = int(np.count_nonzero(tie))
     cells = np.argwhere(tile_tie).astype(np.int64)
@@ -627,7 +526,7 @@ def build_fabrication_grid(
         # tiles first (coarse, 8 voxels a sweep), then voxels
         nxt = tile_tie.copy()
         for _ in range(4 * _TIE_SWEEPS):
-            if _fk.resolve_tile_ties(grid.index, grid.tile, cells, tile_tie, nxt) == 0:
+            if _sgk.resolve_tile_ties(grid.index, grid.tile, cells, tile_tie, nxt) == 0:
                 break
             tile_tie[...] = nxt
         del nxt
@@ -638,7 +537,7 @@ def build_fabrication_grid(
         # layer by layer inward
         nxt = np.empty_like(tie)
         for _ in range(_TIE_SWEEPS):
-            if _fk.resolve_ties(grid.index, grid.tile, grid.bricks, grid.coords, np.float32(band),
+            if _sgk.resolve_ties(grid.index, grid.tile, grid.bricks, grid.coords, np.float32(band),
                                 tie, nxt, _INSIDE_FLOOR * voxel) == 0:
                 break
             tie, nxt = nxt, tie
@@ -647,11 +546,11 @@ def build_fabrication_grid(
     n_specks = 0
     if len(coords):
         flip = np.empty(grid.bricks.shape, dtype=np.bool_)
-        _fk.find_specks(grid.index, grid.tile, grid.bricks, grid.coords, np.float32(band),
+        _sgk.find_specks(grid.index, grid.tile, grid.bricks, grid.coords, np.float32(band),
                         np.float32(_SPECK_VOXELS * voxel), flip)
         n_specks = int(np.count_nonzero(flip))
         if n_specks:
-            _fk.apply_flips(grid.bricks, flip, _INSIDE_FLOOR * voxel)
+            _sgk.apply_flips(grid.bricks, flip, _INSIDE_FLOOR * voxel)
         del flip
     timings["sign"] = time.perf_counter() - t0
     _report(progress, "sign", 1.0)
@@ -676,55 +575,3 @@ def build_fabrication_grid(
         n_ties=n_ties + n_tile_ties,
         timings=timings,
     )
-
-
-def winding_numbers(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Six-ray estimate of the generalised winding number at arbitrary points.
-
-    The same quadrature as the grid's sign in :func:`build_fabrication_grid`
-    (§3.1): the average over the rays ±x, ±y, ±z from each point of the signed
-    number of crossings (+1 where the ray leaves through a face whose normal
-    points along it, -1 where it enters), so values are multiples of 1/6;
-    ``w > 0.5`` is inside. 1 inside and 0 outside a closed outward mesh, ≥ 1
-    inside overlapping closed pieces.
-
-    Implementation: brute-force ray casting (numba, parallel over points)
-    against triangles binned by their projection on each axis plane (bins of
-    a quarter of the median triangle size); each ray is shifted by ~2e-7 of
-    1/1024 of the mesh's extent to miss edges and vertices, and a ray through
-    a shared edge is counted by exactly one of its triangles. Cost is
-    O(N x triangles per bin), fine for up to ~10^6 points on typical meshes.
-    On a watertight, consistently oriented mesh (closed pieces) every ray
-    counts the winding number exactly, so each point uses the two rays of
-    the axis whose bin at it lists the fewest triangles: the same values,
-    except that a point a hair's breadth from the surface may get the side
-    its two rays see where the six rays' rounding gave a fraction.
-    Ties (w = 1/2 exactly) are returned as such. Non-finite points give NaN.
-
-    Parameters
-    ----------
-    vertices : (V, 3) array_like of float
-    faces : (F, 3) array_like of int
-    points : (N, 3) array_like of float
-
-    Returns
-    -------
-    (N,) float64 ndarray
-    """
-    v, f = clean_triangles(vertices, faces)
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    if len(f) == 0 or len(pts) == 0:
-        return np.where(np.isfinite(pts).all(axis=1), 0.0, np.nan)
-    lo = v.min(axis=0)
-    hi = v.max(axis=0)
-    scale = max(float(np.max(hi - lo)), 1e-12) / 1024.0  # work in 1/1024 of the extent
-    tv = np.ascontiguousarray((v[f] - lo) / scale)
-    nvox = np.ceil((hi - lo) / scale).astype(np.int64) + 1
-    bins = _Bins(tv, nvox, _bin_size(tv, nvox))
-    finite = np.isfinite(pts).all(axis=1)
-    q = np.ascontiguousarray((pts[finite] - lo) / scale)
-    sub = np.zeros(len(q), dtype=np.int64)
-    (_fk.point_totals_closed if _watertight(f) else _fk.point_totals)(q, tv, *bins.args(), sub)
-    w = np.full(len(pts), np.nan)
-    w[finite] = sub / 6.0
-    return w

@@ -35,10 +35,10 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import _floating_kernels as _fk
-from ._fab_kernels import csr_from_keys as _csr_from_keys
 from ..errors import SettingsError
 from ..grid.sparse import BRICK, SparseGrid
 from ..grid.labels import Components, components
+from ..mesh._winding_kernels import csr_from_keys
 
 MODES = ("auto", "keep", "drop", "attach")
 _CHUNK = 4096  # bricks per chunk when expanding labels (bounded temporaries)
@@ -319,7 +319,7 @@ def handle_floating(grid: SparseGrid, *, mode: str = "auto", strut_radius: float
 
     P, V, Bd = _surface_voxels(grid, comps)
     # a stable sort by body (counting sort): np.argsort(Bd, kind="stable")
-    cuts, order = _csr_from_keys(Bd, np.arange(len(Bd), dtype=np.int64), comps.count)
+    cuts, order = csr_from_keys(Bd, np.arange(len(Bd), dtype=np.int64), comps.count)
     Pg, Vg = np.empty_like(P), np.empty_like(V)
     lo, hi = np.empty((comps.count, 3)), np.empty((comps.count, 3))
     _fk.gather_boxes(P, V, order, cuts, Pg, Vg, lo, hi)
