@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..mesh.topology import mesh_defects  # noqa: F401  (the print checks' callers import it from here)
+
 
 def separated_joints(carved_components, hulls) -> list[bool]:
     """For each joint hull: is its child's ball in another body than its parent's socket?
@@ -215,24 +217,6 @@ def part_gaps(mesh, face_part: np.ndarray, part_fab_body: np.ndarray | None, *, 
     return best, pair, pairs
 
 
-def mesh_defects(mesh) -> tuple[np.ndarray, np.ndarray]:
-    """Per face: on an open or mis-oriented edge; touching a pinched (non-manifold) vertex.
-
-    An edge a -> b of a closed, consistently oriented surface is traversed
-    b -> a by exactly one other face and a -> b by none; a vertex is manifold
-    when its faces form one closed fan. Both from each vertex's star, in one
-    parallel pass (:func:`sdfjoint.checks._audit_kernels.star_defects`).
-    """
-    from . import _audit_kernels as _ak
-
-    faces = mesh.faces
-    off, vf = _ak.vertex_faces_csr(faces, len(mesh.vertices))
-    bad_face = np.zeros(len(faces), dtype=np.bool_)
-    pinched = np.zeros(len(faces), dtype=np.bool_)
-    _ak.star_defects(faces, off, vf, bad_face, pinched)
-    return bad_face, pinched
-
-
 def split_parts(mesh, carved_components, fab_of_body: np.ndarray):
     """Label the print mesh's faces by part: one part per carved body (cavity walls join their body).
 
@@ -244,6 +228,7 @@ def split_parts(mesh, carved_components, fab_of_body: np.ndarray):
     """
     from . import _audit_kernels as _ak
     from ..grid import _label_kernels as _lk
+    from ..mesh import _defect_kernels as _dk
 
     if not len(mesh.faces):
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), 0
@@ -257,7 +242,7 @@ def split_parts(mesh, carved_components, fab_of_body: np.ndarray):
     body = np.empty(len(mesh.faces), dtype=np.int64)
     counts = _ak.face_bodies(mesh.faces, vbody, body, c.count + 1)
     del vbody
-    n_shells = _ak.shells(mesh.faces, nv)  # in parallel over face ranges
+    n_shells = _dk.shells(mesh.faces, nv)  # in parallel over face ranges
     present = np.flatnonzero(counts)  # body + 1 (-1: no inside sample), ascending
     remap = np.full(c.count + 1, -1, dtype=np.int64)
     remap[present] = np.arange(len(present))

@@ -183,14 +183,14 @@ def _handles_closed(v: np.ndarray, f: np.ndarray, surfaces: int, sv: np.ndarray,
     """How many handles the simplified part (sv, sf) closed, or None when it is not a sound print of (v, f),
     which has ``surfaces`` connected surfaces.
 
-    Sound: closed, oriented and manifold (:func:`sdfjoint.checks.parts.mesh_defects`),
+    Sound: closed, oriented and manifold (:func:`sdfjoint.mesh.topology.mesh_defects`),
     no zero-area triangle, as many surfaces as before, and no handle opened
     (Euler characteristic V - E + F not lower). Closing a handle narrower than
     the error bound (Manifold removes such features) raises the characteristic
     by 2 per handle; its surface stays within the bound, measured after.
     """
     from .extract import PrintMesh
-    from ..checks.parts import mesh_defects
+    from .topology import mesh_defects
 
     if len(sf) < 4:
         return None
