@@ -11,7 +11,8 @@ import pytest
 import trimesh
 
 from sdfjoint.errors import SettingsError
-from sdfjoint.mesh.extract import PrintMesh, extract_mesh, write_mesh
+from sdfjoint.mesh.extract import PrintMesh, extract_mesh
+from sdfjoint.mesh.write import write_mesh
 from sdfjoint.solid.fabrication import build_fabrication_grid
 from sdfjoint.grid.sparse import BRICK, SparseGrid
 
@@ -223,7 +224,7 @@ def test_unknown_suffix_raises_and_leaves_nothing(sphere_mesh, tmp_path):
 
 
 def test_failed_write_leaves_no_partial_file(sphere_mesh, tmp_path, monkeypatch):
-    import sdfjoint.mesh.extract as ex
+    import sdfjoint.mesh.write as ex
 
     def boom(mesh, fh, name, **k):
         fh.write(b"half a file")
