@@ -126,7 +126,7 @@ def test_reused_labels_equal_a_fresh_labelling():
 def test_dropping_bodies_relabels_as_a_fresh_labelling():
     """drop_bodies (labels moved in place as the pool compacts, only the crumbs' bricks labelled
     again) gives the labels of :func:`components` of the grid with those bodies removed."""
-    from sdfjoint.solid.floating import _drop_bodies
+    from sdfjoint.grid.labels import set_bodies_outside as _drop_bodies
     from sdfjoint.grid.labels import drop_bodies
 
     rng = np.random.default_rng(5)

@@ -155,6 +155,23 @@ def components(grid: SparseGrid, *, level: float = 0.0,
                       size[:n_local].copy())
 
 
+def set_bodies_outside(grid: SparseGrid, comps: Components, drop: np.ndarray) -> None:
+    """Set the inside voxels and inside tiles of bodies ``drop`` outside, in place (then compact)."""
+    if len(drop) == 0:
+        return
+    dropped = np.zeros(comps.count, dtype=np.bool_)
+    dropped[drop] = True
+    if grid.n_bricks:
+        _k.set_body_voxels(grid.bricks, comps.local, comps.offset, comps.node_body.astype(np.int64), dropped,
+                           np.float32(1.0), np.float32(0.0))
+    tiles = comps.tile_node >= 0
+    if tiles.any():
+        kill = tiles.copy()
+        kill[tiles] = dropped[comps.node_body[comps.tile_node[tiles]]]
+        grid.tile[kill] = 1
+    grid.compact()
+
+
 def drop_bodies(grid: SparseGrid, comps: Components, drop: np.ndarray) -> Components:
     """Set bodies ``drop`` of ``comps`` (the labels of ``grid``) outside, in place, and label again.
 
@@ -163,13 +180,11 @@ def drop_bodies(grid: SparseGrid, comps: Components, drop: np.ndarray) -> Compon
     compacted (``comps`` is spent). The same result as :func:`components` of
     the changed grid: removing whole bodies neither joins nor splits the rest.
     """
-    from ..solid.floating import _drop_bodies
-
     drop = np.asarray(drop, dtype=np.int64)
     if len(drop) == 0:
         return comps
     if comps.local_size is None or comps.grid is not grid:
-        _drop_bodies(grid, comps, drop)
+        set_bodies_outside(grid, comps, drop)
         return components(grid)
     dropped = np.zeros(comps.count, dtype=np.bool_)
     dropped[drop] = True
@@ -180,5 +195,5 @@ def drop_bodies(grid: SparseGrid, comps: Components, drop: np.ndarray) -> Compon
     c = grid.coords[slots]
     changed[c[:, 0], c[:, 1], c[:, 2]] = True
     earlier = comps.detached()  # the layout before compacting
-    _drop_bodies(grid, comps, drop)
+    set_bodies_outside(grid, comps, drop)
     return components(grid, reuse=(earlier, changed), in_place=True)

@@ -37,7 +37,7 @@ from scipy.spatial import cKDTree
 from . import _floating_kernels as _fk
 from ..errors import SettingsError
 from ..grid.sparse import BRICK, SparseGrid
-from ..grid.labels import Components, components
+from ..grid.labels import Components, components, set_bodies_outside
 from ..mesh._winding_kernels import csr_from_keys
 
 MODES = ("auto", "keep", "drop", "attach")
@@ -193,25 +193,6 @@ def _gap(piece: _Body, other: _Body, k: int = 8):
         margin *= 2.0
 
 
-def _drop_bodies(grid: SparseGrid, comps: Components, drop: np.ndarray) -> None:
-    """Set the inside voxels and inside tiles of bodies ``drop`` outside, in place (then compact)."""
-    from ..grid import _label_kernels as _lk
-
-    if len(drop) == 0:
-        return
-    dropped = np.zeros(comps.count, dtype=np.bool_)
-    dropped[drop] = True
-    if grid.n_bricks:
-        _lk.set_body_voxels(grid.bricks, comps.local, comps.offset, comps.node_body.astype(np.int64), dropped,
-                            np.float32(1.0), np.float32(0.0))
-    tiles = comps.tile_node >= 0
-    if tiles.any():
-        kill = tiles.copy()
-        kill[tiles] = dropped[comps.node_body[comps.tile_node[tiles]]]
-        grid.tile[kill] = 1
-    grid.compact()
-
-
 def _capsule_bricks(grid: SparseGrid, a: np.ndarray, b: np.ndarray, reach: float) -> np.ndarray:
     """Coordinates of the bricks (not inside tiles) within ``reach`` mm of segment ab."""
     B = BRICK
@@ -345,7 +326,7 @@ def handle_floating(grid: SparseGrid, *, mode: str = "auto", strut_radius: float
 
     if mode == "drop":
         out = grid.copy()
-        _drop_bodies(out, comps, np.arange(1, comps.count))
+        set_bodies_outside(out, comps, np.arange(1, comps.count))
         for p in pieces.values():
             p.action = "dropped"
         return out, [pieces[i] for i in sorted(pieces)]
@@ -395,7 +376,7 @@ def handle_floating(grid: SparseGrid, *, mode: str = "auto", strut_radius: float
     if not len(drop) and not struts:
         return grid, [pieces[i] for i in sorted(pieces)]
     out = grid.copy()
-    _drop_bodies(out, comps, drop)
+    set_bodies_outside(out, comps, drop)
     if struts:
         out = union_capsules(out, struts, radii)
     return out, [pieces[i] for i in sorted(pieces)]
