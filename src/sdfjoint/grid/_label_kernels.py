@@ -1,4 +1,4 @@
-"""numba kernels: connected components of a sparse grid's inside (private; see topology.py).
+"""numba kernels: connected components of a sparse grid's inside (private; see labels.py).
 
 Two levels, so that memory stays proportional to the bricks: each brick's
 inside voxels are labelled locally (6-connectivity, union-find over 512

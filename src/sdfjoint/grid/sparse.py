@@ -166,8 +166,8 @@ class SparseGrid:
     def new_bricks(self, n: int, spare: float = 0.5) -> np.ndarray:
         """An uninitialised pool of ``n`` bricks and ``spare * n`` free slots; ``bricks`` set to it.
 
-        (The carve of a joint-rich character allocates about 30 % more bricks
-        than its fabrication grid has; free slots cost address space only.)
+        (A carve allocates new bricks around its joints; free slots cost
+        address space only.)
         """
         self._buf = np.empty((int((1.0 + spare) * n) + 64, BRICK, BRICK, BRICK), dtype=np.float32)
         self.bricks = self._buf[:n]
@@ -242,15 +242,6 @@ class SparseGrid:
         )
 
     # --------------------------------------------------------------- queries
-    def check_compatible(self, other: "SparseGrid") -> None:
-        """Refuse operations between grids on different lattices, and say why."""
-        if self.voxel != other.voxel:
-            raise ValueError(
-                f"grids differ in voxel size ({self.voxel} vs {other.voxel} mm); resample first"
-            )
-        if not np.allclose(self.origin, other.origin) or self.index.shape != other.index.shape:
-            raise ValueError("grids differ in origin or extent; resample first")
-
     def sample(self, points: np.ndarray) -> np.ndarray:
         """Trilinearly interpolated signed distance (mm) at world points (N, 3)."""
         pts = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))

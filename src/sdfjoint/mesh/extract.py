@@ -208,8 +208,8 @@ def extract_mesh(
     level : float, optional
         Iso value in mm (``< 0`` gives an inset surface).
     chunk_bricks : int, optional
-        Kept for callers of the chunked extraction; must be >= 1 and does not
-        change the mesh (blocks of one brick's cells are polygonised in parallel).
+        Must be >= 1; does not change the mesh (blocks of one brick's cells
+        are polygonised in parallel).
     progress : callable, optional
         ``progress("extract", fraction)``.
 

@@ -559,7 +559,7 @@ class MeshQuery:
         grouping gives the same distances and closest points as
         :meth:`closest` (ties between triangles are settled by its traversal);
         compact groups are what makes it fast (the 8**3 blocks of the scale
-        axis lattice: 3-4x fewer triangle tests a point).
+        axis lattice).
 
         Parameters
         ----------
@@ -570,7 +570,7 @@ class MeshQuery:
         faces : bool, keyword-only
             Also make ``face_index`` equal :meth:`closest`'s where several
             triangles share the closest point (a vertex); this re-queries
-            those points (some 10 % more time). Without it ``face_index`` is a
+            those points. Without it ``face_index`` is a
             triangle holding the closest point.
 
         Returns

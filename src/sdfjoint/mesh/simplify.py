@@ -2,12 +2,11 @@
 
 Marching cubes cuts every flat facet of the carved solid into voxel-sized
 triangles, so a print's triangle count follows the grid's resolution, not
-its shape (the Fox at 150 mm and 0.15 mm: 9.7 M triangles from 576). Each
-part is simplified on its own (parts never share a vertex, so they cannot
-merge), large prints in a pool of processes over the cores, by Manifold's
-edge collapses (manifold3d, ``Manifold.simplify``),
-whose error stays within a tolerance measured against the nearby face
-planes and whose result is manifold by construction. A part whose result
+its shape. Each part is simplified on its own (parts never share a vertex,
+so they cannot merge), large prints in a pool of processes over the cores,
+by Manifold's edge collapses (manifold3d, ``Manifold.simplify``), whose
+error stays within a tolerance measured against the nearby face planes and
+whose result is manifold by construction. A part whose result
 is not closed and manifold, has another number of surfaces or more handles,
 or whose measured deviation exceeds the bound, is simplified again within
 half and a quarter of it, and kept raw when those fail too (handles
@@ -16,9 +15,9 @@ The deviation is then measured, not assumed: :func:`surface_deviation`
 samples both surfaces densely and measures each sample's exact distance to
 the other (a two-sided Hausdorff estimate).
 
-``benchmarks/bench_simplify.py`` compares the candidate libraries
-(manifold3d, meshoptimizer) on speed, error and topology; meshoptimizer was
-faster but overshot its error bound several times and left parts open.
+Manifold rather than meshoptimizer, which can overshoot its error bound and
+leave parts open (``benchmarks/bench_simplify.py`` compares the two on
+error and topology).
 """
 
 

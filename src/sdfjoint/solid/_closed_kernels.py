@@ -1,8 +1,9 @@
 """Numba kernels of the closed-mesh path of ``sdfjoint verify``.
 
-Reading and cleaning a print mesh of millions of triangles without the
+Reading and cleaning a print mesh of millions of triangles
+(:func:`sdfjoint.checks.files.verify_files`) in single numba passes, without
 row-wise numpy passes (``np.cross`` over (F, 3) copies, ``np.lexsort`` of
-every corner) that dominated :func:`sdfjoint.checks.files.verify_files`.
+every corner).
 """
 
 from __future__ import annotations

@@ -143,8 +143,8 @@ def _clean_closed(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, 
     """:func:`clean_triangles` with hash tables instead of ``np.unique(axis=0)``.
 
     The same welded vertices (in order of first use instead of sorted) and the
-    same kept triangles in the same order, so the same triangle soup ``v[f]``;
-    several times faster on millions of triangles.
+    same kept triangles in the same order, so the same triangle soup ``v[f]``,
+    without sorting the rows of millions of triangles.
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces)

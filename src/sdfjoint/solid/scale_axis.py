@@ -408,8 +408,7 @@ def scale_axis(grid, query, *, scale: float = 1.1, step_voxels: int | None = Non
         default 1 M gives a step of 1 mm for a 150 mm fox at 0.25 mm voxels
         (0.8 mm at 0.1 mm voxels): joint centres are then refined on their
         plane to a quarter step with exact distances (:mod:`sdfjoint.rig.locate`),
-        and the thin regions' radii are exact at the samples; the exact
-        distances of the samples are most of this stage's time.
+        and the thin regions' radii are exact at the samples.
 
     Returns
     -------
