@@ -20,7 +20,7 @@ from test_collisions import A_MIN, D, SPEC, VOX, assert_no_overlap, cone_grid, h
 import sdfjoint.carving.collisions as C  # noqa: E402
 from sdfjoint.carving.hulls import JointHull  # noqa: E402
 from sdfjoint.grid.sparse import SparseGrid  # noqa: E402
-from sdfjoint.joints.ball import design_joint  # noqa: E402
+from sdfjoint.joints import design_joint  # noqa: E402
 from sdfjoint.rig.locate import JointLocation  # noqa: E402
 
 

@@ -190,7 +190,7 @@ def test_friction_bumps_sit_in_their_dimples_and_grip_when_turned():
     v, part = parts.parts_at(b + (RB + j.d + 2 * VOX) * radial)  # past the dimple: the socket wall
     assert (v < 0).all() and (part == parts.parent).all()
     # turning the ball half a bump spacing about n pushes the bumps into the wall by r_b − d
-    from sdfjoint.joints.ball import _rot_axis
+    from sdfjoint.joints.frame import rotation_about as _rot_axis
 
     M = np.stack([f, a, n], axis=1)
     twist = M @ _rot_axis(np.array([0, 0, 1.0]), math.pi / 6) @ M.T

@@ -124,11 +124,8 @@ def test_cli_writes_plate_and_legend(tmp_path, capsys):
     assert model.count("<object ") == 2  # 3MF: one object per part
 
 
-def test_hinges_asked_for_where_not_built(monkeypatch):
-    import sdfjoint.joints.settings
-
-    monkeypatch.setattr(sdfjoint.joints.settings, "hinge_available", lambda: False)
-    with pytest.raises(SettingsError, match="hinge joints are not available"):
-        plan(clearance=0.3, min_area=10.0, types=("ball", "hinge"))
+def test_types_are_the_registered_joint_types():
+    with pytest.raises(SettingsError, match="types must list joint types of ball, hinge, got 'pin'"):
+        plan(clearance=0.3, min_area=10.0, types=("ball", "pin"))
     specs, _ = plan(clearance=0.3, min_area=10.0, types=("ball",))
     assert {s.type for s in specs} == {"ball"}

@@ -166,6 +166,7 @@ def test_ball_is_captured_and_moves_through_its_range(cylinder):
 import math  # noqa: E402
 
 from sdfjoint.carving import _kernels as K  # noqa: E402
+from sdfjoint.joints import _row as R  # noqa: E402
 
 
 def _rand_points(n, radius, seed=0):
@@ -176,21 +177,21 @@ def _rand_points(n, radius, seed=0):
 def test_elliptic_opening_kernel_matches_the_union_of_cones():
     """Ω ⊕ α's signed distance in the kernel = R sin(angle to Ω − α) (joints docstring)."""
     j = optimize_ball_socket(5.0, D, phi_a=math.radians(12), phi_b=math.radians(40), a_min=0)
-    p = np.zeros(K.NPARAM)
+    p = np.zeros(R.NPARAM)
     j.fill_params(p)
-    assert p[K.BX_ELLIPTIC] == 1.0
+    assert p[R.BX_ELLIPTIC] == 1.0
     q = _rand_points(3000, 6.0)
     rr = np.linalg.norm(q, axis=1)
     got = np.array([K.elliptic_opening_sdf(p, x, y, z, r) for (x, y, z), r in zip(q, rr)])
     x = j.opening.angle_to(q / rr[:, None]) - j.alpha
     ref = np.where(x >= math.pi / 2, rr, np.where(x <= -math.pi / 2, -rr, rr * np.sin(x)))
-    near = np.abs(ref) < K.EXACT_WITHIN
+    near = np.abs(ref) < R.EXACT_WITHIN
     assert near.sum() > 1000
     assert np.abs(got[near] - ref[near]).max() < 2e-3
     # beyond EXACT_WITHIN the kernel may return a bound, never on the wrong side of it
     far = ~near
     assert (np.sign(got[far]) == np.sign(ref[far])).all()
-    assert (np.abs(got[far]) >= K.EXACT_WITHIN - 2e-3).all()
+    assert (np.abs(got[far]) >= R.EXACT_WITHIN - 2e-3).all()
 
 
 def test_bump_kernel_matches_its_csg(cylinder):

@@ -17,7 +17,8 @@ from sdfjoint.carving.hulls import JointHull, joints_collide
 from sdfjoint.carving.collisions import (hulls_collide, naive_on_grid, naive_resolution, resolve_collisions,
                                  resolve_on_grid)
 from sdfjoint.grid.sparse import SparseGrid
-from sdfjoint.joints.ball import design_joint, optimize_ball_socket
+from sdfjoint.joints import design_joint
+from sdfjoint.joints.ball import optimize_ball_socket
 from sdfjoint.rig.locate import JointLocation
 from sdfjoint.joints.settings import JointSpec
 

@@ -16,7 +16,7 @@ from sdfjoint.carving.hulls import JointHull, carve
 from sdfjoint.errors import SettingsError
 from sdfjoint.grid.sparse import SparseGrid
 from sdfjoint.joints.hinge import Hinge, hinge_areas, hinge_geometry, optimize_hinge, parent_section
-from sdfjoint.joints.ball import joint_frame
+from sdfjoint.joints.frame import joint_frame
 from sdfjoint.rig.locate import JointLocation
 
 VOX = 0.1
@@ -309,7 +309,7 @@ def test_bad_settings_raise():
 
 
 def test_design_joint_builds_a_hinge():
-    from sdfjoint.joints.ball import design_joint
+    from sdfjoint.joints import design_joint
     from sdfjoint.joints.settings import JointSpec
 
     j = design_joint(JointSpec(type="hinge", gamma_f_deg=40, gamma_b_deg=20, frame_rotation_deg=30),

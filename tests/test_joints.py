@@ -73,7 +73,9 @@ def test_bad_settings_raise():
 
 
 # -- ranges φ(θ) (§5.2 User-Intervention, Fig. 8) ---------------------------------------
-from sdfjoint.joints.ball import Opening, design_joint, joint_frame  # noqa: E402
+from sdfjoint.joints import design_joint
+from sdfjoint.joints.ball import Opening
+from sdfjoint.joints.frame import joint_frame  # noqa: E402
 from sdfjoint.joints.settings import JointSpec  # noqa: E402
 
 

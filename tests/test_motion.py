@@ -9,6 +9,7 @@ import pytest
 from sdfjoint.carving.hulls import JointHull, carve
 from sdfjoint.grid.sparse import SparseGrid
 from sdfjoint.joints.ball import optimize_ball_socket
+from sdfjoint.joints.registry import Joint
 from sdfjoint.rig.locate import JointLocation
 from sdfjoint.checks.motion import JointMotion, check_joint_motion
 from sdfjoint.grid.labels import components
@@ -34,15 +35,11 @@ def setup():
     return grid, h, out, components(out)
 
 
-@dataclass
-class Minimal:
-    """A joint type that gives only its range (no capture_play, no contact_radius)."""
+@dataclass(kw_only=True)
+class Minimal(Joint):
+    """A joint type that gives only its range: the protocol's defaults for its play (d) and contact (r_max)."""
 
     inner: object
-
-    @property
-    def d(self):
-        return self.inner.d
 
     def range_rotations(self, a, n, f, step):
         return self.inner.range_rotations(a, n, f, step)
@@ -75,14 +72,14 @@ def test_generic_joint_without_play_uses_d(setup):
     far = float(play.max())  # the pull nearest n, towards the lip's rim
     assert far > h.joint.d + 0.5 * VOX
     short = (far - h.joint.d) / VOX - 0.5  # margin (voxels) that stops half a voxel short of it
-    m = check_joint_motion(out, comps, replace(h, joint=Minimal(h.joint)), capture_margin=short)
+    m = check_joint_motion(out, comps, replace(h, joint=Minimal(r_max=h.joint.r_max, d=h.joint.d, inner=h.joint)), capture_margin=short)
     assert m.range_ok and m.beyond_ok and m.gap_ok
     assert not m.capture_ok and m.least_capture_overlap == 0 and "capture" in m.reason
-    m2 = check_joint_motion(out, comps, replace(h, joint=Minimal(h.joint)), capture_margin=short + 2.0)
+    m2 = check_joint_motion(out, comps, replace(h, joint=Minimal(r_max=h.joint.r_max, d=h.joint.d, inner=h.joint)), capture_margin=short + 2.0)
     assert m2.capture_ok
     # at the default margin the pull nearest n reaches less far past the rim than with the real play
     m_real = check_joint_motion(out, comps, h)
-    m_min = check_joint_motion(out, comps, replace(h, joint=Minimal(h.joint)))
+    m_min = check_joint_motion(out, comps, replace(h, joint=Minimal(r_max=h.joint.r_max, d=h.joint.d, inner=h.joint)))
     assert m_min.least_capture_overlap < m_real.least_capture_overlap
 
 
@@ -111,7 +108,7 @@ def test_overlap_kernel_matches_scipy_trilinear(setup):
     _, h, out, comps = setup
     parts = JointParts(out, comps, h)
     rng = np.random.default_rng(1)
-    from sdfjoint.joints.ball import _rot_axis
+    from sdfjoint.joints.frame import rotation_about as _rot_axis
 
     for k in range(4):
         R = _rot_axis(rng.normal(size=3), 0.2 * rng.random())

@@ -17,7 +17,8 @@ from sdfjoint.checks import _motion_kernels as mk
 from sdfjoint.carving.hulls import JointHull, carve
 from sdfjoint.grid.sparse import SparseGrid
 from sdfjoint.joints.hinge import optimize_hinge
-from sdfjoint.joints.ball import _rot_axis, optimize_ball_socket
+from sdfjoint.joints.ball import optimize_ball_socket
+from sdfjoint.joints.frame import rotation_about as _rot_axis
 from sdfjoint.rig.locate import JointLocation
 from sdfjoint.checks.motion import _BIN, _DIAG, SHELL_VOXELS, JointParts, _fibonacci, check_joint_motion
 from sdfjoint.grid.labels import components

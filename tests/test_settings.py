@@ -11,11 +11,12 @@ import pytest
 
 from sdfjoint.cli import main
 from sdfjoint.errors import SettingsError
-from sdfjoint.joints.ball import design_joint, joint_frame
+from sdfjoint.joints import design_joint
+from sdfjoint.joints.frame import joint_frame
 from sdfjoint.io.load import load_skinned
 from sdfjoint.pipeline import CarveSettings, PrinterSettings, run_carve
 from sdfjoint.rig.segment import segment
-from sdfjoint.joints.settings import (KEYS, JointSpec, format_joint_settings, hinge_available, load_joint_settings)
+from sdfjoint.joints.settings import KEYS, JointSpec, format_joint_settings, load_joint_settings
 from sdfjoint.synthetic import cylinder_character, skinned_cylinder, write_character
 
 VOXEL = 0.15
@@ -159,8 +160,7 @@ def _moved(a, b) -> float:
 
 @pytest.mark.parametrize("kind, table", [
     ("elliptical ball", 'type = "ball"\nphi_a_deg = 25.0\nphi_b_deg = 5.0\n'),
-    pytest.param("hinge", 'type = "hinge"\n', marks=pytest.mark.skipif(
-        not hinge_available(), reason="hinges (sdfjoint.joints.hinge) not built yet")),
+    ("hinge", 'type = "hinge"\n'),
 ])
 def test_frame_rotation_changes_the_hull(tmp_path, pair, kind, table):
     """Turning the frame about n moves a hull that is not round about n (a hinge, an elliptical range)."""
@@ -248,16 +248,14 @@ def test_bad_file_is_one_line_no_output(tmp_path, capsys, chain, body, message):
     assert not out.exists() and not rep.exists()
 
 
-def test_hinge_without_the_hinge_module_is_a_clear_error(tmp_path, chain, capsys, monkeypatch):
-    import sdfjoint.joints.settings
-
-    monkeypatch.setattr(sdfjoint.joints.settings, "hinge_available", lambda: False)  # a build without sdfjoint.joints.hinge
+def test_an_unregistered_joint_type_is_a_clear_error(tmp_path, chain, capsys):
     glb, _ = chain
-    toml = tmp_path / "hinge.toml"
-    toml.write_text('[joints."link2"]\ntype = "hinge"\n')
-    rc, out, _ = _carve(tmp_path, glb, toml, "hinge")
+    toml = tmp_path / "pin.toml"
+    toml.write_text('[joints."link2"]\ntype = "pin"\n')
+    rc, out, _ = _carve(tmp_path, glb, toml, "pin")
     assert rc == 2 and not out.exists()
-    assert "hinge joints are not available" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "type must be one of 'ball', 'hinge', 'none', got 'pin'" in err
 
 
 def test_missing_file_and_library_errors(tmp_path):

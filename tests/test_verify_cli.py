@@ -12,6 +12,7 @@ from sdfjoint.cli import main
 from sdfjoint.mesh.extract import PrintMesh, write_mesh
 from sdfjoint.grid.sparse import SparseGrid
 from sdfjoint.checks.motion import check_joint_motion
+from sdfjoint.joints.registry import Joint
 from sdfjoint.synthetic import skinned_cylinder
 from sdfjoint.grid.labels import components
 from sdfjoint.checks.files import read_print_mesh
@@ -167,14 +168,15 @@ def _slab_grid(gap_mm, socket: bool):
     return g, components(g)
 
 
-class _Tilt:
-    """A test joint: the child tilts about a by up to 5°, stops 10° further; no capture_play (d)."""
+class _Tilt(Joint):
+    """A test joint: the child tilts about a by up to 5°, stops 10° further; play d (the default)."""
 
-    d = D
-    contact_radius = 2.0
+    @property
+    def contact_radius(self):
+        return 2.0
 
     def range_rotations(self, a, n, f, step):
-        from sdfjoint.joints.ball import _rot_axis
+        from sdfjoint.joints.frame import rotation_about as _rot_axis
 
         inside = [_rot_axis(a, t) for t in np.linspace(-math.radians(5), math.radians(5), 5)]
         return np.array(inside), np.array([_rot_axis(a, s * math.radians(15)) for s in (-1, 1)])
@@ -187,7 +189,8 @@ def test_capture_tells_a_held_ball_from_a_flat_cut(socket):
     g, comps = _slab_grid(D, socket)
     assert comps.count == 2
     a, n, f = np.array([1.0, 0, 0]), np.array([0.0, 0.0, 1.0]), np.array([0, 1.0, 0])
-    hull = SimpleNamespace(location=SimpleNamespace(center=np.zeros(3), normal=n, r_max=3.0), joint=_Tilt(),
+    hull = SimpleNamespace(location=SimpleNamespace(center=np.zeros(3), normal=n, r_max=3.0),
+                           joint=_Tilt(r_max=3.0, d=D), bump_radius=0.0, bump_centres=lambda: np.zeros((0, 3)),
                            frame=lambda: (a, n, f), child_point=lambda: np.array([0, 0, 2.5 if not socket else 0.0]),
                            parent_point=lambda: np.array([0, 0, -3.0]))
     m = check_joint_motion(g, comps, hull)
@@ -270,10 +273,6 @@ def test_verify_refuses_a_report_without_joint_classes(carved, tmp_path, capsys)
 def test_verify_rechecks_a_hinge_with_its_own_range(carved, tmp_path, capsys):
     """A hinge is rebuilt from its class in the report and gets the same motion check as a ball;
     the same files with the report's swing widened fail the range sweep."""
-    from sdfjoint.joints.settings import hinge_available
-
-    if not hinge_available():
-        pytest.skip("hinges not built")
     glb = carved[0]
     toml = tmp_path / "hinge.toml"
     toml.write_text('[defaults]\ntype = "hinge"\n')

@@ -18,7 +18,7 @@ from scipy import ndimage
 import sdfjoint.carving._zone_kernels as zk
 from sdfjoint.carving.hulls import ZONE_LOOP_FACTOR, JointHull, Zone, ZoneError, build_zone
 from sdfjoint.grid.sparse import BRICK, SparseGrid
-from sdfjoint.joints.ball import design_joint
+from sdfjoint.joints import design_joint
 from sdfjoint.rig.locate import JointLocation, plane_basis
 from sdfjoint.joints.settings import JointSpec
 

@@ -19,8 +19,25 @@ from .errors import SdfjointError, SettingsError
 
 OUTPUT_SUFFIXES = (".stl", ".3mf", ".ply")
 
+#: the command line's option for each library parameter a SettingsError may name
+FLAGS = {"height": "--height", "voxel": "--voxel", "clearance": "--clearance", "min_area": "--min-area",
+         "bump_radius": "--bump-radius", "opening_range_deg": "--range", "degeneracy_factor": "--degeneracy-factor",
+         "floating": "--floating", "centres": "--centres", "scale_factor": "--scale-factor",
+         "max_error": "--max-error", "max_triangles": "--max-triangles", "clearances": "--clearances",
+         "radii": "--radii", "types": "--types", "beta_deg": "--range"}
+
+
+def error_line(exc: SdfjointError) -> str:
+    """The one line an error prints: a library parameter's name at its start becomes the CLI's option."""
+    msg = str(exc)
+    param = getattr(exc, "param", None) if isinstance(exc, SettingsError) else None
+    if param in FLAGS and msg.startswith(param):
+        msg = FLAGS[param] + msg[len(param):]
+    return msg
+
 
 def _build_parser() -> argparse.ArgumentParser:
+    from .joints.registry import joint_type_names
     p = argparse.ArgumentParser(
         prog="sdfjoint",
         description="Turn a skinned character into a print-in-place articulated mesh "
@@ -97,7 +114,7 @@ def _build_parser() -> argparse.ArgumentParser:
                         "prune more small branches of the medial axis")
     c.add_argument("--joints", default=None, metavar="SETTINGS.toml",
                    help="joint settings file (§5.2): per bone (the joint's child link) its type "
-                        "(ball, hinge, none = fuse), ranges, frame rotation and link order, over "
+                        f"({', '.join(joint_type_names())}, none = fuse), ranges, frame rotation and link order, over "
                         "[defaults]; write one to edit with 'sdfjoint inspect INPUT --write-joints FILE'")
     c.add_argument("--max-memory", type=float, default=8.0,
                    help="refuse to allocate grids larger than this, in GB")
@@ -189,6 +206,7 @@ def _add_verify_tune(sub) -> None:
 
 def _add_calibrate(sub) -> None:
     """The ``calibrate`` subcommand (sdfjoint.tools.calibrate, §6)."""
+    from .joints.registry import joint_type_names
     from .printers import DEFAULT_PRINTER, PROFILES
 
     k = sub.add_parser(
@@ -209,8 +227,8 @@ def _add_calibrate(sub) -> None:
     k.add_argument("--radii", default=None, metavar="R,R,...",
                    help="cylinder radii, in mm (default: those whose ball-and-socket at the profile's d "
                         "has a minimal critical area of A_min × 1/2, 1, 2)")
-    k.add_argument("--types", default=None, metavar="ball,hinge",
-                   help="joint types to print (default: ball and hinge, ball alone where hinges are not built)")
+    k.add_argument("--types", default=None, metavar=",".join(joint_type_names()),
+                   help="joint types to print (default: every registered type)")
     k.add_argument("--range", type=float, default=5.0, dest="opening_range",
                    help="opening range β of the ball-and-sockets, in degrees")
     k.add_argument("--voxel", type=float, default=None,
@@ -227,8 +245,7 @@ def _add_calibrate(sub) -> None:
 def _cmd_calibrate(args) -> int:
     from .tools.calibrate import build_plate, legend_text, write_plate
     from .printers import get_printer
-    from .joints.settings import hinge_available
-
+    from .joints.registry import joint_type_names
     out = Path(args.output)
     if out.suffix.lower() not in OUTPUT_SUFFIXES:
         raise SettingsError(f"--output must end in {' or '.join(OUTPUT_SUFFIXES)}, got '{out.name}'")
@@ -238,7 +255,7 @@ def _cmd_calibrate(args) -> int:
     for path in [out] + ([legend] if legend else []):
         if not path.parent.exists() and str(path.parent) not in ("", "."):
             raise SettingsError(f"output folder {path.parent} does not exist")
-    types = args.types if args.types else (("ball", "hinge") if hinge_available() else ("ball",))
+    types = args.types if args.types else joint_type_names()
     show = {"always": True, "never": False}.get(args.progress, sys.stderr.isatty())
     progress = _Progress(show and not args.quiet)
     plate = build_plate(get_printer(args.printer), clearances=args.clearances, radii=args.radii, types=types,
@@ -247,8 +264,6 @@ def _cmd_calibrate(args) -> int:
     mesh_path, lj, lc = write_plate(plate, out, legend=legend)
     if not args.quiet:
         print(legend_text(plate))
-        if not args.types and not hinge_available():
-            print("note      hinges are not built yet: ball-and-sockets only")
         print(f"wrote     {mesh_path}, {lj}, {lc}")
     return 0
 
@@ -335,26 +350,14 @@ def _cmd_carve(args) -> int:
         settings.joints_file = str(args.joints)
         settings.default_joint, settings.joints = load_joint_settings(args.joints).resolve(
             JointSpec(beta_deg=settings.opening_range_deg))
-    early = settings.validate()
-    for w in early:
-        print(f"sdfjoint: warning: {w}", file=sys.stderr)
     show = {"always": True, "never": False}.get(args.progress, sys.stderr.isatty())
     progress = _Progress(show and not args.quiet)
     t0 = time.perf_counter()
-    result = run_carve(args.input, settings, progress=progress, keep_grid=bool(args.save_grid))
+    result = run_carve(args.input, settings, progress=progress, keep_grid=bool(args.save_grid),
+                       warn=lambda w: print(f"sdfjoint: warning: {w}", file=sys.stderr))
     rep = result.report
-    for w in rep["warnings"][len(early):]:  # found while carving (joint settings no joint uses, ...)
-        print(f"sdfjoint: warning: {w}", file=sys.stderr)
     rep["seconds"]["total"] = round(time.perf_counter() - t0, 3)
-    o = rep["output"]
-    failed = [name for name, ok in (("parts", o["parts_match"]), ("watertight", o["all_watertight"]),
-                                    ("gap", o["gap_ok"]), ("inside input", o["inside_input_ok"]))
-              if not ok]
-    po = rep.get("print_checks", {}).get("overall", {})  # per-joint checks (audit.py)
-    failed += [name for name, key in (("joint parts", "joints_separate"), ("range", "range_ok"),
-                                      ("capture", "capture_ok"), ("manifold", "manifold"),
-                                      ("voids", "voids_ok"))
-               if not po.get(key, True)]
+    failed = result.failed
     rep["checks_failed"] = failed
     rep["fixes"] = fixes_for(rep) if failed else []
     if not failed or args.allow_failed_checks:
@@ -675,7 +678,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "calibrate":
             return _cmd_calibrate(args)
     except SdfjointError as exc:
-        print(f"sdfjoint: error: {exc}", file=sys.stderr)
+        print(f"sdfjoint: error: {error_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("sdfjoint: interrupted", file=sys.stderr)

@@ -16,7 +16,15 @@ class InputError(SdfjointError):
 
 
 class SettingsError(SdfjointError):
-    """An impossible or contradictory setting (height, voxel, clearance, ...)."""
+    """An impossible or contradictory setting (height, voxel, clearance, ...).
+
+    ``param`` names the library's parameter the message starts with (e.g.
+    ``"voxel"``), so that a front end can name its own option instead.
+    """
+
+    def __init__(self, message: str, *, param: str | None = None):
+        super().__init__(message)
+        self.param = param
 
 
 class MissingDependencyError(SdfjointError):

@@ -1,7 +1,10 @@
 """The whole carve, stage by stage (Fig. 3), with settings, timings and a report.
 
-``run_carve`` calls each stage's function in the paper's order and collects
-what a user needs to judge the result; the CLI prints it and writes it as JSON.
+``run_carve`` calls each stage in the paper's order: the rig (§5.1), the
+fabrication solid (§3.1), joints designed at their locations and their
+collisions resolved (§5.1–5.4), the carve (§5.3), the motion checks, the print
+mesh and its checks. Each stage hands the next a small record; the result is a
+:class:`~sdfjoint.report.CarveResult` that the CLI renders and writes as JSON.
 """
 
 from __future__ import annotations
@@ -10,13 +13,16 @@ import logging
 import math
 import time
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from .errors import SettingsError
+from .joints.settings import NO_JOINT
+from .report import CarveResult, JointReport
+from .tolerances import defaults, tol
 
 log = logging.getLogger(__name__)
 
@@ -25,26 +31,38 @@ Progress = Callable[[str, float], None]
 
 @dataclass
 class PrinterSettings:
-    """Device-dependent settings of §6 (mm, mm²)."""
+    """Device-dependent settings of §6 (mm, mm²); the defaults are the default printer profile's."""
 
-    clearance: float = 0.3  # d: minimal distance between parts
-    min_area: float = 10.0  # A_min: critical area threshold
-    bump_radius: float = 0.7  # r_b: friction bump radius (§5.3); 0 = no bumps
-    name: str = "objet-veroclear"  # the profile these came from (sdfjoint.printers)
+    clearance: float = field(default_factory=lambda: _profile().clearance)  # d: minimal distance between parts
+    min_area: float = field(default_factory=lambda: _profile().min_area)  # A_min: critical area threshold
+    #: r_b: friction bump radius (§5.3); 0 = no bumps
+    bump_radius: float = field(default_factory=lambda: _profile().bump_radius)
+    name: str = defaults.printer  # the profile these came from (sdfjoint.printers)
+
+
+def _profile():
+    from .printers import get_printer
+
+    return get_printer(defaults.printer)
+
+
+#: the floating-piece policies of sdfjoint.solid.floating and the joint-centre methods of §5.1
+FLOATING_MODES = ("auto", "keep", "drop", "attach")
+CENTRES = ("scale-axis", "section")
 
 
 @dataclass
 class CarveSettings:
-    """Everything a carve depends on (units: mm, degrees)."""
+    """Everything a carve depends on (units: mm, degrees; defaults in :data:`sdfjoint.tolerances.defaults`)."""
 
-    height: float = 150.0
-    voxel: float = 0.15
+    height: float = defaults.height
+    voxel: float = defaults.voxel
     printer: PrinterSettings = field(default_factory=PrinterSettings)
-    opening_range_deg: float = 5.0
-    degeneracy_factor: float = 3.75
+    opening_range_deg: float = defaults.beta_deg
+    degeneracy_factor: float = defaults.degeneracy_factor
     seed: int = 0
-    band_voxels: float = 3.0
-    max_bytes: int = 8 * 2**30
+    band_voxels: float = defaults.band_voxels
+    max_bytes: int = int(defaults.max_memory_gb * 2**30)
     centres: str = "scale-axis"  # or "section": largest inscribed sphere in the cross-section
     #: pieces floating free of the main body: "auto" (fuse within d, drop specks, keep the rest),
     #: "keep", "drop" or "attach" (sdfjoint.solid.floating)
@@ -53,7 +71,7 @@ class CarveSettings:
     #: simplification's error bound (mm) after marching cubes; None: simplify.default_max_error; 0: none
     max_error: float | None = None
     max_triangles: int | None = None  # a budget for the print's triangles (the bound may grow to 4x)
-    scale_factor: float = 1.1  # s of the scale axis transform (Miklos et al. 2010)
+    scale_factor: float = defaults.scale_factor  # s of the scale axis transform (Miklos et al. 2010)
     #: per-joint settings keyed by the child link's bone name (``--joints`` file), over ``default_joint``
     joints: dict = field(default_factory=dict)
     default_joint: "JointSpec | None" = None
@@ -67,6 +85,11 @@ class CarveSettings:
             return float(self.max_error)
         return default_max_error(self.voxel, self.printer.clearance)
 
+    def bump_radius_used(self) -> float:
+        """r_b as the carve uses it: 0 when the bumps are no larger than d (they would never touch, §5.3)."""
+        rb = self.printer.bump_radius
+        return 0.0 if rb <= self.printer.clearance else float(rb)
+
     def joint_spec(self, child_name: str) -> "JointSpec":
         """The user's JointSpec for the joint whose child link is ``child_name`` (§5.2)."""
         from .joints.settings import JointSpec
@@ -78,71 +101,61 @@ class CarveSettings:
         return JointSpec(beta_deg=self.opening_range_deg)
 
     def validate(self) -> list[str]:
-        """Raise SettingsError on an impossible setting; return warnings."""
+        """Raise SettingsError (naming the parameter) on an impossible setting; return warnings.
+
+        Reads the settings only: the carve calls it once, before any work.
+        """
         warnings = []
         d = self.printer.clearance
+
+        def bad(param: str, message: str):
+            raise SettingsError(f"{param} {message}", param=param)
+
         if not (math.isfinite(self.height) and self.height > 0):
-            raise SettingsError(f"--height must be > 0 mm, got {self.height:g}")
+            bad("height", f"must be > 0 mm, got {self.height:g}")
         if not (math.isfinite(d) and d > 0):
-            raise SettingsError(f"--clearance must be > 0 mm, got {d:g}")
+            bad("clearance", f"must be > 0 mm, got {d:g}")
         if not (math.isfinite(self.voxel) and self.voxel > 0):
-            raise SettingsError(f"--voxel must be > 0 mm, got {self.voxel:g}")
+            bad("voxel", f"must be > 0 mm, got {self.voxel:g}")
         if self.voxel >= d:
-            raise SettingsError(
-                f"--voxel {self.voxel:g} mm cannot resolve the clearance d = {d:g} mm: "
-                f"use a voxel below d (d/2 = {d / 2:g} mm or finer is recommended)")
+            bad("voxel", f"{self.voxel:g} mm cannot resolve the clearance d = {d:g} mm: "
+                         f"use a voxel below d (d/2 = {d / 2:g} mm or finer is recommended)")
         if self.voxel > d / 2:
             warnings.append(f"voxel {self.voxel:g} mm is coarser than d/2 = {d / 2:g} mm: "
                             "gaps may come out narrower than d by up to one voxel")
         rb = self.printer.bump_radius
         if not (math.isfinite(rb) and rb >= 0):
-            raise SettingsError(f"--bump-radius must be >= 0 mm, got {rb:g}")
-        if 0 < rb <= d:  # a bump no larger than the gap would never touch the socket (§5.3)
+            bad("bump_radius", f"must be >= 0 mm, got {rb:g}")
+        if 0 < rb <= d:
             warnings.append(f"friction bumps left out: r_b = {rb:g} mm is not larger than d = {d:g} mm "
                             "(set --bump-radius above d to get them)")
-            self.printer.bump_radius = 0.0
         if not (math.isfinite(self.printer.min_area) and self.printer.min_area >= 0):
-            raise SettingsError(f"--min-area must be >= 0 mm², got {self.printer.min_area:g}")
+            bad("min_area", f"must be >= 0 mm², got {self.printer.min_area:g}")
         if not (0 <= self.opening_range_deg < 90):
-            raise SettingsError(f"--range must be in [0, 90) degrees, got {self.opening_range_deg:g}")
+            bad("opening_range_deg", f"must be in [0, 90) degrees, got {self.opening_range_deg:g}")
         if not (self.degeneracy_factor > 1):
-            raise SettingsError(f"--degeneracy-factor must be > 1, got {self.degeneracy_factor:g}")
-        if self.floating not in ("auto", "keep", "drop", "attach"):
-            raise SettingsError(f"--floating must be auto, keep, drop or attach, got '{self.floating}'")
-        if self.centres not in ("scale-axis", "section"):
-            raise SettingsError(f"--centres must be 'scale-axis' or 'section', got '{self.centres}'")
+            bad("degeneracy_factor", f"must be > 1, got {self.degeneracy_factor:g}")
+        if self.floating not in FLOATING_MODES:
+            bad("floating", f"must be auto, keep, drop or attach, got '{self.floating}'")
+        if self.centres not in CENTRES:
+            bad("centres", f"must be 'scale-axis' or 'section', got '{self.centres}'")
         if not (math.isfinite(self.scale_factor) and self.scale_factor >= 1.0):
-            raise SettingsError(f"--scale-factor must be >= 1, got {self.scale_factor:g}")
+            bad("scale_factor", f"must be >= 1, got {self.scale_factor:g}")
         if self.max_error is not None and not (math.isfinite(self.max_error) and self.max_error >= 0):
-            raise SettingsError(f"--max-error must be >= 0 mm, got {self.max_error:g}")
-        if self.max_error is not None and self.max_error >= (d - self.voxel) / 2 and self.max_error > 0:
+            bad("max_error", f"must be >= 0 mm, got {self.max_error:g}")
+        margin = tol.min_gap(d, self.voxel)
+        if self.max_error is not None and self.max_error >= margin / 2 and self.max_error > 0:
             warnings.append(f"--max-error {self.max_error:g} mm may close the gaps between moving parts below "
-                            f"d - voxel = {d - self.voxel:g} mm (each side moves by up to the error)")
+                            f"d - voxel = {margin:g} mm (each side moves by up to the error)")
         if self.max_triangles is not None and not (self.max_triangles >= 1):
-            raise SettingsError(f"--max-triangles must be >= 1, got {self.max_triangles}")
+            bad("max_triangles", f"must be >= 1, got {self.max_triangles}")
         if self.height / self.voxel > 20000:
-            raise SettingsError(f"--voxel {self.voxel:g} mm is too fine for a {self.height:g} mm "
-                                "character (more than 20000 voxels along its height)")
+            bad("voxel", f"{self.voxel:g} mm is too fine for a {self.height:g} mm "
+                         "character (more than 20000 voxels along its height)")
         from .joints.settings import validate_joint_specs
 
         warnings += validate_joint_specs(self)
         return warnings
-
-
-@dataclass
-class CarveResult:
-    """What ``run_carve`` produced: the print mesh, its parts and the report."""
-
-    mesh: object
-    face_part: np.ndarray
-    report: dict
-    carved: object = None
-
-    @property
-    def parts(self) -> list:
-        """The print's parts as separate meshes (copies; one per carved body)."""
-        n = int(self.face_part.max()) + 1 if len(self.face_part) else 0
-        return [self.mesh.submesh(self.face_part == p) for p in range(n)]
 
 
 class _Timer:
@@ -169,47 +182,162 @@ class _Timer:
             self.progress(name, 1.0)
 
 
+class _Warnings(list):
+    """The carve's warnings, each handed to ``warn`` as it is found."""
+
+    def __init__(self, warn: Callable[[str], None] | None):
+        super().__init__()
+        self.warn = warn
+
+    def append(self, w: str) -> None:
+        super().append(w)
+        if self.warn is not None:
+            self.warn(w)
+
+    def extend(self, ws) -> None:
+        for w in ws:
+            self.append(w)
+
+
 def _vec(a) -> list[float]:
     return [round(float(x), 4) for x in np.asarray(a).ravel()]
 
 
+@dataclass
+class _Rig:
+    """§5.1: the character and its rigid links and transitions."""
+
+    mesh: object
+    seg: object
+
+
+@dataclass
+class _Solid:
+    """§3.1: the fabrication grid, its bodies and what repair did to them."""
+
+    grid: object
+    fab: object
+    comps: object
+    bodies: int
+    voids: object
+    floating: list
+    changed: object
+    min_volume: float
+
+
+@dataclass
+class _Joints:
+    """§5.1–5.4: joint locations, the joints designed there, and the collision resolution's outcome."""
+
+    axis: object
+    accepted: list
+    rejected: list
+    collision_of: dict
+    resolution: object
+
+
+@dataclass
+class _Cut:
+    """§5.3: the carved grid, its bodies and the joints that separate them."""
+
+    grid: object
+    parts: object
+    accepted: list
+    crumbs: np.ndarray
+    fab_of_body: np.ndarray
+    outside_input: float
+    fab_grid_report: dict
+    #: what §3.1's repair did, for the report (the fabrication grid itself is the carved one now)
+    floating: list
+    voids: object
+    fab_bodies: int
+    min_volume: float
+
+
+@dataclass
+class _Print:
+    """The print mesh, its parts and what was measured on it."""
+
+    mesh: object
+    face_part: np.ndarray
+    part_fab: np.ndarray
+    n_shells: int
+    raw_gaps: tuple
+    gaps: tuple
+    defects: tuple
+    checks: dict
+    raw_triangles: int
+    simplified: object
+    grid_report: dict
+
+
 def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress | None = None,
-              keep_grid: bool = False) -> CarveResult:
-    """Load, segment, build the fabrication grid, place, optimise and carve joints, mesh.
+              warn: Callable[[str], None] | None = None, keep_grid: bool = False) -> CarveResult:
+    """Load, segment, build the fabrication grid, place, optimise and carve joints, mesh, check (Fig. 3).
 
-    Returns the print mesh (mm, Z up, standing on z = 0) and a report dict;
-    with ``keep_grid`` also the carved grid (otherwise its bricks are freed once
-    meshed). Nothing is written to disk here.
+    Returns the print mesh (mm, Z up, standing on z = 0), its joints, checks
+    and report; with ``keep_grid`` also the carved grid (otherwise its bricks
+    are freed once meshed). ``warn`` receives each warning as it is found (the
+    settings' first). Nothing is written to disk here.
     """
-    from .carving.hulls import JointHull, ZoneError, carve_in_place, outside_input as carve_outside, uncarve
-    from .mesh.extract import extract_mesh
-    from .solid.fabrication import build_fabrication_grid
-    from .joints.ball import design_joint
-    from .io.load import load_skinned
-    from .rig.locate import exposed_faces, locate_joints
-    from .solid.floating import handle_floating, min_printable_volume
-    from .solid.voids import fill_voids
-    from .solid.scale_axis import scale_axis, thin_regions
-    from .mesh.query import MeshQuery
-    from .rig.segment import segment
-    from .grid.labels import components
-    from .checks.parts import check_parts, mesh_defects, part_gaps, separated_joints, split_parts
-
-    warnings = settings.validate()
+    warnings = _Warnings(warn)
+    warnings.extend(settings.validate())
     timer = _Timer(progress)
-    d = settings.printer.clearance
-    beta = math.radians(settings.opening_range_deg)
+    rig = _load_and_segment(path, settings, timer, warnings)
+    solid = _fabrication_solid(rig, settings, timer)
+    joints = _design_joints(rig, solid, settings, timer)
+    cut = _carve_joints(solid, joints, timer)
+    del solid
+    with timer.stage("motion"):
+        # range sweep and capture need the carved grid's values; they run before meshing so
+        # that their dense blocks never share memory with the print mesh
+        from .checks.audit import joint_motions
+
+        motions = joint_motions(cut.grid, cut.parts, cut.accepted, voxel=settings.voxel)
+    printed = _mesh_and_verify(cut, settings, timer, keep_grid)
+    reports = [_joint_report(rig, h.location, h.joint, True, "", joints.collision_of.get(h.location.transition),
+                             hull=h) for h in cut.accepted]
+    reports += [_joint_report(rig, loc, j, False, why, joints.collision_of.get(loc.transition))
+                for loc, j, why in joints.rejected]
+    sections = _report_sections(path, settings, warnings, rig, joints, cut, printed)
+    with timer.stage("print checks"):
+        from .checks.audit import audit_print, joint_description
+
+        checks = audit_print(
+            printed.mesh, printed.face_part, cut.parts, [joint_description(h) for h in cut.accepted], motions,
+            d=settings.printer.clearance, voxel=settings.voxel, parts_match=sections["output"]["parts_match"],
+            expected_parts=sections["output"]["expected_parts"], part_fab=printed.part_fab,
+            names=[(r.parent, r.child) for r in reports[:len(cut.accepted)]],
+            gaps=printed.gaps, defects=printed.defects, voids_allowed=settings.keep_voids)
+    sections["seconds"] = {k: round(v, 3) for k, v in timer.seconds.items()}
+    return CarveResult(printed.mesh, printed.face_part, reports, checks, sections,
+                       cut.grid if keep_grid else None)
+
+
+def _load_and_segment(path, settings: CarveSettings, timer: _Timer, warnings: list) -> _Rig:
+    from .io.load import load_skinned
+    from .joints.settings import check_joint_settings
+    from .rig.segment import segment
 
     with timer.stage("load"):
         mesh = load_skinned(path, height=settings.height)
-    from .joints.settings import check_joint_settings
-
     with timer.stage("segment"):
         parents = check_joint_settings(settings, mesh, None, warnings)
         seg = segment(mesh, degeneracy_factor=settings.degeneracy_factor, seed=settings.seed, parents=parents)
         check_joint_settings(settings, mesh, seg, warnings)
+    return _Rig(mesh, seg)
+
+
+def _fabrication_solid(rig: _Rig, settings: CarveSettings, timer: _Timer) -> _Solid:
+    """§3.1: the fused solid's signed distance grid, its sealed voids filled and floating pieces handled."""
+    from .grid.labels import components
+    from .solid.fabrication import build_fabrication_grid
+    from .solid.floating import handle_floating, min_printable_volume
+    from .solid.voids import fill_voids
+
+    d = settings.printer.clearance
     with timer.stage("fabrication grid"):
-        fab = build_fabrication_grid(mesh.vertices, mesh.faces, voxel=settings.voxel,
+        fab = build_fabrication_grid(rig.mesh.vertices, rig.mesh.faces, voxel=settings.voxel,
                                      band_voxels=settings.band_voxels, max_bytes=settings.max_bytes,
                                      progress=timer.within("fabrication grid"))
         grid = fab.grid
@@ -217,14 +345,28 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     with timer.stage("fabrication bodies"):
         # sealed cavities first: a piece inside one (an eye in a hollow head) is then fused
         voids = fill_voids(grid, fill=not settings.keep_voids)
-        fab_comp = components(grid)
-        changed, floating = handle_floating(grid, mode=settings.floating, comps=fab_comp,
+        comps = components(grid)
+        changed, floating = handle_floating(grid, mode=settings.floating, comps=comps,
                                             strut_radius=math.sqrt(settings.printer.min_area / math.pi),
                                             fuse_gap=d, min_volume=min_volume)
         if changed is not grid:
             grid = changed
-            fab_comp = components(grid)
-        fab_bodies = fab_comp.count
+            comps = components(grid)
+    return _Solid(grid, fab, comps, comps.count, voids, floating, changed, min_volume)
+
+
+def _design_joints(rig: _Rig, solid: _Solid, settings: CarveSettings, timer: _Timer) -> _Joints:
+    """§5.1 joint locations, §5.2 a joint of the spec's type at each, §5.4 collisions resolved."""
+    from .carving.collisions import resolve_on_grid
+    from .carving.hulls import JointHull, ZoneError
+    from .joints import design_joint
+    from .mesh.query import MeshQuery
+    from .rig.locate import exposed_faces, locate_joints
+    from .solid.scale_axis import scale_axis
+
+    mesh, seg, grid = rig.mesh, rig.seg, solid.grid
+    d = settings.printer.clearance
+    rb = settings.bump_radius_used()
     with timer.stage("surface query"):
         query = MeshQuery(mesh.vertices, exposed_faces(mesh.vertices, mesh.faces, grid))
     axis = None
@@ -241,11 +383,10 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
                 rejected.append((loc, None, loc.reason))
                 continue
             spec = settings.joint_spec(mesh.link_names[seg.transitions[loc.transition].child])
-            if spec.type == "none":
-                rejected.append((loc, None, "fused by the joint settings"))
+            if spec.type == NO_JOINT:
+                rejected.append((loc, None, FUSED))
                 continue
-            j = design_joint(spec, loc.r_max, d, a_min=settings.printer.min_area,
-                             bump_radius=settings.printer.bump_radius)
+            j = design_joint(spec, loc.r_max, d, a_min=settings.printer.min_area, bump_radius=rb)
             if not j.feasible:
                 rejected.append((loc, j, j.reason))
                 continue
@@ -256,12 +397,9 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     # §5.4: shrink colliding joints (centres fixed), exclude one only when a group
     # cannot be resolved otherwise (sdfjoint.carving.collisions)
     with timer.stage("collisions"):
-        from .carving.collisions import resolve_on_grid
-
         child_of = [mesh.link_names[seg.transitions[h.location.transition].child] for h in candidates]
         resolution = resolve_on_grid(grid, candidates, [settings.joint_spec(c) for c in child_of],
-                                     d=d, a_min=settings.printer.min_area, names=child_of,
-                                     bump_radius=settings.printer.bump_radius)
+                                     d=d, a_min=settings.printer.min_area, names=child_of, bump_radius=rb)
         collision_of = {h.location.transition: o for h, o in zip(candidates, resolution.joints)}
         accepted: list[JointHull] = []
         for h0, h, o in zip(candidates, resolution.hulls, resolution.joints):
@@ -270,21 +408,31 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
             else:
                 accepted.append(h)
         accepted.sort(key=lambda h: -h.joint.min_area)
+    return _Joints(axis, accepted, rejected, collision_of, resolution)
+
+
+def _carve_joints(solid: _Solid, joints: _Joints, timer: _Timer) -> _Cut:
+    """§5.3: carve every accepted hull (those that do not separate their links are dropped), then crumbs."""
+    from .carving.hulls import carve_in_place, outside_input, uncarve
+    from .checks.parts import separated_joints
+    from .grid.labels import components, drop_bodies
+
+    grid = solid.grid
     # the carve works on the fabrication grid itself (no copy of its pool): what it
     # needs of the input later is the undo record and the bodies' labels
     fab_grid_report = {"bricks": grid.n_bricks, "dense_equivalent_mb": round(grid.dense_nbytes() / 2**20, 2),
                        "lattice": list(grid.shape), "fabrication_memory_mb": round(grid.nbytes / 2**20, 2)}
-    fab_comp = fab_comp.detached()
+    fab_comp = solid.comps.detached()
+    accepted = joints.accepted
     undo = None
     for _round in range(len(accepted) + 1):
         with timer.stage("carve"):
             if undo is not None:
                 uncarve(grid, undo)
             undo = carve_in_place(grid, accepted)
-            carved = grid
             # bodies: only the touched bricks are labelled again
-            carved_parts = components(carved, reuse=(fab_comp, undo.touched()))
-            ok_mask = separated_joints(carved_parts, accepted)
+            parts = components(grid, reuse=(fab_comp, undo.touched()))
+            ok_mask = separated_joints(parts, accepted)
         if all(ok_mask):
             break
         keep = []
@@ -292,47 +440,46 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
             if ok:
                 keep.append(h)
             else:
-                rejected.append((h.location, h.joint,
-                                 "does not separate its links (the cross-section reaches beyond the hull)"))
+                joints.rejected.append((h.location, h.joint, NOT_SEPARATED))
         accepted = keep
     # crumbs: bodies with no joint's ball or socket in them that are too small to print
     # (chips the cuts broke off a body, dust the input carried) are removed and reported
     with timer.stage("carve"):
-        crumbs = _find_crumbs(carved_parts, accepted, settings.voxel, min_volume,
-                              fab_comp.body_of_points(carved_parts.representative_points()))
+        crumbs = _find_crumbs(parts, accepted, grid.voxel, solid.min_volume,
+                              fab_comp.body_of_points(parts.representative_points()))
         if len(crumbs):
-            from .grid.labels import drop_bodies
-
             # relabelled over the carved labels (no third label array), only the bricks that held a crumb
-            carved_parts = drop_bodies(carved, carved_parts, crumbs)
-    # which fabrication body each carved body came from; then drop the labels
-    fab_of_body = fab_comp.body_of_points(carved_parts.representative_points())
-    del fab_comp
+            parts = drop_bodies(grid, parts, crumbs)
+    # which fabrication body each carved body came from
+    fab_of_body = fab_comp.body_of_points(parts.representative_points())
     # how far the print's surface gets out of the input, measured where marching
-    # cubes will put its vertices; then the fabrication grid is no longer needed
-    outside_input = carve_outside(carved, undo)
-    del grid, fab, changed, undo  # (changed: the same fabrication grid, or the one floating pieces changed)
-    # range sweep and capture need the carved grid's values (audit.py); they run before
-    # meshing so that their dense blocks never share memory with the print mesh
-    with timer.stage("motion"):
-        from .checks.audit import joint_description, joint_motions
+    # cubes will put its vertices
+    out = outside_input(grid, undo)
+    return _Cut(grid, parts, accepted, crumbs, fab_of_body, out, fab_grid_report, solid.floating, solid.voids,
+                solid.bodies, solid.min_volume)
 
-        motions = joint_motions(carved, carved_parts, accepted, voxel=settings.voxel)
+
+def _mesh_and_verify(cut: _Cut, settings: CarveSettings, timer: _Timer, keep_grid: bool) -> _Print:
+    """Marching cubes, the parts and their gaps on the raw mesh, simplification, the carve's own checks."""
+    from .checks.parts import check_parts, mesh_defects, part_gaps, split_parts
+    from .mesh.extract import extract_mesh
+    from .mesh.simplify import simplify_print
+
+    d = settings.printer.clearance
+    carved = cut.grid
     with timer.stage("mesh"):
         out = extract_mesh(carved, progress=timer.within("mesh"))
-    report_grid = {"bricks_carved": carved.n_bricks, "memory_mb": round(carved.nbytes / 2**20, 2)}
+    grid_report = {"bricks_carved": carved.n_bricks, "memory_mb": round(carved.nbytes / 2**20, 2)}
     if not keep_grid:  # part lookups below need the carved grid's index, not its values
         carved.bricks = np.empty((0,) + carved.bricks.shape[1:], dtype=np.float32)  # not a view: frees them
         carved._buf = None
     with timer.stage("verify"):
-        face_part, part_fab, n_shells = split_parts(out, carved_parts, fab_of_body)
+        face_part, part_fab, n_shells = split_parts(out, cut.parts, cut.fab_of_body)
         # gaps (overall and per pair) measured exactly on marching cubes' even triangles; the
         # simplified print's are bounded below from them (sdfjoint.mesh.simplify.Simplification)
         raw_gaps = part_gaps(out, face_part, part_fab, d=d, voxel=settings.voxel)
     raw_triangles = int(len(out.faces))
     with timer.stage("simplify"):
-        from .mesh.simplify import simplify_print
-
         out, face_part, simplified = simplify_print(out, face_part, max_error=settings.simplify_error(),
                                                     max_triangles=settings.max_triangles,
                                                     progress=timer.within("simplify"))
@@ -345,22 +492,50 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
         # deviation_to_raw, so no two parts came closer by more than twice that
         gaps = _gaps_less(raw_gaps, 2.0 * simplified.deviation_to_raw_mm)
         defects = mesh_defects(out)
-        checks = check_parts(out, n_shells, face_part, part_fab, outside_input, d=d, voxel=settings.voxel,
+        checks = check_parts(out, n_shells, face_part, part_fab, cut.outside_input, d=d, voxel=settings.voxel,
                              gaps=gaps, defects=defects)
-        n_parts = len(part_fab)
+    return _Print(out, face_part, part_fab, n_shells, raw_gaps, gaps, defects, checks, raw_triangles,
+                  simplified, grid_report)
 
+
+#: why a joint was not made, where the reason is the pipeline's own
+FUSED = "fused by the joint settings"
+NOT_SEPARATED = "does not separate its links (the cross-section reaches beyond the hull)"
+
+
+def _joint_report(rig: _Rig, loc, j, accepted: bool, reason: str, collision=None, hull=None) -> JointReport:
+    t = rig.seg.transitions[loc.transition]
+    names = rig.mesh.link_names
+    return JointReport(parent=names[t.parent], child=names[t.child],
+                       type=j.type if j is not None else (NO_JOINT if reason == FUSED else None),
+                       accepted=accepted, reason=reason, center=loc.center, normal=loc.normal, r_max=loc.r_max,
+                       section_radius=loc.section_radius, on_scale_axis=loc.on_scale_axis, joint=j, hull=hull,
+                       collision=collision)
+
+
+def _report_sections(path, settings: CarveSettings, warnings: list, rig: _Rig, joints: _Joints, cut: _Cut,
+                     printed: _Print) -> dict:
+    """The report's sections other than ``joints`` and ``print_checks`` (JSON)."""
+    from .solid.scale_axis import thin_regions
+
+    mesh, seg, axis = rig.mesh, rig.seg, joints.axis
+    d = settings.printer.clearance
     # one part per joint plus one per fabrication body that is still printed (a body wholly
     # removed as a crumb is not)
+    fab_of_body = cut.fab_of_body
     printed_bodies = int(len(np.unique(fab_of_body[fab_of_body >= 0]))) if len(fab_of_body) else 0
-    expected = len(accepted) + printed_bodies
+    expected = len(cut.accepted) + printed_bodies
+    n_parts = len(printed.part_fab)
     thin = thin_regions(axis, settings.printer.min_area) if axis is not None else []
-    report = {
+    res = joints.resolution
+    raw_gaps = printed.raw_gaps
+    return {
         "input": {"path": str(path), **mesh.info,
                   "left_out": [{"name": x.name, "reason": x.reason} for x in mesh.left_out]},
         "settings": {"height_mm": settings.height, "voxel_mm": settings.voxel,
                      "printer": settings.printer.name,
                      "clearance_mm": d, "min_area_mm2": settings.printer.min_area,
-                     "bump_radius_mm": settings.printer.bump_radius,
+                     "bump_radius_mm": settings.bump_radius_used(),
                      "opening_range_deg": settings.opening_range_deg,
                      "degeneracy_factor": settings.degeneracy_factor, "seed": settings.seed,
                      "centres": settings.centres, "scale_factor": settings.scale_factor,
@@ -369,7 +544,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
                      "scale_axis_points": (int(len(axis.points)) if axis is not None else None),
                      "band_voxels": settings.band_voxels,
                      "joint_settings": _joint_settings_report(settings)},
-        "warnings": warnings,
+        "warnings": list(warnings),
         "links": [{"name": n, "parent": (mesh.link_names[p] if p >= 0 else None),
                    "vertices": int(seg.link_vertex_counts[i])}
                   for i, (n, p) in enumerate(zip(mesh.link_names, mesh.link_parent))],
@@ -381,47 +556,31 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
                         for t in seg.transitions],
         "floating_pieces": [{"body": f.body, "volume_mm3": round(f.volume_mm3, 3),
                              "centre": _vec(f.centre), "gap_mm": round(f.distance_mm, 3),
-                             "action": f.action, "reason": f.reason} for f in floating],
-        "floating": {"mode": settings.floating, "fuse_gap_mm": d, "min_volume_mm3": round(min_volume, 3),
+                             "action": f.action, "reason": f.reason} for f in cut.floating],
+        "floating": {"mode": settings.floating, "fuse_gap_mm": d, "min_volume_mm3": round(cut.min_volume, 3),
                      "min_volume_rule": "a ball of cross-section A_min (radius max(sqrt(A_min/pi), d))",
-                     **{a: sum(f.action == a for f in floating)
+                     **{a: sum(f.action == a for f in cut.floating)
                         for a in ("fused", "attached", "dropped", "kept")}},
-        "voids": voids.to_json(),
+        "voids": cut.voids.to_json(),
         "thin_regions": {"count": len(thin), "necks": sum(t.kind == "neck" for t in thin),
                          "note": "cross-sections below A_min (§4), from the scale axis; not "
                          "thickened; necks join thicker parts, tips end one",
                          "thinnest": [{"kind": t.kind, "point": _vec(t.point),
                                        "radius_mm": round(t.radius, 3), "area_mm2": round(t.area, 3),
                                        "axis_points": t.points} for t in thin[:20]]},
-        "joints": [_joint_entry(mesh, seg, h.location, h.joint, True, "",
-                                collision_of.get(h.location.transition), hull=h) for h in accepted]
-        + [_joint_entry(mesh, seg, loc, j, False, why, collision_of.get(loc.transition))
-           for loc, j, why in rejected],
-        "collisions": {"groups": resolution.groups, "shrinks": resolution.shrinks,
-                       "resets": resolution.resets, "excluded": len(resolution.excluded),
-                       "collision_tests": resolution.collision_tests},
-        "grid": {"voxel_mm": settings.voxel, **fab_grid_report, **report_grid},
-        "output": {"parts": n_parts, "parts_in_grid": carved_parts.count,
-                   "crumbs_removed": int(len(crumbs)),
-                   "fabrication_bodies": fab_bodies, "printed_bodies": printed_bodies,
-                   "accepted_joints": len(accepted), "expected_parts": expected,
-                   "parts_match": n_parts == expected == carved_parts.count, **checks,
-                   "triangles": int(len(out.faces)), "triangles_raw": raw_triangles,
+        "collisions": {"groups": res.groups, "shrinks": res.shrinks, "resets": res.resets,
+                       "excluded": len(res.excluded), "collision_tests": res.collision_tests},
+        "grid": {"voxel_mm": settings.voxel, **cut.fab_grid_report, **printed.grid_report},
+        "output": {"parts": n_parts, "parts_in_grid": cut.parts.count,
+                   "crumbs_removed": int(len(cut.crumbs)),
+                   "fabrication_bodies": cut.fab_bodies, "printed_bodies": printed_bodies,
+                   "accepted_joints": len(cut.accepted), "expected_parts": expected,
+                   "parts_match": n_parts == expected == cut.parts.count, **printed.checks,
+                   "triangles": int(len(printed.mesh.faces)), "triangles_raw": printed.raw_triangles,
                    "min_gap_raw_mm": (round(raw_gaps[0], 4) if math.isfinite(raw_gaps[0]) else None)},
-        "simplify": simplified.to_json(),
-        "seconds": {k: round(v, 3) for k, v in timer.seconds.items()},
+        "simplify": printed.simplified.to_json(),
+        "seconds": {},
     }
-    with timer.stage("print checks"):  # per joint and overall (issue 5, audit.py)
-        from .checks.audit import audit_print
-
-        report["print_checks"] = audit_print(
-            out, face_part, carved_parts, [joint_description(h) for h in accepted], motions,
-            d=d, voxel=settings.voxel, parts_match=report["output"]["parts_match"], expected_parts=expected,
-            part_fab=part_fab, names=[(e["parent"], e["child"]) for e in report["joints"][:len(accepted)]],
-            gaps=gaps, defects=defects, voids_allowed=settings.keep_voids)
-        del gaps, defects
-    report["seconds"] = {k: round(v, 3) for k, v in timer.seconds.items()}
-    return CarveResult(out, face_part, report, carved if keep_grid else None)
 
 
 def _gaps_less(gaps: tuple, by: float) -> tuple:
@@ -466,46 +625,3 @@ def _joint_settings_report(settings: CarveSettings) -> dict:
     dflt = default_spec(settings)
     return {"file": settings.joints_file, "defaults": dflt.values(),
             "joints": {b: s.values() for b, s in settings.joints.items()}}
-
-
-def _joint_parameters(j) -> dict:
-    """The joint type's own parameters (mm, degrees): ball (r, h, range), hinge (R, r, b, h, swings)."""
-    deg = lambda x: round(math.degrees(float(x)), 3)  # noqa: E731
-    mm = lambda x: round(float(x), 4) if math.isfinite(float(x)) else None  # noqa: E731
-    if j.type == "hinge":
-        return {"R": mm(j.R), "r": mm(j.r), "b": mm(j.b), "h": mm(getattr(j, "h", float("nan"))),
-                "gamma_f_deg": deg(j.gamma_f), "gamma_b_deg": deg(j.gamma_b)}
-    p = {"r": mm(j.r), "h": mm(j.h)}
-    op = getattr(j, "opening", None)
-    if op is not None and not op.is_constant:
-        p.update({"phi_a_deg": deg(op.phi_a), "phi_b_deg": deg(op.phi_b)})
-    else:
-        p["beta_deg"] = deg(j.beta)
-    return p
-
-
-def _joint_entry(mesh, seg, loc, j, accepted: bool, reason: str, collision=None, hull=None) -> dict:
-    """One joint of the report; ``collision`` is its §5.4 outcome (collisions.JointOutcome)."""
-    t = seg.transitions[loc.transition]
-    e = {"parent": mesh.link_names[t.parent], "child": mesh.link_names[t.child],
-         "type": j.type if j is not None else ("none" if reason == "fused by the joint settings" else None),
-         "accepted": accepted, "reason": reason,
-         "center": _vec(loc.center), "normal": _vec(loc.normal),
-         "r_max": round(float(loc.r_max), 4), "section_radius": round(float(loc.section_radius), 4),
-         "on_scale_axis": bool(getattr(loc, "on_scale_axis", False))}
-    if j is not None:
-        e.update({"r": round(j.r, 4) if math.isfinite(j.r) else None,
-                  "h": round(j.h, 4) if math.isfinite(j.h) else None,
-                  "areas_mm2": [round(a, 3) if math.isfinite(a) else None for a in j.areas],
-                  "min_area_mm2": round(j.min_area, 3), "parameters": _joint_parameters(j),
-                  "frame_rotation_deg": round(math.degrees(getattr(j, "frame_rotation", 0.0)), 3)})
-    if hull is not None:
-        e.update({"bumps": int(len(hull.bump_centres())), "bump_radius_mm": hull.bump_radius,
-                  "bumps_dropped": hull.bumps_dropped or None})
-    # §5.4: initial and final r_max, and what the collision resolution did
-    c = collision
-    e.update({"r_max_initial": round(float(c.r_max_initial if c else loc.r_max), 4),
-              "r_max_final": (round(float(c.r_max if c else loc.r_max), 4) if accepted else None),
-              "status": (c.status if c is not None and (accepted or c.status == "excluded") else "rejected"),
-              "group": ("C" + ".".join(str(x) for x in c.group) if c is not None and c.group else None)})
-    return e

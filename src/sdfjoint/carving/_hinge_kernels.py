@@ -1,8 +1,8 @@
 """numba kernel for the hinge's joint hull (private; geometry in sdfjoint.joints.hinge, §5.2–5.3).
 
 The hinge's fields live in the parameter row's HINGE0 block (offsets below);
-the shared fields (centre, n, frame a/f, D, zone stack, ZLO/ZTOP) are those of
-``_carve_kernels``. With signed distances (negative inside) and local
+the shared fields (centre, n, frame a/f, D, zone stack, ZLO/ZTOP) are the row's
+(:mod:`sdfjoint.joints._row`). With signed distances (negative inside) and local
 coordinates x = q·a, y = q·f, z = q·n, ρ = sqrt(y² + z²), φ = atan2(y, z):
 
 * parent keeps  PK = ({z <= h} \\ (S ∪ O)) ∪ {ρ <= p}
@@ -16,13 +16,9 @@ import math
 
 import numba as nb
 
-from ._kernels import (AX, AY, AZ, CX, CY, CZ, D, FX, FY, FZ, HINGE0, NX, NY, NZ, UX, UY, UZ,
-                             VX, VY, VZ, ZLO, ZTOP, zone_lookup)
-
-#: hinge block: slot radius R, hole radius r, pin radius p = r − d, half width b/2,
-#: knuckle radius L = R − d, wedge half-angle α, parent top h, swings γf, γb,
-#: neck clip radius ρ_n, opening clip radius ρ_o
-(HR, HRI, HPIN, HHB, HL, HALPHA, HH, HGF, HGB, HRN, HRO) = range(HINGE0, HINGE0 + 11)
+from ..joints._row import (AX, AY, AZ, CX, CY, CZ, D, FX, FY, FZ, HALPHA, HGB, HGF, HH, HHB, HL, HPIN,
+                          HR, HRI, HRN, HRO, NX, NY, NZ, UX, UY, UZ, VX, VY, VZ, ZLO, ZTOP)
+from ._zone_kernels import zone_lookup
 
 
 @nb.njit(cache=True, inline="always")
@@ -76,6 +72,6 @@ def hinge_hull_sdf_point(prm, zone, x, y, z):
     ck = min(ck, max(tf, tb))
     a = qx * prm[UX] + qy * prm[UY] + qz * prm[UZ]
     b = qx * prm[VX] + qy * prm[VY] + qz * prm[VZ]
-    side = zone_lookup(prm, zone, a, b, zz)
+    side = zone_lookup(prm, zone, a, b, zz, 0)
     zn = max(side, max(prm[ZLO] - zz, zz - prm[ZTOP]))
     return max(zn, max(-pk, -ck))

@@ -1,10 +1,12 @@
-"""numba kernels for joint hulls and CSG on the sparse grid (private; see carve.py).
+"""numba kernels for joint hulls and CSG on the sparse grid (private; see hulls.py).
 
-A hull is described by a float64 parameter row (layout below; shared fields
-written by ``carve.JointHull.params``, each type's own by ``joint.fill_params``).
-``hull_sdf_point`` dispatches on the row's TYPE to the type's own hull
-(``ball_hull_sdf_point`` here, the hinge's in ``_hinge_kernels``), then applies
-the friction bumps of any type (``bumps_sdf``, §5.3). A ball-and-socket's
+A hull is described by a float64 parameter row (layout in
+:mod:`sdfjoint.joints._row`; shared fields written by ``hulls.JointHull.params``,
+each type's own by its ``fill_params``). ``hull_sdf_point`` dispatches on the
+row's KERNEL to the type's own hull (``ball_hull_sdf_point`` here, the hinge's
+in ``_hinge_kernels``, or a hull sampled on the zone's lattice for a type with
+no compiled one, ``sampled_hull_sdf_point``), then applies the friction bumps
+of any type (``bumps_sdf``, §5.3). A ball-and-socket's
 elliptical range (BALLX0 block) replaces the opening cone K(α + β) by
 Ω ⊕ α (``elliptic_opening_sdf``; geometry in :mod:`sdfjoint.joints.ball`).
 """
@@ -17,70 +19,14 @@ import numba as nb
 import numpy as np
 
 from ..grid._kernels import B
+from . import _hinge_kernels as _hk
+from ._zone_kernels import zone_lookup
 
-# parameter row layout: fields shared by every joint type, then one block per type
-(CX, CY, CZ, NX, NY, NZ, R, RP, H, ALPHA, BETA, D, RCUT, ZLO, ZTOP, RMAX,
- UX, UY, UZ, VX, VY, VZ, A0, B0, Z0, STEP, DZ) = range(27)
-#: joint type code: 0 ball-and-socket, 1 hinge
-TYPE = 27
-#: joint frame [a, n, f] (§5.2 User-Intervention): a = hinge axis, f = theta 0
-AX, AY, AZ, FX, FY, FZ = range(28, 34)
-#: hinge block (owned by _hinge_kernels): HINGE0 .. HINGE0 + 19
-HINGE0 = 34
-#: ball-and-socket extensions (elliptical opening etc.): BALLX0 .. BALLX0 + 11
-BALLX0 = 54
-#: BALLX0 block: 1.0 = elliptical range, its semi-axes φa (along a) and φb (along f),
-#: min(φa, φb), and the distance (mm) within which the opening's SDF is computed exactly
-BX_ELLIPTIC, BX_PHIA, BX_PHIB, BX_PHIMIN, BX_EXACT = range(BALLX0, BALLX0 + 5)
-#: sines and cosines of the ball hull's three cone angles, α + β, α and 90° − β
-#: (constant per joint: written once by the joint, not per voxel)
-BX_SAB, BX_CAB, BX_SA, BX_CA, BX_STB, BX_CTB = range(BALLX0 + 5, BALLX0 + 11)
-#: beyond this distance from the elliptical opening's surface its SDF is a bound (mm);
-#: must exceed the grid's band and the brick test's reach (band + half a brick diagonal)
-EXACT_WITHIN = 3.0
-#: friction bumps: count, radius r_b, then up to MAX_BUMPS centres (world x, y, z)
-NBUMP = 66
-RBUMP = 67
-BUMP0 = 68
-MAX_BUMPS = 16
-NPARAM = BUMP0 + 3 * MAX_BUMPS
-TYPE_BALL = 0.0
-TYPE_HINGE = 1.0
-
-
-@nb.njit(cache=True, inline="always")
-def zone_lookup(prm, zone, a, b, z):
-    """Signed distance (mm) to the zone's side walls at local (a, b, z).
-
-    Trilinear in the stack; outside the stack the value at the nearest stack
-    point plus the distance to it (the stack is padded so that this is far).
-    """
-    K, M0, M1 = zone.shape
-    fk = (z - prm[Z0]) / prm[DZ]
-    fi = (a - prm[A0]) / prm[STEP]
-    fj = (b - prm[B0]) / prm[STEP]
-    ek = max(0.0, -fk, fk - (K - 1)) * prm[DZ]
-    ei = max(0.0, -fi, fi - (M0 - 1)) * prm[STEP]
-    ej = max(0.0, -fj, fj - (M1 - 1)) * prm[STEP]
-    fk = min(max(fk, 0.0), K - 1.0)
-    fi = min(max(fi, 0.0), M0 - 1.0)
-    fj = min(max(fj, 0.0), M1 - 1.0)
-    k0 = min(int(fk), K - 2) if K > 1 else 0
-    i0 = min(int(fi), M0 - 2)
-    j0 = min(int(fj), M1 - 2)
-    tk = fk - k0
-    ti = fi - i0
-    tj = fj - j0
-    acc = 0.0
-    for dk in range(2):
-        wk = tk if dk == 1 else 1.0 - tk
-        kk = min(k0 + dk, K - 1)
-        for di in range(2):
-            wi = ti if di == 1 else 1.0 - ti
-            for dj in range(2):
-                wj = tj if dj == 1 else 1.0 - tj
-                acc += wk * wi * wj * zone[kk, i0 + di, j0 + dj]
-    return acc + math.sqrt(ek * ek + ei * ei + ej * ej)
+from ..joints._row import (A0, ALPHA, AX, AY, AZ, B0, BETA, BUMP0, BX_CA, BX_CAB, BX_CTB, BX_ELLIPTIC,
+                          BX_EXACT, BX_PHIA, BX_PHIB, BX_PHIMIN, BX_SA, BX_SAB, BX_STB, CX, CY, CZ, D, DZ,
+                          FX, FY, FZ, H, KERNEL, NBUMP, NX, NY, NZ, R, RBUMP, RMAX, RP, STEP, UX, UY, UZ,
+                          VX, VY, VZ, Z0, ZK, ZLO, ZTOP)
+from ..joints.registry import KERNEL_BALL, KERNEL_HINGE, KERNEL_SAMPLED
 
 
 @nb.njit(cache=True, inline="always")
@@ -95,9 +41,6 @@ def cone_sdf(rho, z, st, ct):
     return rho * ct - z * st
 
 
-# the hinge's kernel imports zone_lookup and the row layout above; a module reference (not a
-# name) keeps either import order working (_hinge_kernels first or this module first)
-from . import _hinge_kernels as _hk  # noqa: E402
 
 
 @nb.njit(cache=True)
@@ -115,9 +58,29 @@ def hull_sdf_point(prm, zone, x, y, z):
 @nb.njit(cache=True, inline="always")
 def type_hull_sdf_point(prm, zone, x, y, z):
     """The joint type's own hull H (no friction bumps), negative inside."""
-    if prm[TYPE] == TYPE_HINGE:
+    if prm[KERNEL] == KERNEL_HINGE:
         return _hk.hinge_hull_sdf_point(prm, zone, x, y, z)
+    if prm[KERNEL] == KERNEL_SAMPLED:
+        return sampled_hull_sdf_point(prm, zone, x, y, z)
     return ball_hull_sdf_point(prm, zone, x, y, z)
+
+
+@nb.njit(cache=True)
+def sampled_hull_sdf_point(prm, zone, x, y, z):
+    """A hull sampled on the zone's lattice (layers ZK .. 2 ZK − 1 of ``zone``) within the zone.
+
+    ``max(zone, slab, H_type)``: the type's own hull (``Joint.local_hull_sdf``)
+    read back trilinearly, cut to the zone as the compiled hulls are.
+    """
+    qx = x - prm[CX]
+    qy = y - prm[CY]
+    qz = z - prm[CZ]
+    zz = qx * prm[NX] + qy * prm[NY] + qz * prm[NZ]
+    a = qx * prm[UX] + qy * prm[UY] + qz * prm[UZ]
+    b = qx * prm[VX] + qy * prm[VY] + qz * prm[VZ]
+    side = zone_lookup(prm, zone, a, b, zz, 0)
+    own = zone_lookup(prm, zone, a, b, zz, int(prm[ZK]))
+    return max(max(side, max(prm[ZLO] - zz, zz - prm[ZTOP])), own)
 
 
 @nb.njit(cache=True, inline="always")
@@ -269,7 +232,7 @@ def _angle_sdf(rr, x):
 def ball_hull_sdf_point(prm, zone, x, y, z):
     """Signed distance to the removed volume (the joint hull) of a ball-and-socket.
 
-    Negative inside the hull. See carve.py for the regions.
+    Negative inside the hull. See hulls.py for the regions.
     """
     return ball_hull_sdf_above(prm, zone, x, y, z, -np.inf)
 
@@ -317,7 +280,7 @@ def ball_hull_sdf_above(prm, zone, x, y, z, t):
         return max(slab, max(-pk, -ck))
     a = qx * prm[UX] + qy * prm[UY] + qz * prm[UZ]
     b = qx * prm[VX] + qy * prm[VY] + qz * prm[VZ]
-    side = zone_lookup(prm, zone, a, b, zz)
+    side = zone_lookup(prm, zone, a, b, zz, 0)
     zn = max(side, slab)
     return max(zn, max(-pk, -ck))
 
@@ -354,7 +317,7 @@ def carve_bricks(bricks, slots, lo_world, voxel, band, prm, zone):
     rest of its hull could still raise the value (:func:`ball_hull_sdf_above`).
     """
     half_diag = 0.5 * math.sqrt(3.0) * (B - 1) * voxel
-    ball = prm[TYPE] != TYPE_HINGE
+    ball = prm[KERNEL] == KERNEL_BALL
     for q in nb.prange(slots.shape[0]):
         s = slots[q]
         cx = lo_world[q, 0] + 0.5 * (B - 1) * voxel

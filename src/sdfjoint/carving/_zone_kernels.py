@@ -27,6 +27,7 @@ import numba as nb
 import numpy as np
 
 from ..grid._kernels import B, trilinear_vox
+from ..joints._row import A0, B0, DZ, STEP, Z0, ZK
 
 #: piece search outcomes (``zone_piece``'s status)
 PIECE_OK = 0
@@ -457,3 +458,42 @@ def signed_edt(mask: np.ndarray, sampling: tuple[float, float, float]) -> np.nda
     out = _sq_edt(mask, True, s0, s1, s2, True)  # outside: the distance to the mask
     _inside_part(mask, _sq_edt(sub, False, s0, s1, s2, False), lo, out)
     return out
+
+
+@nb.njit(cache=True, inline="always")
+def zone_lookup(prm, zone, a, b, z, k_off):
+    """Trilinear look-up at local (a, b, z) in the ``prm[ZK]`` layers of ``zone`` from ``k_off``.
+
+    Layers 0 .. ZK − 1 are the zone's side walls (signed distance, mm); a
+    sampled hull's layers follow (k_off = ZK). Outside the stack the value at
+    the nearest stack point plus the distance to it (the stack is padded so
+    that this is far).
+    """
+    K = int(prm[ZK])
+    M0 = zone.shape[1]
+    M1 = zone.shape[2]
+    fk = (z - prm[Z0]) / prm[DZ]
+    fi = (a - prm[A0]) / prm[STEP]
+    fj = (b - prm[B0]) / prm[STEP]
+    ek = max(0.0, -fk, fk - (K - 1)) * prm[DZ]
+    ei = max(0.0, -fi, fi - (M0 - 1)) * prm[STEP]
+    ej = max(0.0, -fj, fj - (M1 - 1)) * prm[STEP]
+    fk = min(max(fk, 0.0), K - 1.0)
+    fi = min(max(fi, 0.0), M0 - 1.0)
+    fj = min(max(fj, 0.0), M1 - 1.0)
+    k0 = min(int(fk), K - 2) if K > 1 else 0
+    i0 = min(int(fi), M0 - 2)
+    j0 = min(int(fj), M1 - 2)
+    tk = fk - k0
+    ti = fi - i0
+    tj = fj - j0
+    acc = 0.0
+    for dk in range(2):
+        wk = tk if dk == 1 else 1.0 - tk
+        kk = k_off + min(k0 + dk, K - 1)
+        for di in range(2):
+            wi = ti if di == 1 else 1.0 - ti
+            for dj in range(2):
+                wj = tj if dj == 1 else 1.0 - tj
+                acc += wk * wi * wj * zone[kk, i0 + di, j0 + dj]
+    return acc + math.sqrt(ek * ek + ei * ei + ej * ej)

@@ -471,7 +471,7 @@ def grid_resolver(grid, specs: Sequence, *, d: float, a_min: float,
     from dataclasses import replace
 
     from .hulls import JointHull, ZoneError
-    from ..joints.ball import design_joint
+    from ..joints import design_joint
 
     # id(hull) -> (weak reference to it, its box inflated by d/2, its parameter row);
     # an entry goes with its hull (a shrunk joint's old hull is not kept alive)
@@ -520,7 +520,7 @@ def resolve_on_grid(grid, hulls: Sequence, specs: Sequence, *, d: float, a_min: 
     kw = grid_resolver(grid, specs, d=d, a_min=a_min, bump_radius=bump_radius)
     return resolve_collisions(hulls, make=kw["make_for"](hulls), collide=kw["collide"],
                               bound=kw["bound"], strength=kw["strength"], radius=kw["radius"],
-                              priority=[getattr(s, "exclude_priority", 0.0) for s in specs],
+                              priority=[s.exclude_priority for s in specs],
                               names=names, shrink=shrink,
                               min_step=grid.voxel / 2 if min_step is None else min_step)
 
@@ -529,7 +529,7 @@ def naive_on_grid(grid, hulls: Sequence, specs: Sequence, *, d: float) -> list[i
     """:func:`naive_resolution` on the fabrication grid (for comparisons)."""
     kw = grid_resolver(grid, specs, d=d, a_min=0.0)
     return naive_resolution(hulls, collide=kw["collide"], bound=kw["bound"], strength=kw["strength"],
-                            priority=[getattr(s, "exclude_priority", 0.0) for s in specs])
+                            priority=[s.exclude_priority for s in specs])
 
 
 # ------------------------------------------------------ coarse-to-fine overlap test

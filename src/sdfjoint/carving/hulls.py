@@ -36,11 +36,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _kernels as _k
-from ..grid import _kernels as _gk
 from . import _zone_kernels as _zk
+from ..grid import _kernels as _gk
 from ..grid.sparse import BRICK, SparseGrid
-
-from ..joints.ball import BallSocket
+from ..joints import _row
+from ..joints.frame import joint_frame
+from ..joints.registry import KERNEL_SAMPLED, Joint
 from ..rig.locate import JointLocation, plane_basis
 
 log = logging.getLogger(__name__)
@@ -66,6 +67,29 @@ class Zone:
     radius: float
     z_lo: float
     z_top: float
+    #: layers of the side-wall stack; a sampled hull's follow them in ``sdf`` (Joint.local_hull_sdf)
+    layers: int = 0
+
+    def __post_init__(self):
+        if not self.layers:
+            self.layers = int(self.sdf.shape[0])
+
+    def lattice(self, n: np.ndarray) -> np.ndarray:
+        """The side-wall stack's points relative to the joint centre, (K, M0, M1, 3) mm."""
+        K, M0, M1 = self.layers, self.sdf.shape[1], self.sdf.shape[2]
+        a = self.a0 + self.step * np.arange(M0)
+        b = self.b0 + self.step * np.arange(M1)
+        z = self.z0 + self.dz * np.arange(K)
+        return (a[None, :, None, None] * self.u + b[None, None, :, None] * self.v
+                + z[:, None, None, None] * np.asarray(n, dtype=np.float64))
+
+    def with_sampled_hull(self, joint: Joint, a: np.ndarray, n: np.ndarray, f: np.ndarray) -> "Zone":
+        """This zone with ``joint.local_hull_sdf`` sampled on its lattice as the layers after its own."""
+        q = self.lattice(n)
+        own = joint.local_hull_sdf(q @ f, q @ a, q @ n).reshape(q.shape[:3])
+        sdf = np.ascontiguousarray(np.concatenate([self.sdf[:self.layers], own]), dtype=np.float64)
+        return Zone(self.u, self.v, self.a0, self.b0, self.z0, self.step, self.dz, sdf, self.radius,
+                    self.z_lo, self.z_top, self.layers)
 
 
 class ZoneError(Exception):
@@ -74,10 +98,10 @@ class ZoneError(Exception):
 
 @dataclass
 class JointHull:
-    """A placed ball-and-socket joint: location, optimised parameters and its zone (mm, rad)."""
+    """A placed joint of any registered type: location, optimised parameters and its zone (mm, rad)."""
 
     location: JointLocation
-    joint: BallSocket
+    joint: Joint
     zone: Zone
     #: friction bump centres (k, 3) world; None: the joint's own, unchecked
     bumps: np.ndarray | None = None
@@ -85,43 +109,44 @@ class JointHull:
     bumps_dropped: str = ""
 
     @classmethod
-    def build(cls, grid: SparseGrid, location: JointLocation, joint: BallSocket) -> "JointHull":
+    def build(cls, grid: SparseGrid, location: JointLocation, joint: Joint) -> "JointHull":
         """Find the joint's zone on the fabrication grid; raises ZoneError when it cannot.
 
         Friction bumps (§5.3) whose dimple, the sphere of radius r_b + d, would
         come closer than one voxel to the body's surface are dropped, so no
         dimple breaks through the print's outer wall; ``bumps_dropped`` says so.
         """
-        hull = cls(location, joint, build_zone(grid, location, joint))
+        zone = build_zone(grid, location, joint)
+        if joint.kernel == KERNEL_SAMPLED:
+            a, n, f = joint_frame(location.normal, joint.frame_rotation)
+            zone = zone.with_sampled_hull(joint, a, n, f)
+        hull = cls(location, joint, zone)
         hull.bumps, hull.bumps_dropped = hull._checked_bumps(grid)
         return hull
 
     def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The joint frame [a, n, f] (§5.2) of this joint."""
-        from ..joints.ball import joint_frame
-
-        return joint_frame(self.location.normal, getattr(self.joint, "frame_rotation", 0.0))
+        return joint_frame(self.location.normal, self.joint.frame_rotation)
 
     @property
     def bump_radius(self) -> float:
-        return float(getattr(self.joint, "bump_radius", 0.0) or 0.0)
+        return float(self.joint.bump_radius or 0.0)
 
     def bump_centres(self) -> np.ndarray:
         """The friction bumps' centres (k, 3), world mm: checked ones after build()."""
         if self.bumps is not None:
             return self.bumps
-        if self.bump_radius <= 0 or not hasattr(self.joint, "bump_centres"):
+        if self.bump_radius <= 0:
             return np.zeros((0, 3))
         a, n, f = self.frame()
         return np.asarray(self.joint.bump_centres(self.location.center, a, n, f), dtype=np.float64)
 
     def _checked_bumps(self, grid: SparseGrid) -> tuple[np.ndarray, str]:
         b = self.bump_centres()
-        notes = [str(self.joint.extra["bumps_dropped"])] if getattr(self.joint, "extra", {}).get(
-            "bumps_dropped") else []
-        if len(b) > _k.MAX_BUMPS:
-            notes.append(f"{len(b) - _k.MAX_BUMPS} beyond the {_k.MAX_BUMPS} a joint can hold")
-            b = b[:_k.MAX_BUMPS]
+        notes = [str(self.joint.extra["bumps_dropped"])] if self.joint.extra.get("bumps_dropped") else []
+        if len(b) > _row.MAX_BUMPS:
+            notes.append(f"{len(b) - _row.MAX_BUMPS} beyond the {_row.MAX_BUMPS} a joint can hold")
+            b = b[:_row.MAX_BUMPS]
         if len(b):
             # the dimple grown by one voxel must lie inside the solid: every point of
             # that sphere (sampled closer than a voxel) inside the fabrication grid
@@ -143,43 +168,43 @@ class JointHull:
         return b, msg
 
     def params(self) -> np.ndarray:
-        """Parameter row for the numba kernels (layout in _carve_kernels).
+        """Parameter row for the numba kernels (layout in :mod:`sdfjoint.joints._row`).
 
         The shared fields (centre, frame, zone) are written here, the joint
         type's own by ``joint.fill_params``.
         """
-        from ..joints.ball import joint_frame
-
         j, loc, zn = self.joint, self.location, self.zone
-        a, n, f = joint_frame(loc.normal, getattr(j, "frame_rotation", 0.0))
-        p = np.zeros(_k.NPARAM)
-        p[_k.CX:_k.CZ + 1] = loc.center
-        p[_k.NX:_k.NZ + 1] = n
-        p[_k.AX:_k.AZ + 1] = a
-        p[_k.FX:_k.FZ + 1] = f
-        p[_k.D] = j.d
-        p[_k.RCUT] = zn.radius
-        p[_k.ZLO] = zn.z_lo
-        p[_k.ZTOP] = zn.z_top
-        p[_k.RMAX] = loc.r_max
-        p[_k.UX:_k.UZ + 1] = zn.u
-        p[_k.VX:_k.VZ + 1] = zn.v
-        p[_k.A0], p[_k.B0], p[_k.Z0] = zn.a0, zn.b0, zn.z0
-        p[_k.STEP], p[_k.DZ] = zn.step, zn.dz
+        a, n, f = joint_frame(loc.normal, j.frame_rotation)
+        p = np.zeros(_row.NPARAM)
+        p[_row.CX:_row.CZ + 1] = loc.center
+        p[_row.NX:_row.NZ + 1] = n
+        p[_row.AX:_row.AZ + 1] = a
+        p[_row.FX:_row.FZ + 1] = f
+        p[_row.D] = j.d
+        p[_row.RCUT] = zn.radius
+        p[_row.ZLO] = zn.z_lo
+        p[_row.ZTOP] = zn.z_top
+        p[_row.RMAX] = loc.r_max
+        p[_row.UX:_row.UZ + 1] = zn.u
+        p[_row.VX:_row.VZ + 1] = zn.v
+        p[_row.A0], p[_row.B0], p[_row.Z0] = zn.a0, zn.b0, zn.z0
+        p[_row.STEP], p[_row.DZ] = zn.step, zn.dz
+        p[_row.ZK] = zn.layers
+        p[_row.KERNEL] = j.kernel
         j.fill_params(p)
         b = self.bump_centres()
         if len(b) and self.bump_radius > 0:
-            b = b[:_k.MAX_BUMPS]
-            p[_k.NBUMP] = len(b)
-            p[_k.RBUMP] = self.bump_radius
-            p[_k.BUMP0:_k.BUMP0 + 3 * len(b)] = b.reshape(-1)
+            b = b[:_row.MAX_BUMPS]
+            p[_row.NBUMP] = len(b)
+            p[_row.RBUMP] = self.bump_radius
+            p[_row.BUMP0:_row.BUMP0 + 3 * len(b)] = b.reshape(-1)
         return p
 
     def aabb(self, margin: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """World bounding box of the joint volume (zone stack ∪ S(c, r_max) ∪ dimples)."""
         zn, loc = self.zone, self.location
         n = loc.normal / np.linalg.norm(loc.normal)
-        K, M0, M1 = zn.sdf.shape
+        M0, M1 = zn.sdf.shape[1:]
         corners = []
         for a in (zn.a0, zn.a0 + zn.step * (M0 - 1)):
             for b in (zn.b0, zn.b0 + zn.step * (M1 - 1)):
@@ -227,7 +252,7 @@ class JointHull:
 ZONE_LOOP_FACTOR = 1.5
 
 
-def build_zone(grid: SparseGrid, loc: JointLocation, joint: BallSocket, *,
+def build_zone(grid: SparseGrid, loc: JointLocation, joint: Joint, *,
                samples: int = 128) -> Zone:
     """Label the body's piece around the joint between z_lo and z_top (module docstring).
 
@@ -243,7 +268,7 @@ def build_zone(grid: SparseGrid, loc: JointLocation, joint: BallSocket, *,
     z_lo = joint.zone_z_lo() - grid.voxel
     pad = grid.band + 0.5 * math.sqrt(3.0) * BRICK * grid.voxel + 2 * grid.voxel
     # the joint's own sideways extent from its axis (the ball's cavity + d, the hinge's slot)
-    r_in = joint.zone_radius() if hasattr(joint, "zone_radius") else -joint.zone_z_lo()
+    r_in = joint.zone_radius()
     reach = max(ZONE_LOOP_FACTOR * loc.loop_radius, r_in + d) + 2 * grid.voxel
     radius = min(reach, max(loc.section_radius, r_in + d))
     half = reach + pad

@@ -120,11 +120,11 @@ def read_report(path) -> dict:
 
 
 def _joints_of(rep: dict) -> list[dict]:
-    """Joint descriptions (audit.joint_description) of the report, each naming its joint class."""
+    """Joint descriptions (audit.joint_description) of the report, each naming its joint type."""
     pc = rep.get("print_checks")
     joints = (pc or {}).get("joints")
-    if joints is None or any("class" not in j for j in joints):
-        raise InputError("the report does not name its joints' classes (written by an older sdfjoint); "
+    if joints is None or any("type" not in j or "params" not in j for j in joints):
+        raise InputError("the report does not describe its joints (written by an older sdfjoint); "
                          "carve the character again")
     keys = ("parent", "child", "type", "class", "center", "normal", "r_max", "frame", "child_point",
             "parent_point", "bumps", "bump_radius", "params")
@@ -144,10 +144,10 @@ class _FileHull:
         r_max = float(desc.get("r_max", prm.get("r_max")))
         self.location = SimpleNamespace(center=np.array(desc["center"], dtype=np.float64),
                                         normal=np.array(desc["normal"], dtype=np.float64), r_max=r_max)
-        joint = rebuild_joint(desc["class"], prm)
+        joint = rebuild_joint(desc["type"], prm)
         if joint is None:
             raise InputError(f"joint {desc.get('parent', '?')} -> {desc.get('child', '?')}: cannot rebuild "
-                             f"its class {desc['class']} from the report")
+                             f"its type '{desc['type']}' from the report")
         self.joint = joint
         self.bump_radius = float(desc.get("bump_radius", 0.0) or 0.0)
         self._bumps = np.array(desc.get("bumps") or np.zeros((0, 3)), dtype=np.float64).reshape(-1, 3)
@@ -171,7 +171,7 @@ def _motion_box(hull: "_FileHull", voxel: float) -> np.ndarray:
     (motion.JointParts: half-width min(reach, 1.25 r_max) + 4 voxels, padded by 3 voxels),
     with a margin of 4 more voxels."""
     r_max = float(hull.location.r_max)
-    reach = float(getattr(hull.joint, "motion_radius", 1.25 * r_max))
+    reach = float(hull.joint.motion_radius)
     half = min(reach, 1.25 * r_max) + 4 * voxel + 7 * voxel
     c = hull.location.center
     return np.array([c - half, c + half])
@@ -201,7 +201,7 @@ def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress
     d = float(s["clearance_mm"])
     voxel = float(voxel if voxel is not None else s["voxel_mm"])
     if not (math.isfinite(voxel) and 0 < voxel < d):
-        raise SettingsError(f"--voxel must be > 0 and below d = {d:g} mm, got {voxel:g}")
+        raise SettingsError(f"voxel must be > 0 and below d = {d:g} mm, got {voxel:g}", param="voxel")
     # a print mesh has no buried faces (its shells never overlap): no classification of its
     # triangles; a hole in one (reported below) still leaves the six-ray sign of the rest
     # distances are read only around the joints (the motion checks' blocks, motion.JointParts);
@@ -236,7 +236,7 @@ def verify_files(mesh_path, report_path, *, voxel: float | None = None, progress
                                                for j in joints], motions,
                       d=d, voxel=voxel, parts_match=parts_match, expected_parts=expected,
                       part_fab=part_fab, names=[(j["parent"], j["child"]) for j in joints],
-                      voids_allowed=bool(s.get("keep_voids", False)))
+                      voids_allowed=bool(s.get("keep_voids", False))).to_json()
     if (bodies < 0).any():
         out["failed"].insert(0, "parts: a surface of the mesh bounds no solid of the re-voxelised print")
         out["ok"] = False

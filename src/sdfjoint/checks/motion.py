@@ -59,11 +59,12 @@ import numpy as np
 from scipy import ndimage
 
 from . import _motion_kernels as _mk
+from ..tolerances import tol
 
 #: moved child points deeper than this (voxels) inside the parent count as overlap
-TOLERANCE_VOXELS = 1.0
+TOLERANCE_VOXELS = tol.motion_voxels
 #: a capture translation must reach at least this deep (voxels) into the parent
-CAPTURE_VOXELS = 0.25
+CAPTURE_VOXELS = tol.capture_voxels
 #: the moved child points: inside the child within this many voxels of its surface
 SHELL_VOXELS = 2.5
 #: width (voxels) of the radial bins of the parent field's lower bound (JointParts._floor_table)
@@ -182,7 +183,7 @@ class JointParts:
         self.vox = float(carved.voxel)
         loc = hull.location
         self.c = np.asarray(loc.center, dtype=np.float64)
-        reach = float(getattr(hull.joint, "motion_radius", 1.25 * loc.r_max))
+        reach = float(hull.joint.motion_radius)
         self.half = min(reach, 1.25 * loc.r_max) + 4 * self.vox
         self.child = int(comps.body_of_points(hull.child_point())[0])
         self.parent = int(comps.body_of_points(hull.parent_point())[0])
@@ -230,7 +231,7 @@ class JointParts:
         keep = _within(pts, self.c[None], self.half - 2 * vox)
         self.pts_all = pts[keep]
         self.depth_all = -blk.vals[tuple(ijk[keep].T)].astype(np.float64)
-        bumps = hull.bump_centres() if hasattr(hull, "bump_centres") else np.zeros((0, 3))
+        bumps = hull.bump_centres()
         self.on_bump = np.zeros(len(self.pts_all), dtype=bool)
         if len(bumps):
             self.on_bump = _within(self.pts_all, np.asarray(bumps, dtype=np.float64).reshape(-1, 3),
@@ -310,8 +311,7 @@ class JointParts:
 
     def _axis(self, R: np.ndarray) -> np.ndarray:
         """A unit axis that every rotation of R keeps (a hinge's), else the joint's normal n."""
-        n = np.asarray(self.hull.frame()[1] if hasattr(self.hull, "frame") else self.hull.location.normal,
-                       dtype=np.float64)
+        n = np.asarray(self.hull.frame()[1], dtype=np.float64)
         n = n / np.linalg.norm(n)
         w = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
         big = np.linalg.norm(w, axis=1)
@@ -428,7 +428,7 @@ def check_joint_motion(carved, comps, hull, *, voxel: float | None = None,
     parts = JointParts(carved, comps, hull)
     vox = float(voxel if voxel is not None else parts.vox)
     a, n, f = hull.frame()
-    r_contact = float(getattr(j, "contact_radius", loc.r_max))
+    r_contact = float(j.contact_radius)
     if step is None:
         step = 2.5 * vox / r_contact
     nan = float("nan")
@@ -439,10 +439,7 @@ def check_joint_motion(carved, comps, hull, *, voxel: float | None = None,
     ov_in = parts.overlap(inside)
     ov_out = parts.overlap(beyond)
     dirs = _fibonacci(26)
-    if hasattr(j, "capture_play"):
-        play = np.asarray(j.capture_play(dirs, a, n, f), dtype=np.float64)
-    else:
-        play = np.full(len(dirs), j.d)
+    play = np.asarray(j.capture_play(dirs, a, n, f), dtype=np.float64)
     fin = np.isfinite(play)
     ov_cap = np.zeros(len(dirs))
     ov_cap[fin] = parts.overlap_moved((play[fin] + capture_margin * vox)[:, None] * dirs[fin])
@@ -455,7 +452,7 @@ def check_joint_motion(carved, comps, hull, *, voxel: float | None = None,
         range_ok=worst_in <= tolerance,
         beyond_ok=bool(len(ov_out)) and least_out > tolerance,
         capture_ok=least_cap >= CAPTURE_VOXELS,
-        gap_ok=gap >= j.d - vox,
+        gap_ok=gap >= tol.min_gap(j.d, vox),
         worst_inside_overlap=worst_in, least_beyond_overlap=least_out,
         least_capture_overlap=least_cap, min_gap_mm=gap,
         n_inside=len(ov_in), n_beyond=len(ov_out), n_capture=len(ov_cap),

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..mesh.topology import mesh_defects  # noqa: F401  (the print checks' callers import it from here)
+from ..tolerances import tol
 
 
 def separated_joints(carved_components, hulls) -> list[bool]:
@@ -210,8 +211,8 @@ def part_gaps(mesh, face_part: np.ndarray, part_fab_body: np.ndarray | None, *, 
         idx = (np.flatnonzero(part_fab_body == fb) if fb is not None else np.arange(n_parts))
         if len(idx) < 2:
             continue
-        gap, pr = min_gaps_labelled(mesh, face_part, idx.tolist(), within=d + 2 * voxel,
-                                    cell=max(d + 2 * voxel, 8 * voxel), pair_gaps=pairs)
+        gap, pr = min_gaps_labelled(mesh, face_part, idx.tolist(), within=tol.gap_window(d, voxel),
+                                    cell=max(tol.gap_window(d, voxel), 8 * voxel), pair_gaps=pairs)
         if gap < best:
             best, pair = gap, pr
     return best, pair, pairs
@@ -279,7 +280,7 @@ def check_parts(mesh, n_shells: int, face_part, part_fab_body, outside_input: fl
         "all_watertight": watertight,
         "min_gap_mm": (round(best, 4) if np.isfinite(best) else None),
         "min_gap_pair": list(pair) if pair else None,
-        "gap_ok": bool(not np.isfinite(best) or best >= d - voxel),
+        "gap_ok": bool(not np.isfinite(best) or best >= tol.min_gap(d, voxel)),
         "max_outside_input_mm": round(outside, 4),
         "inside_input_ok": bool(outside <= voxel + 1e-6),
     }

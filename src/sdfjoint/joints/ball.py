@@ -72,14 +72,17 @@ also drops bumps whose dimple would break through the body's surface
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import minimize
 
 from . import _ball_kernels as _sk
+from . import _row as _k
 from ..errors import SettingsError
+from .frame import rotation_about, rotation_to
+from .registry import KERNEL_BALL, Joint, register_joint
 
 #: Default opening range β of the paper's "default joints" (a few degrees).
 DEFAULT_BETA_DEG = 5.0
@@ -228,39 +231,40 @@ def _gamma_table(phi_a: float, phi_b: float) -> tuple[np.ndarray, np.ndarray]:
     return alphas, tab
 
 
-@dataclass
-class BallSocket:
+@register_joint("ball")
+@dataclass(kw_only=True)
+class BallSocket(Joint):
     """Optimised ball-and-socket parameters (mm, radians) and their areas (mm²).
 
     ``beta`` is the largest opening angle φmax (the constant β of default joints);
     ``opening`` the full range (module docstring).
     """
 
-    r_max: float
-    d: float
     beta: float
     r: float = float("nan")
     h: float = float("nan")
-    areas: tuple[float, float, float] = (float("nan"),) * 3
-    feasible: bool = False
-    reason: str = ""
-    type: str = "ball"
-    extra: dict = field(default_factory=dict)
-    #: rotation of the joint frame's a about n (rad), from the user's settings
-    frame_rotation: float = 0.0
     opening: Opening | None = None
-    #: friction bumps (§5.3): radius r_b (mm, 0 = none) and how many in the ring
-    bump_radius: float = 0.0
-    bump_count: int = 0
+
+    kernel = KERNEL_BALL
 
     def __post_init__(self):
         if self.opening is None:
             self.opening = Opening.constant(self.beta)
 
-    @property
-    def min_area(self) -> float:
-        finite = [a for a in self.areas if math.isfinite(a)]
-        return float(min(finite)) if len(finite) == 3 else 0.0
+    @classmethod
+    def design(cls, spec, r_max: float, d: float, *, a_min: float, bump_radius: float,
+               bumps: int | None) -> "BallSocket":
+        """Eq. 4 at r_max: the spec's elliptical range when ``phi_a_deg`` and ``phi_b_deg`` are set,
+        else its constant ``beta_deg``."""
+        pa, pb = spec.phi_a_deg, spec.phi_b_deg
+        if (pa is None) != (pb is None):
+            raise SettingsError("an elliptical range needs both phi_a_deg and phi_b_deg")
+        kw = {}
+        if pa is not None:
+            kw = dict(phi_a=math.radians(pa), phi_b=math.radians(pb))
+        return optimize_ball_socket(r_max, d, beta=math.radians(spec.beta_deg), a_min=a_min,
+                                    bump_radius=bump_radius, bumps=DEFAULT_BUMPS if bumps is None else bumps,
+                                    **kw)
 
     @property
     def r_ball(self) -> float:
@@ -270,12 +274,9 @@ class BallSocket:
     def alpha(self) -> float:
         return math.acos(self.h / self.r)
 
-    # -- what carve.JointHull asks of every joint type ---------------------------------
+    # -- the hull (sdfjoint.carving) ---------------------------------------------------
     def fill_params(self, p: np.ndarray) -> None:
-        """Write this joint's fields into a hull parameter row (layout in _carve_kernels)."""
-        from ..carving import _kernels as _k
-
-        p[_k.TYPE] = _k.TYPE_BALL
+        """Write this joint's fields into a hull parameter row (layout in :mod:`sdfjoint.joints._row`)."""
         p[_k.R] = self.r
         p[_k.RP] = self.r - self.d
         p[_k.H] = self.h
@@ -380,7 +381,7 @@ class BallSocket:
         th = np.arange(m) * 2 * math.pi / m
         b, nu = op.boundary(th)
         ph = op.phi(th)
-        inside = [np.eye(3), _rot_axis(np.array([0, 0, 1.0]), 0.5 * math.pi)]
+        inside = [np.eye(3), rotation_about(np.array([0, 0, 1.0]), 0.5 * math.pi)]
         golden = math.pi * (3 - math.sqrt(5))
         idx = 0
         for t, p_t in zip(th, ph):
@@ -389,12 +390,12 @@ class BallSocket:
                 tilt = p_t * k / kk
                 axis = np.array([math.sin(tilt) * math.cos(t), math.sin(tilt) * math.sin(t), math.cos(tilt)])
                 idx += 1
-                inside.append(_rot_to(axis) @ _rot_axis(np.array([0, 0, 1.0]), golden * idx))
+                inside.append(rotation_to(axis) @ rotation_about(np.array([0, 0, 1.0]), golden * idx))
         eps = self.d / self.contact_radius + step
         beyond = []
         for bb, nn in zip(b, nu):
             axis = math.cos(eps) * bb + math.sin(eps) * nn
-            beyond.append(_rot_to(axis / np.linalg.norm(axis)))
+            beyond.append(rotation_to(axis / np.linalg.norm(axis)))
         M = np.stack([f, a, n], axis=1)
         to_world = lambda R: np.einsum("ij,njk,lk->nil", M, np.asarray(R), M)  # noqa: E731
         return to_world(inside), to_world(beyond)
@@ -427,75 +428,36 @@ class BallSocket:
         return np.where(through, np.minimum(t.min(axis=1), np.inf), self.d)
 
 
-def _rot_axis(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rotation matrix about a unit axis (Rodrigues)."""
-    x, y, z = axis / np.linalg.norm(axis)
-    K = np.array([[0, -z, y], [z, 0, -x], [-y, x, 0]])
-    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+    # -- the report ----------------------------------------------------------------------
+    def parameters(self) -> dict:
+        """r, h and the range (degrees): β, or φa and φb of an elliptical one."""
+        p = {"r": _mm(self.r), "h": _mm(self.h)}
+        if not self.opening.is_constant:
+            p.update({"phi_a_deg": _deg(self.opening.phi_a), "phi_b_deg": _deg(self.opening.phi_b)})
+        else:
+            p["beta_deg"] = _deg(self.beta)
+        return p
+
+    def report_fields(self) -> dict:
+        out = super().report_fields()
+        out["opening"] = {"phi_a": round(math.degrees(self.opening.phi_a), 6),
+                          "phi_b": round(math.degrees(self.opening.phi_b), 6)}
+        return out
+
+    @classmethod
+    def from_report(cls, fields: dict) -> "BallSocket":
+        j = super().from_report(fields)
+        if "opening" in fields:
+            j.opening = Opening(math.radians(fields["opening"]["phi_a"]), math.radians(fields["opening"]["phi_b"]))
+        return j
 
 
-def _rot_to(m: np.ndarray) -> np.ndarray:
-    """The smallest rotation taking the local axis (0, 0, 1) to the unit vector m."""
-    z = np.array([0.0, 0.0, 1.0])
-    ax = np.cross(z, m)
-    s = np.linalg.norm(ax)
-    if s < 1e-12:
-        return np.eye(3)
-    return _rot_axis(ax / s, math.atan2(s, float(m[2])))
+def _mm(x) -> float | None:
+    return round(float(x), 4) if math.isfinite(float(x)) else None
 
 
-def joint_frame(n: np.ndarray, rotation: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The joint frame [a, n, f] of §5.2: orthonormal, right-handed (a × n = f).
-
-    Defined by the joint location up to a rotation of a about n: ``rotation``
-    (radians) turns the default a (``plane_basis(n)[0]``) about n. A hinge turns
-    about a; θ = 0 of an elliptical opening φ(θ) lies along f.
-    """
-    from ..rig.locate import plane_basis
-
-    n = np.asarray(n, dtype=np.float64)
-    n = n / np.linalg.norm(n)
-    u, v = plane_basis(n)
-    c, s = math.cos(rotation), math.sin(rotation)
-    a = c * u + s * v
-    f = np.cross(a, n)
-    return a, n, f
-
-
-def design_joint(spec, r_max: float, d: float, *, a_min: float, bump_radius: float | None = None):
-    """The joint the user's :class:`~sdfjoint.joints.settings.JointSpec` asks for, optimised at r_max.
-
-    Ball-and-socket (eq. 4; elliptical range when ``spec.phi_a_deg`` and
-    ``spec.phi_b_deg`` are both set, else the constant ``spec.beta_deg``) or hinge
-    (eq. 5); the result has ``feasible`` and ``reason`` like
-    :func:`optimize_ball_socket`. ``bump_radius`` is the printer's r_b (None: no
-    friction bumps); ``spec.bumps`` their count (None: ``DEFAULT_BUMPS``, 0: none).
-    ``spec.type == "none"`` is the caller's business (no joint).
-    """
-    nb = DEFAULT_BUMPS if getattr(spec, "bumps", None) is None else int(spec.bumps)
-    if nb < 0:
-        raise SettingsError(f"bumps must be >= 0, got {nb}")
-    rb = float(bump_radius) if bump_radius else 0.0
-    if spec.type == "hinge":
-        from .hinge import optimize_hinge
-
-        j = optimize_hinge(r_max, d, gamma_f=math.radians(spec.gamma_f_deg),
-                           gamma_b=math.radians(spec.gamma_b_deg), a_min=a_min)
-        if rb > 0 and hasattr(j, "bump_radius"):
-            j.bump_radius, j.bump_count = rb, nb
-    elif spec.type == "ball":
-        pa, pb = getattr(spec, "phi_a_deg", None), getattr(spec, "phi_b_deg", None)
-        if (pa is None) != (pb is None):
-            raise SettingsError("an elliptical range needs both phi_a_deg and phi_b_deg")
-        kw = {}
-        if pa is not None:
-            kw = dict(phi_a=math.radians(pa), phi_b=math.radians(pb))
-        j = optimize_ball_socket(r_max, d, beta=math.radians(spec.beta_deg), a_min=a_min,
-                                 bump_radius=rb, bumps=nb, **kw)
-    else:
-        raise SettingsError(f"joint type must be ball or hinge here, got '{spec.type}'")
-    j.frame_rotation = math.radians(spec.frame_rotation_deg)
-    return j
+def _deg(x) -> float:
+    return round(math.degrees(float(x)), 3)
 
 
 def _neck_radius(r, h, d, beta, n=257):

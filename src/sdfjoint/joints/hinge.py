@@ -81,13 +81,17 @@ r_max² > (b/2)² + R², b > 2d; swings 0 <= γf, γb < 90° (T must exist).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from . import _hinge_kernels as _ho
+from . import _row
 from ..errors import SettingsError
+from .registry import KERNEL_HINGE, Joint, register_joint
 
+#: Friction bumps on the knuckle's rim when the joint settings do not say (§5.3).
+DEFAULT_BUMPS = 6
 #: samples of z0 in [−p, 0] per level of the nested search for A3's plane, and levels
 _Z_SAMPLES = 33
 _Z_LEVELS = 4
@@ -233,41 +237,38 @@ def hinge_areas(R, r, b, r_max: float, d: float, gamma_f: float, gamma_b: float)
     return (np.where(ok, a1, nan), np.where(ok, a2, nan), np.where(ok, a3, nan))
 
 
-@dataclass
-class Hinge:
+@register_joint("hinge")
+@dataclass(kw_only=True)
+class Hinge(Joint):
     """Optimised hinge parameters (mm, radians) and their critical areas (mm²).
 
     ``R``: slot radius (the knuckle is R − d), ``r``: the knuckle's hole (the pin
     is r − d), ``b``: slot width (the knuckle is b − 2d) — eq. 5's (R, r, b).
+    Friction bumps (§5.3) sit on the knuckle's rim.
     """
 
-    r_max: float
-    d: float
     gamma_f: float
     gamma_b: float
     R: float = float("nan")
     r: float = float("nan")
     b: float = float("nan")
-    areas: tuple[float, float, float] = (float("nan"),) * 3
-    feasible: bool = False
-    reason: str = ""
-    type: str = "hinge"
-    extra: dict = field(default_factory=dict)
-    #: rotation of the joint frame's a about n (rad), from the user's settings
-    frame_rotation: float = 0.0
-    #: friction bumps (§5.3): radius r_b (mm, 0 = none) and how many on the knuckle's rim
-    bump_radius: float = 0.0
-    bump_count: int = 0
+
+    kernel = KERNEL_HINGE
+
+    @classmethod
+    def design(cls, spec, r_max: float, d: float, *, a_min: float, bump_radius: float,
+               bumps: int | None) -> "Hinge":
+        """Eq. 5 at r_max with the spec's swings ``gamma_f_deg`` and ``gamma_b_deg``."""
+        j = optimize_hinge(r_max, d, gamma_f=math.radians(spec.gamma_f_deg),
+                           gamma_b=math.radians(spec.gamma_b_deg), a_min=a_min)
+        if bump_radius > 0:
+            j.bump_radius, j.bump_count = bump_radius, DEFAULT_BUMPS if bumps is None else bumps
+        return j
 
     # -- derived geometry ---------------------------------------------------------------
     def _g(self) -> dict:
         return {k: float(v) for k, v in hinge_geometry(self.R, self.r, self.b, self.d,
                                                          self.gamma_f, self.gamma_b).items()}
-
-    @property
-    def min_area(self) -> float:
-        finite = [a for a in self.areas if math.isfinite(a)]
-        return float(min(finite)) if len(finite) == 3 else 0.0
 
     @property
     def r_pin(self) -> float:
@@ -296,15 +297,12 @@ class Hinge:
         """z0 (mm along n from c) of A3's plane."""
         return float(_a3(self.R, self.r, self.b, self.r_max, self.d, self.gamma_f, self.gamma_b)[1])
 
-    # -- what carve.JointHull asks of every joint type ---------------------------------
+    # -- the hull (sdfjoint.carving) ---------------------------------------------------
     def fill_params(self, p: np.ndarray) -> None:
-        """Write this joint's fields into a hull parameter row (layout in _carve_kernels)."""
-        from ..carving import _kernels as _k
-        from ..carving import _hinge_kernels as _hk
-
+        """Write this joint's fields into a hull parameter row (layout in :mod:`sdfjoint.joints._row`)."""
+        _hk = _row
         g = self._g()
-        p[_k.TYPE] = _k.TYPE_HINGE
-        p[_k.D] = self.d
+        p[_row.D] = self.d
         p[_hk.HR] = self.R
         p[_hk.HRI] = self.r
         p[_hk.HPIN] = g["p"]
@@ -420,6 +418,15 @@ class Hinge:
             return np.zeros((0, 3))
         phis = [math.pi] if k == 1 else np.linspace(lo, hi, k)
         return np.array([c + L * (math.sin(t) * f + math.cos(t) * n) for t in phis])
+
+
+    # -- the report ----------------------------------------------------------------------
+    def parameters(self) -> dict:
+        """R, r, b, h (mm) and the swings (degrees)."""
+        mm = lambda x: round(float(x), 4) if math.isfinite(float(x)) else None  # noqa: E731
+        deg = lambda x: round(math.degrees(float(x)), 3)  # noqa: E731
+        return {"R": mm(self.R), "r": mm(self.r), "b": mm(self.b), "h": mm(self.h),
+                "gamma_f_deg": deg(self.gamma_f), "gamma_b_deg": deg(self.gamma_b)}
 
 
 def _params_uv(u, r_max: float, d: float):

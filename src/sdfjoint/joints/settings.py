@@ -36,8 +36,15 @@ from pathlib import Path
 
 from ..errors import SettingsError
 
-#: Joint types a user can ask for: ``none`` fuses the two links (no joint).
-JOINT_TYPES = ("ball", "hinge", "none")
+#: The joint type that fuses the two links (no joint); the others are the registry's.
+NO_JOINT = "none"
+
+
+def joint_type_choices() -> tuple[str, ...]:
+    """The ``type`` values a user can ask for: the registered joint types and ``none``."""
+    from .registry import joint_type_names
+
+    return joint_type_names() + (NO_JOINT,)
 
 
 @dataclass
@@ -98,8 +105,9 @@ class JointSpec:
 
 #: key -> (kind, bounds, one-line meaning with units), in the order written.
 KEYS: dict[str, tuple[str, tuple, str]] = {
-    "type": ("choice", JOINT_TYPES,
-             'joint type: "ball" (ball-and-socket), "hinge", or "none" (fuse the two links, no joint)'),
+    "type": ("joint type", (),
+             'joint type: "ball" (ball-and-socket), "hinge", another registered type, or "none" '
+             '(fuse the two links, no joint)'),
     "beta_deg": ("angle", (0.0, 90.0, False),
                  "ball: opening range β in degrees, the same in every direction (0 <= β < 90)"),
     "phi_a_deg": ("angle?", (0.0, 90.0, False),
@@ -134,7 +142,9 @@ def _check_value(key: str, value, where: str):
     if value is None and kind.endswith("?"):
         return None
     kind = kind.rstrip("?")
-    if kind == "choice":
+    if kind == "joint type":
+        bounds = joint_type_choices()
+    if kind in ("choice", "joint type"):
         if not isinstance(value, str) or value not in bounds:
             raise SettingsError(f"{where}: {key} must be one of {', '.join(repr(b) for b in bounds)}, "
                                 f"got {value!r}")
@@ -480,13 +490,6 @@ def default_spec(settings) -> JointSpec:
     return JointSpec(beta_deg=settings.opening_range_deg)
 
 
-def hinge_available() -> bool:
-    """Whether this installation builds hinges (§5.2, eq. 5: ``sdfjoint.joints.hinge``)."""
-    import importlib.util
-
-    return importlib.util.find_spec("sdfjoint.joints.hinge") is not None
-
-
 def validate_joint_specs(settings) -> list[str]:
     """Check a carve's joint specs before any work; SettingsError naming the file and bone.
 
@@ -499,10 +502,6 @@ def validate_joint_specs(settings) -> list[str]:
         if not isinstance(spec, JointSpec):
             raise SettingsError(f"{src}: {where}: expected a JointSpec, got {type(spec).__name__}")
         spec.validate(f"{src}: {where}")
-    hinges = [w for w, s in specs if s.type == "hinge"]
-    if hinges and not hinge_available():
-        raise SettingsError(f"{src}: {hinges[0]} type = \"hinge\": hinge joints are not available in this "
-                            "build yet (no sdfjoint.joints.hinge); use \"ball\" or \"none\"")
     return warnings
 
 

@@ -127,7 +127,7 @@ def segment(
     Segmentation
     """
     if not (np.isfinite(degeneracy_factor) and degeneracy_factor > 1.0):
-        raise SettingsError(f"--degeneracy-factor must be > 1, got {degeneracy_factor}")
+        raise SettingsError(f"degeneracy_factor must be > 1, got {degeneracy_factor}", param="degeneracy_factor")
     V = mesh.vertices
     W = mesh.weights
     labels = np.argmax(W, axis=1).astype(np.int64)

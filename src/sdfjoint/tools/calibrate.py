@@ -133,10 +133,10 @@ def _parse_list(value, name: str) -> list[float]:
         try:
             value = [float(x) for x in value.replace(",", " ").split()]
         except ValueError:
-            raise SettingsError(f"--{name} must be numbers separated by commas, got '{value}'") from None
+            raise SettingsError(f"{name} must be numbers separated by commas, got '{value}'", param=name) from None
     out = [float(x) for x in value]
     if not out or not all(math.isfinite(x) and x > 0 for x in out):
-        raise SettingsError(f"--{name} must be positive numbers (mm), got {value!r}")
+        raise SettingsError(f"{name} must be positive numbers (mm), got {value!r}", param=name)
     return sorted(set(out))
 
 
@@ -147,22 +147,20 @@ def plan(*, clearance: float, min_area: float, clearances=None, radii=None, type
     Defaults: d·CLEARANCE_FACTORS, radii whose ball joints reach A_min·AREA_FACTORS,
     voxel = smallest d / 2.
     """
-    from ..joints.settings import hinge_available
+    from ..joints.registry import joint_type_names
 
     ds = _parse_list(clearances, "clearances") if clearances is not None else default_clearances(clearance)
     types = list(dict.fromkeys(types.split(",") if isinstance(types, str) else types))
     for t in types:
-        if t not in ("ball", "hinge"):
-            raise SettingsError(f"--types must list ball and/or hinge, got '{t}'")
-    if "hinge" in types and not hinge_available():
-        raise SettingsError("--types hinge: hinge joints are not available in this build yet (no sdfjoint.joints.hinge); "
-                            "use --types ball")
+        if t not in joint_type_names():
+            raise SettingsError(f"types must list joint types of {', '.join(joint_type_names())}, got '{t}'", param="types")
     rs = _parse_list(radii, "radii") if radii is not None else default_radii(clearance, min_area)
     v = float(voxel) if voxel is not None else round(min(ds) / 2, 4)
     if not (math.isfinite(v) and 0 < v < min(ds)):
-        raise SettingsError(f"--voxel must be > 0 and below the smallest clearance {min(ds):g} mm, got {v:g}")
+        raise SettingsError(f"voxel must be > 0 and below the smallest clearance {min(ds):g} mm, got {v:g}",
+                            param="voxel")
     if min(rs) <= min(ds) * 1.5:
-        raise SettingsError(f"--radii: {min(rs):g} mm is too thin for a joint with d = {min(ds):g} mm")
+        raise SettingsError(f"radii: {min(rs):g} mm is too thin for a joint with d = {min(ds):g} mm", param="radii")
     n = len(types) * len(ds) * len(rs)
     if n > max_specimens:
         raise SettingsError(f"{n} specimens ({len(types)} types × {len(ds)} clearances × {len(rs)} radii) are more "
@@ -215,7 +213,7 @@ def build_plate(printer, *, clearances=None, radii=None, types=("ball", "hinge")
     specs, v = plan(clearance=printer.clearance, min_area=printer.min_area, clearances=clearances, radii=radii,
                     types=types, voxel=voxel)
     if not 0 <= beta_deg < 90:
-        raise SettingsError(f"--range must be in [0, 90) degrees, got {beta_deg:g}")
+        raise SettingsError(f"beta_deg must be in [0, 90) degrees, got {beta_deg:g}", param="beta_deg")
     meshes: list[tuple[Specimen, object, np.ndarray]] = []
     with tempfile.TemporaryDirectory(prefix="sdfjoint-calibrate-") as tmp:
         for i, s in enumerate(specs):
@@ -227,8 +225,8 @@ def build_plate(printer, *, clearances=None, radii=None, types=("ball", "hinge")
             settings = CarveSettings(
                 height=s.length, voxel=v,
                 printer=PrinterSettings(clearance=s.clearance, min_area=CARVE_MIN_AREA,
-                                        bump_radius=getattr(printer, "bump_radius", 0.7),
-                                        name=getattr(printer, "name", "custom")),
+                                        bump_radius=printer.bump_radius,
+                                        name=printer.name),
                 opening_range_deg=beta_deg, default_joint=JointSpec(type=s.type, beta_deg=beta_deg))
             res = run_carve(glb, settings)
             rep = res.report
@@ -293,7 +291,7 @@ def build_plate(printer, *, clearances=None, radii=None, types=("ball", "hinge")
             nv += len(V)
             npart += int(P.max()) + 1 if len(P) else 0
     plate = PrintMesh(np.concatenate(verts), np.concatenate(faces))
-    settings = {"printer": getattr(printer, "name", "custom"), "printer_clearance_mm": printer.clearance,
+    settings = {"printer": printer.name, "printer_clearance_mm": printer.clearance,
                 "printer_min_area_mm2": printer.min_area, "voxel_mm": v, "range_deg": beta_deg,
                 "clearances_mm": cols, "radii_mm": sorted({s.radius for s in specs}),
                 "types": list(dict.fromkeys(s.type for s in specs)), "labels": labels,

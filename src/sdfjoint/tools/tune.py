@@ -183,7 +183,7 @@ def tune(path, *, height: float, d: float, dpi: tuple[float, float, float], meas
     from ..io.load import load_skinned
 
     if not (math.isfinite(d) and d > 0):
-        raise SettingsError(f"--clearance must be > 0 mm, got {d:g}")
+        raise SettingsError(f"clearance must be > 0 mm, got {d:g}", param="clearance")
     dot_xy = dot_mm(max(dpi[0], dpi[1]))  # the finer of x and y
     dot_z = dot_mm(dpi[2])
     mesh = load_skinned(path, height=height)
