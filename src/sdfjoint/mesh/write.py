@@ -2,7 +2,9 @@
 
 :func:`write_mesh` picks the format by suffix and writes through a temporary
 file moved into place, so an interrupted write never leaves a half-written
-output.
+output. The mesh is a :class:`sdfjoint.mesh.extract.PrintMesh` (its vertices,
+faces and, for 3MF, its :meth:`~sdfjoint.mesh.extract.PrintMesh.solids`); this
+module does not import it, since extract imports the writers for its callers.
 """
 
 from __future__ import annotations
@@ -10,7 +12,6 @@ from __future__ import annotations
 import os
 import zipfile
 from pathlib import Path
-from typing import TYPE_CHECKING
 from xml.sax.saxutils import escape, quoteattr
 
 import numpy as np
@@ -18,16 +19,13 @@ import numpy as np
 from ..errors import SettingsError
 from ..io.atomic import atomic_path
 
-if TYPE_CHECKING:
-    from .extract import PrintMesh
-
 __all__ = ["write_mesh", "MESH_SUFFIXES"]
 
 #: Output formats understood by :func:`write_mesh`, by file suffix.
 MESH_SUFFIXES = (".stl", ".3mf", ".ply")
 
 
-def _write_stl(mesh: PrintMesh, fh, name: str, block: int = 1 << 20) -> None:
+def _write_stl(mesh, fh, name: str, block: int = 1 << 20) -> None:
     """Binary STL, written in blocks of faces so that memory stays small."""
     # must not start with "solid" (readers would take it for ASCII STL)
     header = f"binary STL, {name}, units mm".encode("ascii", "replace")[:80].ljust(80, b" ")
@@ -67,7 +65,7 @@ def _rows(fmt: str, arr: np.ndarray, block: int = 65536):
         yield ((fmt * len(a)) % tuple(a.ravel().tolist())).encode("ascii")
 
 
-def _write_3mf(mesh: PrintMesh, fh, name: str) -> None:
+def _write_3mf(mesh, fh, name: str) -> None:
     """3MF core package: one mesh object per printed part (:meth:`PrintMesh.solids`)."""
     parts = mesh.solids() if len(mesh.faces) else [mesh]
     with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as z:
@@ -100,7 +98,7 @@ def _write_3mf(mesh: PrintMesh, fh, name: str) -> None:
             m.write(b"</build>\n</model>\n")
 
 
-def _write_ply(mesh: PrintMesh, fh, name: str) -> None:
+def _write_ply(mesh, fh, name: str) -> None:
     """Binary little-endian PLY: float32 vertices (mm), int32 triangles."""
     head = ("ply\nformat binary_little_endian 1.0\n"
             f"comment {name.replace(chr(10), ' ')}, units mm\n"
@@ -117,7 +115,7 @@ def _write_ply(mesh: PrintMesh, fh, name: str) -> None:
         fh.write(rec.tobytes())
 
 
-def write_mesh(mesh: PrintMesh, path, *, name: str = "sdfjoint", fmt: str | None = None) -> None:
+def write_mesh(mesh, path, *, name: str = "sdfjoint", fmt: str | None = None) -> None:
     """Write a print mesh as binary STL (``.stl``), 3MF (``.3mf``) or binary PLY (``.ply``), millimetres.
 
     3MF gets one object per printed part (outer shell with its cavities, see
