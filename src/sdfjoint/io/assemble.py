@@ -173,8 +173,8 @@ class PartsReader:
         link_parent: np.ndarray, link_node: list[int], source: str, meshes: int, skins: int,
         found_first: dict[str, Any] | None = None, found_last: dict[str, Any] | None = None,
     ) -> SkinnedMesh:
-        """The assembled character; ``info`` counts what was found, `found_first`/`found_last` around the counts
-        every loader reports and before the weld's counts."""
+        """The assembled character (:meth:`assemble`); its ``info`` holds `found_first`, the counts every
+        loader reports, `found_last`, then the weld's counts."""
         vertices, faces, weights, piece, counts, mm_per_unit = self.assemble(parts, height)
         n_skinned = sum(p.skinned for p in parts)
         info = {
