@@ -258,16 +258,34 @@ def test_verify_reads_3mf_and_binary_stl_alike(carved, tmp_path):
     assert res["ok"] and res["overall"]["parts"] == 3
 
 
-def test_verify_refuses_a_report_without_joint_classes(carved, tmp_path, capsys):
+def test_verify_refuses_a_report_that_does_not_describe_its_joints(carved, tmp_path, capsys):
     _, out, report, rep = carved
     old = json.loads(json.dumps(rep))
     for j in old["print_checks"]["joints"]:
-        del j["class"]
+        del j["params"]
     bad = tmp_path / "old.report.json"
     bad.write_text(json.dumps(old))
     assert main(["verify", str(out), "--report", str(bad)]) != 0
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "joints' classes" in err[0]
+    assert len(err) == 1 and "does not describe its joints" in err[0]
+
+
+def test_verify_rebuilds_joints_by_their_registered_type(carved, tmp_path, capsys):
+    """A report's joints are rebuilt by type name, so a report written before the classes moved
+    (another module path in ``class``) still verifies; an unknown type is one clear line."""
+    _, out, report, rep = carved
+    moved = json.loads(json.dumps(rep))
+    for j in moved["print_checks"]["joints"]:
+        j["class"] = "sdfjoint.joints.BallSocket"
+    path = tmp_path / "moved.report.json"
+    path.write_text(json.dumps(moved))
+    assert main(["verify", str(out), "--report", str(path), "-q"]) == 0
+    for j in moved["print_checks"]["joints"]:
+        j["type"] = "pin"
+    path.write_text(json.dumps(moved))
+    assert main(["verify", str(out), "--report", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot rebuild its type 'pin'" in err[0]
 
 
 def test_verify_rechecks_a_hinge_with_its_own_range(carved, tmp_path, capsys):

@@ -8,6 +8,7 @@ must give the same zone: the same lattice, the same piece (so the same
 signs), distances equal to rounding.
 """
 
+import inspect
 import math
 import os
 
@@ -237,9 +238,10 @@ def test_zone_piece_is_the_labelled_component_on_any_number_of_threads(bodies, c
     outcome(build_zone, grid, _loc(c, n, r_max, section, loop), j)
     assert calls
     for a in calls:
-        index, tile, bricks, band, origin, voxel, c0, nn, u, v, zs, ax, rho, reach, far, k0, m = a
-        pts = (c0 + zs[:, None, None, None] * nn + ax[None, :, None, None] * u
-               + ax[None, None, :, None] * v).reshape(-1, 3)
+        kw = inspect.signature(piece).bind(*a).arguments  # the arguments by name
+        zs, ax, rho, reach, far, k0, m = (kw[k] for k in ("zs", "ax", "rho", "reach", "far", "k0", "m"))
+        pts = (kw["c"] + zs[:, None, None, None] * kw["n"] + ax[None, :, None, None] * kw["u"]
+               + ax[None, None, :, None] * kw["v"]).reshape(-1, 3)
         inside = (grid.sample(pts) < 0).reshape(len(zs), len(ax), len(ax)) & (rho <= reach)
         lab, _ = ndimage.label(inside)
         ref = lab == lab[k0, m, m]

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .io.atomic import write_bytes_atomic
 from .errors import SdfjointError, SettingsError
+from .tolerances import defaults
 
 OUTPUT_SUFFIXES = (".stl", ".3mf", ".ply")
 
@@ -68,9 +69,9 @@ def _build_parser() -> argparse.ArgumentParser:
                         "the print fits")
     c.add_argument("--report", default=None,
                    help="JSON report to write (default: OUTPUT with suffix .report.json)")
-    c.add_argument("--height", type=float, default=150.0,
+    c.add_argument("--height", type=float, default=defaults.height,
                    help="height of the printed character along its up axis, in mm")
-    c.add_argument("--voxel", type=float, default=0.15,
+    c.add_argument("--voxel", type=float, default=defaults.voxel,
                    help="voxel edge of the signed distance grids, in mm; must be below the "
                         "clearance d (d/2 or finer recommended; compare with your printer's "
                         "resolution: 600 DPI = 0.042 mm)")
@@ -89,9 +90,9 @@ def _build_parser() -> argparse.ArgumentParser:
     c.add_argument("--bump-radius", type=float, default=None,
                    help="friction bump radius r_b, in mm (§5.3; 0 = no bumps); the number of bumps per "
                         "joint is the joint settings' 'bumps' (default 6); default: the printer profile's")
-    c.add_argument("--range", type=float, default=5.0, dest="opening_range",
+    c.add_argument("--range", type=float, default=defaults.beta_deg, dest="opening_range",
                    help="opening range β of the default ball-and-socket joints, in degrees (§5.2)")
-    c.add_argument("--degeneracy-factor", type=float, default=3.75,
+    c.add_argument("--degeneracy-factor", type=float, default=defaults.degeneracy_factor,
                    help="f of §5.1: a transition whose λ3 >= f·λ2 is degenerate and filtered "
                         "(the paper used 3.5-4.0)")
     c.add_argument("--seed", type=int, default=0,
@@ -109,14 +110,14 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="joint centres: the closest scale-axis point on the transition plane "
                         "(§5.1), or the point of the plane's cross-section with the largest "
                         "inscribed sphere")
-    c.add_argument("--scale-factor", type=float, default=1.1,
+    c.add_argument("--scale-factor", type=float, default=defaults.scale_factor,
                    help="s of the scale axis transform (Miklos et al. 2010): larger values "
                         "prune more small branches of the medial axis")
     c.add_argument("--joints", default=None, metavar="SETTINGS.toml",
                    help="joint settings file (§5.2): per bone (the joint's child link) its type "
                         f"({', '.join(joint_type_names())}, none = fuse), ranges, frame rotation and link order, over "
                         "[defaults]; write one to edit with 'sdfjoint inspect INPUT --write-joints FILE'")
-    c.add_argument("--max-memory", type=float, default=8.0,
+    c.add_argument("--max-memory", type=float, default=defaults.max_memory_gb,
                    help="refuse to allocate grids larger than this, in GB")
     c.add_argument("--save-grid", default=None, metavar="FILE.vdb",
                    help="also write the carved signed distance grid as an OpenVDB level set "
@@ -135,9 +136,9 @@ def _build_parser() -> argparse.ArgumentParser:
                     "the transitions kept or filtered, and draw the segmentation as a PNG.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     i.add_argument("input", help="skinned character: glTF 2.0 (.glb, .gltf), or FBX / COLLADA through assimp")
-    i.add_argument("--height", type=float, default=150.0,
+    i.add_argument("--height", type=float, default=defaults.height,
                    help="height of the character along its up axis, in mm")
-    i.add_argument("--degeneracy-factor", type=float, default=3.75,
+    i.add_argument("--degeneracy-factor", type=float, default=defaults.degeneracy_factor,
                    help="f of §5.1: a transition whose λ3 >= f·λ2 is degenerate and filtered")
     i.add_argument("--seed", type=int, default=0,
                    help="seed for the link order of ambiguous transitions (repeatable runs)")
@@ -191,7 +192,7 @@ def _add_verify_tune(sub) -> None:
     t.add_argument("--dpi", default=None, metavar="XxYxZ",
                    help="printer resolution in dots per inch, e.g. 600x600x1600 (the Objet Connex 500 "
                         "of §6); needed for profiles without a known resolution")
-    t.add_argument("--height", type=float, default=150.0,
+    t.add_argument("--height", type=float, default=defaults.height,
                    help="height of the printed character along its up axis, in mm")
     t.add_argument("--clearance", "-d", type=float, default=None, dest="clearance",
                    help="minimal distance d between moving parts, in mm (default: the profile's)")
@@ -229,7 +230,7 @@ def _add_calibrate(sub) -> None:
                         "has a minimal critical area of A_min × 1/2, 1, 2)")
     k.add_argument("--types", default=None, metavar=",".join(joint_type_names()),
                    help="joint types to print (default: every registered type)")
-    k.add_argument("--range", type=float, default=5.0, dest="opening_range",
+    k.add_argument("--range", type=float, default=defaults.beta_deg, dest="opening_range",
                    help="opening range β of the ball-and-sockets, in degrees")
     k.add_argument("--voxel", type=float, default=None,
                    help="voxel edge in mm (default: the smallest clearance / 2)")

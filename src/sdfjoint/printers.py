@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .errors import SettingsError
+from .tolerances import defaults
 
 
 @dataclass(frozen=True)
@@ -50,7 +51,7 @@ PROFILES: dict[str, PrinterProfile] = {p.name: p for p in (
                    "ABS-like material"),
 )}
 
-DEFAULT_PRINTER = "objet-veroclear"
+DEFAULT_PRINTER = defaults.printer
 
 
 def get_printer(name: str) -> PrinterProfile:

@@ -81,11 +81,12 @@ from scipy.optimize import minimize
 from . import _ball_kernels as _sk
 from . import _row as _k
 from ..errors import SettingsError
+from ..tolerances import defaults
 from .frame import rotation_about, rotation_to
 from .registry import KERNEL_BALL, Joint, register_joint
 
 #: Default opening range β of the paper's "default joints" (a few degrees).
-DEFAULT_BETA_DEG = 5.0
+DEFAULT_BETA_DEG = defaults.beta_deg
 #: Friction bumps in the ring when the joint settings do not say (§5.3).
 DEFAULT_BUMPS = 6
 #: The bumps' ring sits this many dimple radii (r_b + d) below the equator.

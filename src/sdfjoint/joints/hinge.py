@@ -88,6 +88,7 @@ import numpy as np
 from . import _hinge_kernels as _ho
 from . import _row
 from ..errors import SettingsError
+from ..tolerances import defaults
 from .registry import KERNEL_HINGE, Joint, register_joint
 
 #: Friction bumps on the knuckle's rim when the joint settings do not say (§5.3).
@@ -459,8 +460,8 @@ def _min_area_u(u, r_max, d, gamma_f, gamma_b):
     return np.where(ok, np.maximum(m, 0.0), 0.0)
 
 
-def optimize_hinge(r_max: float, d: float, *, gamma_f: float = math.radians(45.0),
-                   gamma_b: float = math.radians(45.0), a_min: float = 10.0) -> Hinge:
+def optimize_hinge(r_max: float, d: float, *, gamma_f: float = math.radians(defaults.gamma_deg),
+                   gamma_b: float = math.radians(defaults.gamma_deg), a_min: float = 10.0) -> Hinge:
     """Maximise min(A1, A2, A3) over (R, r, b) (eq. 5), reductions A' recomputed each step.
 
     A coarse grid over the normalised feasible box (:func:`_params_uv`: each

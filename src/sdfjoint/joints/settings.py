@@ -35,6 +35,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 from ..errors import SettingsError
+from ..tolerances import defaults
 
 #: The joint type that fuses the two links (no joint); the others are the registry's.
 NO_JOINT = "none"
@@ -66,11 +67,11 @@ class JointSpec:
     """
 
     type: str = "ball"
-    beta_deg: float = 5.0
+    beta_deg: float = defaults.beta_deg
     phi_a_deg: float | None = None
     phi_b_deg: float | None = None
-    gamma_f_deg: float = 45.0
-    gamma_b_deg: float = 45.0
+    gamma_f_deg: float = defaults.gamma_deg
+    gamma_b_deg: float = defaults.gamma_deg
     frame_rotation_deg: float = 0.0
     parent: str | None = None
     bumps: int | None = None

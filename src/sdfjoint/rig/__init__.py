@@ -1,1 +1,3 @@
-"""rig"""
+"""The rig (§5.1): rigid links from the skinning weights, the transitions between them with their PCA
+planes and the degeneracy filter (:mod:`.segment`), and the joint locations on the scale axis
+(:mod:`.locate`)."""

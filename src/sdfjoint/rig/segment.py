@@ -21,13 +21,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..tolerances import defaults
 from ..errors import SettingsError
 from ..io.skinned import SkinnedMesh
 
 log = logging.getLogger(__name__)
 
 #: Degeneracy factor f of §5.1; the paper used f in [3.5, 4.0].
-DEFAULT_DEGENERACY_FACTOR = 3.75
+DEFAULT_DEGENERACY_FACTOR = defaults.degeneracy_factor
 #: Fewest transition points for a meaningful PCA plane.
 MIN_TRANSITION_POINTS = 4
 

@@ -33,6 +33,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..tolerances import defaults
 from ..errors import SettingsError
 
 log = logging.getLogger(__name__)
@@ -102,7 +103,7 @@ def default_clearances(d: float) -> list[float]:
     return sorted({round(max(round(d * f / 0.05) * 0.05, 0.05), 3) for f in CLEARANCE_FACTORS})
 
 
-def radius_for_area(area: float, d: float, *, beta_deg: float = 5.0) -> float:
+def radius_for_area(area: float, d: float, *, beta_deg: float = defaults.beta_deg) -> float:
     """Cylinder radius whose ball-and-socket (eq. 4, r_max = R) has minimal critical area ``area``."""
     from ..joints.ball import optimize_ball_socket
 
@@ -176,7 +177,7 @@ def plan(*, clearance: float, min_area: float, clearances=None, radii=None, type
 
 
 def build_plate(printer, *, clearances=None, radii=None, types=("ball", "hinge"), voxel: float | None = None,
-                beta_deg: float = 5.0, labels: bool = True, gap: float = GAP_MM,
+                beta_deg: float = defaults.beta_deg, labels: bool = True, gap: float = GAP_MM,
                 progress: Progress | None = None) -> CalibrationPlate:
     """Carve every specimen of :func:`plan` and lay them out on one plate (§6).
 

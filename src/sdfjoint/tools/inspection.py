@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import write_bytes_atomic
+from ..tolerances import defaults
 from ..rig.segment import DEFAULT_DEGENERACY_FACTOR, Segmentation, Transition, segment
 from ..io.skinned import SkinnedMesh
 
@@ -42,7 +43,7 @@ _FILTERED_COLOUR = "#d7191c"
 # ----------------------------------------------------------------------------
 
 
-def inspect_character(path: str | os.PathLike, *, height: float = 150.0,
+def inspect_character(path: str | os.PathLike, *, height: float = defaults.height,
                       degeneracy_factor: float = DEFAULT_DEGENERACY_FACTOR, seed: int = 0) -> dict:
     """Load and segment a skinned character and summarise what was found (§3.1, §5.1).
 
@@ -71,7 +72,7 @@ def inspect_character(path: str | os.PathLike, *, height: float = 150.0,
     return summary
 
 
-def inspect_mesh(path: str | os.PathLike, *, height: float = 150.0,
+def inspect_mesh(path: str | os.PathLike, *, height: float = defaults.height,
                  degeneracy_factor: float = DEFAULT_DEGENERACY_FACTOR,
                  seed: int = 0) -> tuple[SkinnedMesh, Segmentation, dict]:
     """Like :func:`inspect_character` but also return the mesh and its segmentation."""
