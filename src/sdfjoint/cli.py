@@ -31,7 +31,7 @@ FLAGS = {"height": "--height", "voxel": "--voxel", "clearance": "--clearance", "
 def error_line(exc: SdfjointError) -> str:
     """The one line an error prints: a library parameter's name at its start becomes the CLI's option."""
     msg = str(exc)
-    param = getattr(exc, "param", None) if isinstance(exc, SettingsError) else None
+    param = exc.param if isinstance(exc, SettingsError) else None
     if param in FLAGS and msg.startswith(param):
         msg = FLAGS[param] + msg[len(param):]
     return msg
@@ -665,7 +665,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
-    logging.basicConfig(level=logging.DEBUG if getattr(args, "debug", False) else logging.WARNING,
+    logging.basicConfig(level=logging.DEBUG if args.debug else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:
         if args.command == "carve":
@@ -685,7 +685,7 @@ def main(argv: list[str] | None = None) -> int:
         print("sdfjoint: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:  # a bug: say so in one line unless debugging
-        if getattr(args, "debug", False):
+        if args.debug:
             raise
         print(f"sdfjoint: internal error: {type(exc).__name__}: {exc} (rerun with --debug for "
               "details, and please report it)", file=sys.stderr)

@@ -322,8 +322,7 @@ def dilate_in_plane(piece):
 def _envelope(f, n, w2, v, zb, out, hq):
     """out[q] = min_p f[p] + w2 (q − p)² (Felzenszwalb–Huttenlocher); f ≥ _INF means no feature.
 
-    ``hq[q]`` holds f[q] + w2 q², computed once per feature (the same sum each
-    intersection used to recompute).
+    ``hq[q]`` holds f[q] + w2 q², computed once per feature (each intersection reads it).
     """
     k = -1
     for q in range(n):

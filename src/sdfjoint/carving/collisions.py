@@ -537,7 +537,7 @@ def naive_on_grid(grid, hulls: Sequence, specs: Sequence, *, d: float) -> list[i
 #: fields are exact distances but for the zone's trilinear look-up: its samples are
 #: a discrete signed EDT (edt(outside) - edt(inside)), whose neighbours differ by up
 #: to two steps across the zone's boundary, so each axis' slope is at most 2 and the
-#: gradient at most 2 sqrt(3). (1.5 before: no shared-model result changed.)
+#: gradient at most 2 sqrt(3).
 _LIPSCHITZ = 2.0 * math.sqrt(3.0)
 
 

@@ -1,4 +1,4 @@
-"""The print, verified: per-joint and overall checks of the carved character (issue 5).
+"""The print, verified: per-joint and overall checks of the carved character (§4, §5.2, §6).
 
 ``sdfjoint carve`` runs these on its own output, ``sdfjoint verify`` on the
 files alone (:mod:`sdfjoint.checks.files`). A print-in-place character works

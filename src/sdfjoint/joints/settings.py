@@ -309,7 +309,7 @@ def check_bones(settings_path: str, joints: dict, link_names) -> list[str]:
                                 f"{bone!r}{hint}")
         if names.count(bone) > 1:
             warnings.append(f"joint settings for {bone!r} apply to all {names.count(bone)} links of that name")
-        parent = getattr(spec, "parent", None)
+        parent = spec.parent
         if parent is not None and parent not in known:
             raise SettingsError(f"{settings_path}: {_table(bone)} parent: the character has no bone named "
                                 f"{parent!r}{_close(parent, known)}")
@@ -327,7 +327,7 @@ def parent_overrides(joints: dict, link_names) -> dict[tuple[int, int], int]:
     index = {n: i for i, n in enumerate(link_names)}
     out = {}
     for bone, spec in joints.items():
-        if getattr(spec, "parent", None) is None or bone not in index or spec.parent not in index:
+        if spec.parent is None or bone not in index or spec.parent not in index:
             continue
         a, b = index[bone], index[spec.parent]
         out[(min(a, b), max(a, b))] = b
