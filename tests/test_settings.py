@@ -14,7 +14,7 @@ from sdfjoint.errors import SettingsError
 from sdfjoint.joints import design_joint
 from sdfjoint.joints.frame import joint_frame
 from sdfjoint.io.load import load_skinned
-from sdfjoint.pipeline import CarveSettings, PrinterSettings, run_carve
+from sdfjoint.pipeline import CarveSettings, run_carve
 from sdfjoint.rig.segment import segment
 from sdfjoint.joints.settings import KEYS, JointSpec, format_joint_settings, load_joint_settings
 from sdfjoint.synthetic import cylinder_character, skinned_cylinder, write_character

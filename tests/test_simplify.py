@@ -11,7 +11,7 @@ import trimesh
 pytest.importorskip("manifold3d")
 
 from sdfjoint.cli import main  # noqa: E402
-from sdfjoint.mesh.extract import PrintMesh, extract_mesh  # noqa: E402
+from sdfjoint.mesh.extract import extract_mesh  # noqa: E402
 from sdfjoint.grid.sparse import SparseGrid  # noqa: E402
 from sdfjoint.mesh.simplify import _Buckets, default_max_error, simplify_print, surface_deviation  # noqa: E402
 from sdfjoint.checks.parts import mesh_defects  # noqa: E402

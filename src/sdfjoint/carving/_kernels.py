@@ -22,10 +22,9 @@ from ..grid._kernels import B
 from . import _hinge_kernels as _hk
 from ._zone_kernels import zone_lookup
 
-from ..joints._row import (A0, ALPHA, AX, AY, AZ, B0, BETA, BUMP0, BX_CA, BX_CAB, BX_CTB, BX_ELLIPTIC,
-                          BX_EXACT, BX_PHIA, BX_PHIB, BX_PHIMIN, BX_SA, BX_SAB, BX_STB, CX, CY, CZ, D, DZ,
-                          FX, FY, FZ, H, KERNEL, NBUMP, NX, NY, NZ, R, RBUMP, RMAX, RP, STEP, UX, UY, UZ,
-                          VX, VY, VZ, Z0, ZK, ZLO, ZTOP)
+from ..joints._row import (ALPHA, AX, AY, AZ, BETA, BUMP0, BX_CA, BX_CAB, BX_CTB, BX_ELLIPTIC, BX_EXACT,
+                          BX_PHIA, BX_PHIB, BX_PHIMIN, BX_SA, BX_SAB, BX_STB, CX, CY, CZ, D, FX, FY, FZ, H,
+                          KERNEL, NBUMP, NX, NY, NZ, R, RBUMP, RMAX, RP, UX, UY, UZ, VX, VY, VZ, ZK, ZLO, ZTOP)
 from ..joints.registry import KERNEL_BALL, KERNEL_HINGE, KERNEL_SAMPLED
 
 

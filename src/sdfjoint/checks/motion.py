@@ -424,7 +424,6 @@ def check_joint_motion(carved, comps, hull, *, voxel: float | None = None,
         Voxels past the joint's play that the capture translations go.
     """
     j = hull.joint
-    loc = hull.location
     parts = JointParts(carved, comps, hull)
     vox = float(voxel if voxel is not None else parts.vox)
     a, n, f = hull.frame()

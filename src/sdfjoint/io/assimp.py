@@ -51,6 +51,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError, MissingDependencyError
+from ..tolerances import defaults
 from .assemble import Part, PartsReader, check_height, nearest_link, placed, rigid_part
 from .skinned import LeftOut, SkinnedMesh
 
@@ -122,7 +123,7 @@ def _library() -> _Lib:
     return _LIB
 
 
-def load_assimp(path: str | os.PathLike, *, height: float = 150.0) -> SkinnedMesh:
+def load_assimp(path: str | os.PathLike, *, height: float = defaults.height) -> SkinnedMesh:
     """Read a skinned character from any file assimp reads (FBX, COLLADA, ...) (§3.1).
 
     Parameters

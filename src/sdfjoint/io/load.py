@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from ..tolerances import defaults
 from .assemble import check_height
 from .assimp import load_assimp
 from .character import GltfCharacter
@@ -33,7 +34,7 @@ ASSIMP_SUFFIXES = (
 )
 
 
-def load_skinned(path: str | os.PathLike, *, height: float = 150.0) -> SkinnedMesh:
+def load_skinned(path: str | os.PathLike, *, height: float = defaults.height) -> SkinnedMesh:
     """Read a skinned character from glTF 2.0, or FBX/COLLADA/... through assimp (§3.1).
 
     Parameters
