@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -24,3 +25,29 @@ def shared_models() -> Path:
     if not folder.is_dir():
         pytest.skip(f"real models not found at {folder}")
     return folder
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _record_kernel_signatures():
+    """With SDFJOINT_RECORD_KERNELS=FILE, add every kernel signature the tests compiled to FILE
+    (benchmarks/bench_compile.py --record merges it into sdfjoint/kernel_signatures.pkl)."""
+    yield
+    path = os.environ.get("SDFJOINT_RECORD_KERNELS")
+    if path:
+        import pickle
+
+        from sdfjoint import kernels
+
+        seen = kernels.record()
+        try:
+            with open(path, "rb") as f:
+                old = pickle.load(f)
+        except FileNotFoundError:
+            old = {}
+        for mod, fns in seen.items():
+            for fn, sigs in fns.items():
+                have = old.setdefault(mod, {}).setdefault(fn, [])
+                known = {s for s, _ in have}
+                have.extend((s, t) for s, t in sigs if s not in known)
+        with open(path, "wb") as f:
+            pickle.dump(old, f)

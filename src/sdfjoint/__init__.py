@@ -24,6 +24,10 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
+from .kernels import configure_cache as _configure_cache  # noqa: E402
+
+_configure_cache()  # before any stage imports numba: a read-only install caches kernels per user
+
 __all__ = ["carve", "load", "CarveSettings", "PrinterSettings", "CarveResult", "JointReport", "JointCheck",
            "PartCheck", "PrintChecks", "register_joint", "__version__"]
 

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .io.atomic import write_bytes_atomic
 from .errors import SdfjointError, SettingsError
+from .summary import fixes_for, print_checks_lines, summary
 from .tolerances import defaults
 
 OUTPUT_SUFFIXES = (".stl", ".3mf", ".ply")
@@ -151,6 +152,14 @@ def _build_parser() -> argparse.ArgumentParser:
                         "its defaults, ready to edit and pass to 'sdfjoint carve --joints'")
     i.add_argument("--debug", action="store_true", help="log details and show tracebacks")
     _add_verify_tune(sub)
+    ks = sub.add_parser("kernels", help="compile the numba kernels ahead of a run, show or clear their cache",
+                        description="Without options: where the compiled kernels are cached and how many "
+                                    "a run would still compile. --compile compiles every kernel into the "
+                                    "cache with all cores (scripts/setup does); --clear empties it.")
+    ks.add_argument("--compile", action="store_true", help="compile every kernel now")
+    ks.add_argument("--clear", action="store_true", help="delete the cached kernels")
+    ks.add_argument("--jobs", type=int, default=None, help="processes for --compile (default: all cores)")
+    ks.add_argument("--debug", action="store_true", help="log details and show tracebacks")
     _add_calibrate(sub)
     return p
 
@@ -354,6 +363,7 @@ def _cmd_carve(args) -> int:
     show = {"always": True, "never": False}.get(args.progress, sys.stderr.isatty())
     progress = _Progress(show and not args.quiet)
     t0 = time.perf_counter()
+    _say_compiling(args.quiet)
     result = run_carve(args.input, settings, progress=progress, keep_grid=bool(args.save_grid),
                        warn=lambda w: print(f"sdfjoint: warning: {w}", file=sys.stderr))
     rep = result.report
@@ -386,6 +396,42 @@ def _cmd_carve(args) -> int:
               f"(see {report_path}, or pass --allow-failed-checks){hint}", file=sys.stderr)
         return 1
     return 0
+
+
+def _cmd_kernels(args) -> int:
+    from . import kernels
+
+    if args.jobs is not None and args.jobs < 1:
+        raise SettingsError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.clear:
+        print(f"kernels: {kernels.clear_cache()} cached files deleted ({kernels.cache_location()})")
+    if args.compile:
+        show = sys.stderr.isatty()
+
+        def progress(k, n, t):
+            if show or k == n:
+                print(f"\r  compiling kernels: {k}/{n} modules, {t:.0f} s", end="" if show else "\n",
+                      file=sys.stderr, flush=True)
+
+        n, secs, _ = kernels.compile_all(args.jobs, progress)
+        if show:
+            print(file=sys.stderr)
+        print(f"kernels: {n} compiled or found in the cache in {secs:.0f} s")
+    m = kernels.missing()
+    print(f"kernels: cached in {kernels.cache_location()}; {m.total - m.kernels} of {m.total} ready"
+          + (f", {m.kernels} to compile (about {m.seconds:.0f} s)" if m.kernels else ""))
+    return 0
+
+
+def _say_compiling(quiet: bool) -> None:
+    """Say so before a run that must compile kernels (sdfjoint.kernels): how many, about how long."""
+    from .kernels import missing
+
+    m = missing()
+    if m.kernels and not quiet:
+        print(f"sdfjoint: compiling kernels once (about {max(m.seconds, 1.0):.0f} s: {m.kernels} of {m.total} "
+              "are not in the cache yet; 'sdfjoint kernels --compile' compiles them all ahead)",
+              file=sys.stderr, flush=True)
 
 
 def _cmd_inspect(args) -> int:
@@ -499,166 +545,6 @@ def _cmd_tune(args) -> int:
     return 0
 
 
-def summary(rep: dict, out: Path | None, report_path: Path) -> str:
-    """One screen of what the carve found and did."""
-    s = rep["settings"]
-    inp = rep["input"]
-    lines = [f"sdfjoint carve {inp['path']}: height {s['height_mm']:g} mm, voxel {s['voxel_mm']:g} mm, "
-             f"d {s['clearance_mm']:g} mm, A_min {s['min_area_mm2']:g} mm², range {s['opening_range_deg']:g}°"]
-    lines.append(f"input     {inp.get('vertices_after_weld', '?')} vertices (welded), {inp.get('triangles', '?')} triangles, "
-                 f"{len(rep['links'])} links")
-    for lo in inp["left_out"]:
-        lines.append(f"  left out {lo['name']}: {lo['reason']}")
-    js_file = s.get("joint_settings", {}).get("file")
-    if js_file:
-        lines.append(f"settings  joint settings from {js_file} ({len(s['joint_settings']['joints'])} bones listed, "
-                     f"default {s['joint_settings']['defaults']['type']})")
-    tr = rep["transitions"]
-    kept = [t for t in tr if t["kept"]]
-    lines.append(f"transitions {len(tr)} found, {len(kept)} kept, {len(tr) - len(kept)} filtered")
-    for t in tr:
-        if not t["kept"]:
-            lines.append(f"  filtered {t['parent']} -> {t['child']}: {t['reason']}")
-    js = rep["joints"]
-    acc = [j for j in js if j["accepted"]]
-    lines.append(f"joints    {len(acc)} built, {len(js) - len(acc)} rejected")
-    col = rep.get("collisions")
-    if col and col["groups"]:
-        lines.append(f"  collisions (§5.4): {col['groups']} groups, {col['shrinks']} shrink steps, "
-                     f"{col['resets']} resets, {col['excluded']} joints excluded")
-    if acc:
-        lines.append(f"  {'child link':<22} type  {'centre (mm)':<22} r_max  A_min(mm²) bumps parameters (mm, °)")
-    for j in acc:
-        c = ", ".join(f"{x:.1f}" for x in j["center"])
-        par = " ".join(f"{k.replace('_deg', '')} {v:.3g}" for k, v in (j.get("parameters") or {}).items()
-                       if v is not None)
-        lines.append(f"  {j['child'][:22]:<22} {j['type']:<5} {c:<22} {j['r_max']:5.2f} "
-                     f"{j['min_area_mm2']:9.1f} {j.get('bumps', 0):5d} {par}")
-    for j in js:
-        if not j["accepted"]:
-            lines.append(f"  {'fused' if j.get('type') == 'none' else 'rejected'} {j['child']}: {j['reason']}")
-    fl = rep.get("floating_pieces", [])
-    if fl:
-        fs = rep.get("floating", {})
-        acts = []
-        for a, why in (("fused", f"within d = {fs.get('fuse_gap_mm', 0):g} mm"),
-                       ("attached", "by struts"),
-                       ("dropped", (f"smaller than {fs.get('min_volume_mm3', 0):.3g} mm³, too small to print"
-                                    if fs.get("mode") == "auto" else "")),
-                       ("kept", "as parts of their own")):
-            n = sum(f["action"] == a for f in fl)
-            if n:
-                acts.append(f"{n} {a}" + (f" ({why})" if why else ""))
-        lines.append(f"floating  {len(fl)} pieces free of the main body: {', '.join(acts)} "
-                     f"(--floating {fs.get('mode', 'auto')}; auto|keep|drop|attach)")
-    vo = rep.get("voids")
-    if vo and vo.get("count"):
-        lines.append(f"voids     {vo['count']} sealed cavities, {vo['volume_mm3']:.3g} mm³ in all, "
-                     + ("filled (--keep-voids keeps them)" if vo.get("filled") else "kept (--keep-voids)"))
-    if rep["output"].get("crumbs_removed"):
-        lines.append(f"crumbs    {rep['output']['crumbs_removed']} bodies with no joint too small to print removed "
-                     "(chips the cuts broke off, dust)")
-    th = rep.get("thin_regions", {})
-    if th.get("count"):
-        necks = th.get("necks", 0)
-        text = (f"thin      {necks} necks and {th['count'] - necks} tips thinner than A_min "
-                "(not thickened)")
-        if necks:
-            w = th["thinnest"][0]
-            c = ", ".join(f"{x:.1f}" for x in w["point"])
-            text += f"; thinnest neck {w['area_mm2']:.1f} mm² at ({c})"
-        lines.append(text)
-    sp = rep.get("simplify")
-    if sp and sp.get("library") != "none":
-        lines.append(f"simplify  {sp['triangles_before']:,} -> {sp['triangles_after']:,} triangles within "
-                     f"{sp['max_error_mm']:g} mm (measured: largest {sp['deviation_max_mm']:.4f} mm, mean "
-                     f"{sp['deviation_mean_mm']:.4f} mm; --max-error)"
-                     + (f", {sp['parts_kept_raw']} parts kept raw" if sp.get("parts_kept_raw") else ""))
-    g = rep["grid"]
-    lines.append(f"grid      voxel {g['voxel_mm']:g} mm, {g['bricks_carved']} bricks, {g['memory_mb']:.0f} MB "
-                 f"(a dense grid would need {g['dense_equivalent_mb']:.0f} MB)")
-    o = rep["output"]
-    gap = "n/a" if o["min_gap_mm"] is None else f"{o['min_gap_mm']:.3f} mm"
-    lines.append(f"output    {o['parts']} parts (expected {o['accepted_joints']} joints + "
-                 f"{o.get('printed_bodies', o['fabrication_bodies'])} bodies = {o['expected_parts']}), "
-                 f"{o['shells']} surfaces {'all watertight' if o['all_watertight'] else 'NOT watertight'}, smallest gap {gap}, "
-                 f"{o['triangles']} triangles")
-    lines += print_checks_lines(rep.get("print_checks"))
-    if rep.get("checks_failed"):
-        lines.append(f"CHECKS FAILED: {', '.join(rep['checks_failed'])}")
-        lines += [f"  fix: {f}" for f in rep.get("fixes", [])]
-    secs = rep["seconds"]
-    lines.append("time      " + " | ".join(f"{k} {v:.1f} s" for k, v in secs.items()))
-    size = rep["output"].get("file_bytes")
-    lines.append(f"wrote     {out if out else '(no mesh)'}" + (f" ({size / 2**20:.1f} MB)" if size else "")
-                 + f", {report_path}"
-                 + (f", {len(rep['output']['part_files'])} part files" if rep["output"].get("part_files") else ""))
-    return "\n".join(lines)
-
-
-def fixes_for(rep: dict) -> list[str]:
-    """For each failed check: what failed (the part or joint) and the one option that would fix it."""
-    o = rep["output"]
-    pc = rep.get("print_checks") or {}
-    po = pc.get("overall", {})
-    fixes = []
-    if not o["parts_match"]:
-        if o["parts"] < o.get("parts_in_grid", o["parts"]):
-            fixes.append(f"parts: the mesh joined parts across gaps of about a voxel ({o['parts']} printed, "
-                         f"{o.get('parts_in_grid')} in the grid): use a finer --voxel (d/2 or less)")
-        else:
-            fixes.append(f"parts: {o['parts']} printed, {o['expected_parts']} expected: a cut left a piece "
-                         "behind; --floating drop removes loose pieces, a finer --voxel resolves thin cuts")
-    for j in pc.get("joints", []):
-        if j.get("ok", True):
-            continue
-        what = ("parts not separate" if not j.get("separate", True) else "gap below d - voxel"
-                if not j.get("gap_ok", True) else "range sweep" if not j.get("range_ok", True) else "capture")
-        fixes.append(f"joint {j['child']}: {what} failed: set [joints.\"{j['child']}\"] type = \"none\" "
-                     "in a --joints file to fuse it (sdfjoint inspect --write-joints writes one)")
-    if not o["gap_ok"] and o.get("min_gap_pair"):
-        a, b = o["min_gap_pair"]
-        fixes.append(f"gap: parts {a} and {b} are {o['min_gap_mm']:.3f} mm apart: use a finer --voxel "
-                     f"(d/2 = {rep['settings']['clearance_mm'] / 2:g} mm or less)")
-    for t in pc.get("parts", []):
-        if not (t.get("watertight", True) and t.get("manifold", True)):
-            fixes.append(f"part {t['part']}: not {'watertight' if not t.get('watertight', True) else 'manifold'}: "
-                         "use a finer --voxel")
-    if not o["inside_input_ok"]:
-        fixes.append(f"inside input: the print reaches {o['max_outside_input_mm']:.3f} mm out of the input: "
-                     "use a finer --voxel")
-    if not po.get("voids_ok", True):
-        fixes.append(f"voids: {po.get('voids')} sealed cavities in the print: leave out --keep-voids to fill them")
-    return fixes
-
-
-def print_checks_lines(pc: dict | None) -> list[str]:
-    """Summary lines of the print checks (audit.py): one per joint, one per failed check."""
-    if not pc:
-        return []
-    o = pc["overall"]
-    js = pc["joints"]
-    ok = sum(j["ok"] for j in js)
-    lines = [f"checks    {ok}/{len(js)} joints separate, gap >= d - voxel, range sweep and capture passed; "
-             f"{o['parts']} parts {'all' if o['watertight'] and o['manifold'] else 'NOT all'} "
-             "watertight and manifold"]
-    for j in js:
-        m = j.get("motion", {})
-        gap = f"{j['gap_mm']:.3f} mm" if j.get("gap_mm") is not None else "n/a"
-        rng = "ok" if j["range_ok"] else "FAILED"
-        if isinstance(m.get("worst_inside_overlap"), (int, float)):
-            rng += f" (overlap {m['worst_inside_overlap']:.2f} vox in range"
-            rng += (f", {m['least_beyond_overlap']:.2f} beyond)"
-                    if isinstance(m.get("least_beyond_overlap"), (int, float)) else ")")
-        cap = "ok" if j["capture_ok"] else "FAILED"
-        if isinstance(m.get("least_capture_overlap"), (int, float)):
-            cap += f" (overlap {m['least_capture_overlap']:.2f} vox when pulled)"
-        lines.append(f"  {j['child'][:22]:<22} {'ok    ' if j['ok'] else 'FAILED'} gap {gap}, "
-                     f"range {rng}, capture {cap}")
-    lines += [f"  error: {f}" for f in pc.get("failed", [])]
-    return lines
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = _build_parser()
     args = parser.parse_args(argv)
@@ -678,6 +564,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_tune(args)
         if args.command == "calibrate":
             return _cmd_calibrate(args)
+        if args.command == "kernels":
+            return _cmd_kernels(args)
     except SdfjointError as exc:
         print(f"sdfjoint: error: {error_line(exc)}", file=sys.stderr)
         return 2

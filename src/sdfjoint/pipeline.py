@@ -15,7 +15,7 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -23,6 +23,9 @@ from .errors import SettingsError
 from .joints.settings import NO_JOINT
 from .report import CarveResult, JointReport
 from .tolerances import defaults, tol
+
+if TYPE_CHECKING:
+    from .joints.settings import JointSpec
 
 log = logging.getLogger(__name__)
 
@@ -159,9 +162,14 @@ class CarveSettings:
 
 
 class _Timer:
+    """Each stage's seconds, less the time numba spent compiling in it (``compile``, on its own)."""
+
     def __init__(self, progress: Progress | None):
+        from .kernels import CompileClock
+
         self.seconds: dict[str, float] = {}
         self.progress = progress
+        self.clock = CompileClock()
 
     def within(self, stage: str) -> Progress | None:
         """A progress callback for a stage's own steps: reported as fractions of ``stage``."""
@@ -175,11 +183,19 @@ class _Timer:
         if self.progress:
             self.progress(name, 0.0)
         t = time.perf_counter()
-        yield
+        before = self.clock.seconds
+        with self.clock.measure():
+            yield
+        compiled = self.clock.seconds - before
         # a stage entered again (the carve's retries, its crumbs) adds up
-        self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t
+        self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t - compiled
         if self.progress:
             self.progress(name, 1.0)
+
+    def report(self) -> dict:
+        out = {k: round(v, 3) for k, v in self.seconds.items()}
+        out["compile"] = round(self.clock.seconds, 3)
+        return out
 
 
 class _Warnings(list):
@@ -309,7 +325,7 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
             expected_parts=sections["output"]["expected_parts"], part_fab=printed.part_fab,
             names=[(r.parent, r.child) for r in reports[:len(cut.accepted)]],
             gaps=printed.gaps, defects=printed.defects, voids_allowed=settings.keep_voids)
-    sections["seconds"] = {k: round(v, 3) for k, v in timer.seconds.items()}
+    sections["seconds"] = timer.report()
     return CarveResult(printed.mesh, printed.face_part, reports, checks, sections,
                        cut.grid if keep_grid else None)
 

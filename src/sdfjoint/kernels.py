@@ -1,0 +1,267 @@
+"""The compiled kernels: where numba keeps them, compiling all of them ahead of a run, and compile time.
+
+Every stage's numba kernels are compiled on their first call and kept in
+numba's on-disk cache, so a run compiles only what changed since the last one.
+
+* **Where the cache lives.** In the package's own ``__pycache__`` folders when
+  they are writable (an editable install, a clone); otherwise in
+  ``$XDG_CACHE_HOME/sdfjoint/numba`` (``~/.cache/sdfjoint/numba``), set through
+  ``NUMBA_CACHE_DIR`` before numba is imported (:func:`configure_cache`, run
+  when :mod:`sdfjoint` is imported). A ``NUMBA_CACHE_DIR`` the user set wins.
+* **Compiling ahead.** :data:`SIGNATURES` lists every kernel with the argument
+  types a run calls it with (recorded by ``benchmarks/bench_compile.py
+  --record``). :func:`compile_all` compiles them from that list in a few
+  processes, one wave of modules at a time in import order (a module's callees
+  in other modules are compiled in an earlier wave, so no two processes write
+  one cache file); ``scripts/setup`` runs it (``sdfjoint kernels --compile``,
+  which also shows where the cache is and ``--clear`` empties it).
+* **Saying so.** :func:`missing` lists the kernels whose cache is absent or
+  stale and estimates how long compiling them takes, so that a run can say
+  "compiling kernels once (about N s)" before it starts; :class:`CompileClock`
+  measures the compile time inside a stage, which the stage timings leave out.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import pickle
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+#: every kernel's signatures and cold compile time: {module: {function: [(argtypes, seconds), ...]}}
+SIGNATURES = Path(__file__).with_name("kernel_signatures.pkl")
+_PKG = Path(__file__).resolve().parent
+
+
+def user_cache_dir() -> Path:
+    """Where the kernels are cached when the package's folder is read-only."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "sdfjoint" / "numba"
+
+
+def _writable(folder: Path) -> bool:
+    cache = folder / "__pycache__"
+    return os.access(folder, os.W_OK) and (not cache.exists() or os.access(cache, os.W_OK))
+
+
+def configure_cache() -> None:
+    """Send numba's cache to :func:`user_cache_dir` when the package cannot hold it (module docstring)."""
+    if os.environ.get("NUMBA_CACHE_DIR") or _writable(_PKG):
+        return
+    folder = user_cache_dir()
+    os.environ["NUMBA_CACHE_DIR"] = str(folder)
+    if "numba" in sys.modules:  # imported before sdfjoint: tell its config too
+        sys.modules["numba"].config.CACHE_DIR = str(folder)
+
+
+def cache_location() -> str:
+    """Where this installation's kernels are cached (for the CLI and the README)."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return os.environ["NUMBA_CACHE_DIR"]
+    return f"{_PKG}/**/__pycache__ (numba's *.nbi and *.nbc files)"
+
+
+def clear_cache() -> int:
+    """Delete every cached kernel of this package; returns how many files went."""
+    roots = [Path(os.environ["NUMBA_CACHE_DIR"])] if os.environ.get("NUMBA_CACHE_DIR") else []
+    roots += [p for p in _PKG.rglob("__pycache__")]
+    n = 0
+    for root in roots:
+        if not root.is_dir():
+            continue
+        for f in root.rglob("*"):
+            if f.suffix in (".nbi", ".nbc") and (root in roots[1:] or "sdfjoint" in str(f)):
+                f.unlink()
+                n += 1
+    return n
+
+
+def kernel_modules() -> list[str]:
+    """The package's modules that define numba kernels (by their source, without importing them)."""
+    out = []
+    for path in sorted(_PKG.rglob("*.py")):
+        if "njit(" in path.read_text(encoding="utf-8"):
+            rel = path.relative_to(_PKG.parent).with_suffix("")
+            out.append(".".join(rel.parts))
+    return out
+
+
+def dispatchers(module) -> dict:
+    """The numba dispatchers a module defines, by name."""
+    from numba.core.registry import CPUDispatcher
+
+    return {k: v for k, v in vars(module).items()
+            if isinstance(v, CPUDispatcher) and v.py_func.__module__ == module.__name__}
+
+
+def record() -> dict:
+    """The signatures every kernel has been compiled for in this process (after a run)."""
+    out = {}
+    for name in kernel_modules():
+        mod = sys.modules.get(name)
+        if mod is None:
+            continue
+        sigs = {fn: [(tuple(s), 0.0) for s in d.signatures] for fn, d in dispatchers(mod).items() if d.signatures}
+        if sigs:
+            out[name] = sigs
+    return out
+
+
+def load_signatures() -> dict:
+    """:data:`SIGNATURES` (empty when absent or written by another numba)."""
+    try:
+        with open(SIGNATURES, "rb") as f:
+            data = pickle.load(f)
+    except Exception:  # no file, or types this numba cannot read: compile on first use
+        return {}
+    import numba
+
+    return data["kernels"] if data.get("numba") == numba.__version__ else {}
+
+
+def save_signatures(kernels: dict, path: Path = SIGNATURES) -> None:
+    import numba
+
+    with open(path, "wb") as f:
+        pickle.dump({"numba": numba.__version__, "kernels": kernels}, f)
+
+
+def _cached(d, sig) -> bool:
+    """Whether the dispatcher's cache holds a fresh compile of ``sig``."""
+    try:
+        index = d._cache._cache_file._load_index()
+        return d._cache._index_key(sig, d.targetctx.codegen()) in index
+    except Exception:  # a cache numba cannot read counts as missing
+        return False
+
+
+@dataclass
+class Missing:
+    """Kernels a run would compile: how many of how many, and about how long that takes (s)."""
+
+    kernels: int
+    total: int
+    seconds: float
+
+
+def missing(modules: list[str] | None = None) -> Missing:
+    """The recorded kernels whose cache is absent or stale (imports their modules, compiles nothing)."""
+    sigs = load_signatures()
+    n = total = 0
+    secs = 0.0
+    for name, fns in sigs.items():
+        if modules is not None and name not in modules:
+            continue
+        try:
+            mod = importlib.import_module(name)
+        except ImportError:
+            continue
+        ds = dispatchers(mod)
+        for fn, entries in fns.items():
+            for sig, t in entries:
+                total += 1
+                if fn in ds and not _cached(ds[fn], sig):
+                    n += 1
+                    secs += t
+    return Missing(n, total, secs)
+
+
+def _waves(sigs: dict) -> list[list[str]]:
+    """Kernel modules in waves: each module after every kernel module it imports."""
+    import ast
+
+    names = set(sigs)
+    deps = {}
+    for name in names:
+        path = _PKG.parent.joinpath(*name.split(".")).with_suffix(".py")
+        here = name.split(".")[:-1]
+        found = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom):
+                base = here[:len(here) - node.level + 1] if node.level else []
+                mod = ".".join(base + ([node.module] if node.module else []))
+                for a in node.names:
+                    for cand in (f"{mod}.{a.name}", mod):
+                        if cand in names and cand != name:
+                            found.add(cand)
+        deps[name] = found
+    waves, done = [], set()
+    while len(done) < len(names):
+        wave = sorted(n for n in names - done if deps[n] <= done)
+        if not wave:  # a cycle (test_structure forbids them): finish in one wave
+            wave = sorted(names - done)
+        waves.append(wave)
+        done |= set(wave)
+    return waves
+
+
+def _compile_module(name: str, entries: dict) -> tuple[str, int, float, dict]:
+    """Compile one module's recorded signatures (in a worker process); their times by function."""
+    t0 = time.perf_counter()
+    mod = importlib.import_module(name)
+    ds = dispatchers(mod)
+    n = 0
+    times = {}
+    for fn, sigs in entries.items():
+        d = ds.get(fn)
+        if d is None:
+            continue
+        for sig, _ in sigs:
+            t = time.perf_counter()
+            try:
+                d.compile(sig)
+            except Exception:  # a signature the code no longer takes: compiled on first use instead
+                continue
+            times.setdefault(fn, []).append((sig, time.perf_counter() - t))
+            n += 1
+    return name, n, time.perf_counter() - t0, times
+
+
+def compile_all(jobs: int | None = None, progress=None) -> tuple[int, float, dict]:
+    """Compile every recorded kernel into the cache with ``jobs`` processes (default: all cores).
+
+    Returns how many signatures were compiled or found cached, the seconds it
+    took, and each one's time in its process (a cache hit takes ~0 s).
+    """
+    import multiprocessing
+
+    sigs = load_signatures()
+    jobs = max(1, jobs or os.cpu_count() or 1)
+    t0 = time.perf_counter()
+    n = 0
+    times = {}
+    done_mods = 0
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        for wave in _waves(sigs):
+            for name, k, _, t in pool.map(_compile_module, wave, [sigs[w] for w in wave]):
+                n += k
+                times[name] = t
+                done_mods += 1
+                if progress:
+                    progress(done_mods, len(sigs), time.perf_counter() - t0)
+    return n, time.perf_counter() - t0, times
+
+
+class CompileClock:
+    """Seconds numba spent compiling inside ``with clock.measure():`` blocks (cache loads excluded)."""
+
+    def __init__(self):
+        self.seconds = 0.0
+
+    @contextmanager
+    def measure(self):
+        from numba.core import event
+
+        spent = []
+        with event.install_timer("numba:compile", spent.append):
+            yield spent
+        if spent:
+            self.seconds += spent[0]
+
+
