@@ -9,6 +9,7 @@ from ..grid._label_kernels import _find, _union  # union-find root with path com
 # the print mesh's topology kernels, under the names the pipeline and tests know them by here
 from ..mesh._defect_kernels import (face_edge_defects, nonmanifold_vertices, shells,  # noqa: F401
                                     vertex_faces_csr, vertex_shells)
+from ..mesh._topology_kernels import det3
 
 
 # --------------------------------------------------------------------------- #
@@ -137,7 +138,7 @@ def shell_volumes(faces, vertices, ref, root, vol):
         a0, a1, a2 = vertices[i, 0] - ref[0], vertices[i, 1] - ref[1], vertices[i, 2] - ref[2]
         b0, b1, b2 = vertices[j, 0] - ref[0], vertices[j, 1] - ref[1], vertices[j, 2] - ref[2]
         c0, c1, c2 = vertices[k, 0] - ref[0], vertices[k, 1] - ref[1], vertices[k, 2] - ref[2]
-        det = a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0)
+        det = det3(a0, a1, a2, b0, b1, b2, c0, c1, c2)
         r = _find(par, faces[q, 0])
         vol[r] += det / 6.0
         for c in range(3):

@@ -29,14 +29,21 @@ def _find(parent, x):
 
 
 @nb.njit(cache=True, inline="always")
+def _link(parent, ra, rb):
+    """Join the trees of roots ra != rb under the lower of the two; returns it."""
+    if ra < rb:
+        parent[rb] = ra
+        return ra
+    parent[ra] = rb
+    return rb
+
+
+@nb.njit(cache=True, inline="always")
 def _union(parent, a, b):
     ra = _find(parent, a)
     rb = _find(parent, b)
     if ra != rb:
-        if ra < rb:
-            parent[rb] = ra
-        else:
-            parent[ra] = rb
+        _link(parent, ra, rb)
 
 
 def _run_table():

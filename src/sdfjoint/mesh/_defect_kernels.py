@@ -13,7 +13,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..grid._label_kernels import _find  # union-find root with path compression
+from ._topology_kernels import join_face
+from ..grid._label_kernels import _find, _link  # union-find root with path compression, join of two roots
 
 
 @nb.njit(cache=True, inline="always")
@@ -188,6 +189,48 @@ def _edge_counts(faces, vf, k0, deg, nx, pv, q, b):
     return n_rev, n_same
 
 
+@nb.njit(cache=True, inline="always")
+def _fan_pinched(sg, vf, k0, deg):
+    """The fan walk of :func:`nonmanifold_vertices` over a star's entries (``sg[e]``: the entry after
+    e, -1 if none): does it fail to come back to the first face after visiting all ``deg``?"""
+    g = 0
+    steps = 0
+    while True:
+        found = sg[g]
+        steps += 1
+        if found < 0 or steps > deg:
+            return True
+        if vf[k0 + found] == vf[k0]:
+            return steps != deg
+        g = found
+
+
+@nb.njit(cache=True, inline="always")
+def _star_edges_face_by_face(faces, vf, k0, deg, nx, pv, a, bad_face):
+    """The edge check of a star holding a face with a repeated corner: face by face, as
+    :func:`face_edge_defects`."""
+    for e in range(deg):
+        q = vf[k0 + e]
+        if faces[q, 0] != faces[q, 1] and faces[q, 1] != faces[q, 2] and faces[q, 0] != faces[q, 2]:
+            n_rev, n_same = _edge_counts(faces, vf, k0, deg, nx, pv, q, nx[e])
+            if n_rev != 1 or n_same != 0:
+                bad_face[q] = True
+            continue
+        first = True  # a face with a repeated corner: each of its corners at a, once
+        for e2 in range(e):
+            if vf[k0 + e2] == q:
+                first = False
+                break
+        if not first:
+            continue
+        for c in range(3):
+            if faces[q, c] != a:
+                continue
+            n_rev, n_same = _edge_counts(faces, vf, k0, deg, nx, pv, q, faces[q, (c + 1) % 3])
+            if n_rev != 1 or n_same != 0:
+                bad_face[q] = True
+
+
 @nb.njit(cache=True, parallel=True)
 def star_defects(faces, off, vf, bad_face, pinched):
     """:func:`face_edge_defects` and faces at :func:`nonmanifold_vertices`, from each vertex's star.
@@ -237,65 +280,15 @@ def star_defects(faces, off, vf, bad_face, pinched):
                     sg[e] = first
                     if n_rev != 1 or n_same != 1:
                         bad_face[vf[k0 + e]] = True
-                g = 0
-                steps = 0
-                bad = False
-                while True:
-                    found = sg[g]
-                    steps += 1
-                    if found < 0 or steps > deg:
-                        bad = True
-                        break
-                    if found == 0:  # back at the first face (each face once: entry 0)
-                        if steps != deg:
-                            bad = True
-                        break
-                    g = found
-                if bad:
-                    for e in range(deg):
-                        pinched[vf[k0 + e]] = True
-                continue
-            for e in range(deg):  # a face with a repeated corner in the star: face by face, as the kernels above
-                q = vf[k0 + e]
-                if faces[q, 0] != faces[q, 1] and faces[q, 1] != faces[q, 2] and faces[q, 0] != faces[q, 2]:
-                    n_rev, n_same = _edge_counts(faces, vf, k0, deg, nx, pv, q, nx[e])
-                    if n_rev != 1 or n_same != 0:
-                        bad_face[q] = True
-                    continue
-                first = True  # a face with a repeated corner: each of its corners at a, once
-                for e2 in range(e):
-                    if vf[k0 + e2] == q:
-                        first = False
-                        break
-                if not first:
-                    continue
-                for c in range(3):
-                    if faces[q, c] != a:
-                        continue
-                    n_rev, n_same = _edge_counts(faces, vf, k0, deg, nx, pv, q, faces[q, (c + 1) % 3])
-                    if n_rev != 1 or n_same != 0:
-                        bad_face[q] = True
-            # the fan walk of nonmanifold_vertices
-            g = 0
-            steps = 0
-            bad = False
-            while True:
-                nxt = nx[g]
-                found = -1
-                for e in range(deg):
-                    if pv[e] == nxt:
-                        found = e
-                        break
-                steps += 1
-                if found < 0 or steps > deg:
-                    bad = True
-                    break
-                if vf[k0 + found] == vf[k0]:
-                    if steps != deg:
-                        bad = True
-                    break
-                g = found
-            if bad:
+            else:
+                _star_edges_face_by_face(faces, vf, k0, deg, nx, pv, a, bad_face)
+                for e in range(deg):  # the fan's next entry: the first whose corner before a is e's after
+                    sg[e] = -1
+                    for e2 in range(deg):
+                        if pv[e2] == nx[e]:
+                            sg[e] = e2
+                            break
+            if _fan_pinched(sg, vf, k0, deg):
                 for e in range(deg):
                     pinched[vf[k0 + e]] = True
 
@@ -322,19 +315,7 @@ def vertex_shells(faces, nv, nch):
         for v in range(nv):
             par[o + v] = o + v
         for q in range(ch * m // nch, (ch + 1) * m // nch):
-            a = faces[q, 0]
-            u[a] = True
-            ra = _find(par, o + a)
-            for c in range(1, 3):
-                b = faces[q, c]
-                u[b] = True
-                rb = _find(par, o + b)
-                if ra != rb:
-                    if ra < rb:
-                        par[rb] = ra
-                    else:
-                        par[ra] = rb
-                        ra = rb
+            join_face(par, faces, q, o, u)
     nbk = max(1, min(256, nv // 8192))
     part = np.zeros(nbk, dtype=np.int64)
     shared = np.zeros(nbk, dtype=np.int64)
@@ -365,10 +346,7 @@ def vertex_shells(faces, nv, nch):
             ra = _find(par, first)
             rb = _find(par, ch * nv + v)
             if ra != rb:
-                if ra < rb:
-                    par[rb] = ra
-                else:
-                    par[ra] = rb
+                _link(par, ra, rb)
                 n -= 1
     return n
 

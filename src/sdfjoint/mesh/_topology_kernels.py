@@ -9,6 +9,14 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from ..grid._label_kernels import _find, _link  # union-find root with path compression, join of two roots
+
+
+@nb.njit(cache=True, inline="always")
+def det3(ax, ay, az, bx, by, bz, cx, cy, cz):
+    """det(a, b, c): six times the signed volume of the tetrahedron (0, a, b, c)."""
+    return ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
+
 
 @nb.njit(cache=True, parallel=True)
 def signed_volume(verts, faces):
@@ -18,10 +26,8 @@ def signed_volume(verts, faces):
         a = faces[q, 0]
         b = faces[q, 1]
         c = faces[q, 2]
-        ax, ay, az = verts[a, 0], verts[a, 1], verts[a, 2]
-        bx, by, bz = verts[b, 0], verts[b, 1], verts[b, 2]
-        cx, cy, cz = verts[c, 0], verts[c, 1], verts[c, 2]
-        acc += ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
+        acc += det3(verts[a, 0], verts[a, 1], verts[a, 2], verts[b, 0], verts[b, 1], verts[b, 2],
+                    verts[c, 0], verts[c, 1], verts[c, 2])
     return acc / 6.0
 
 
@@ -32,14 +38,6 @@ def _has_directed(faces, g, a, b):
         if faces[g, c] == a and faces[g, (c + 1) % 3] == b:
             return True
     return False
-
-
-@nb.njit(cache=True, inline="always")
-def _find(parent, x):
-    while parent[x] != x:
-        parent[x] = parent[parent[x]]
-        x = parent[x]
-    return x
 
 
 @nb.njit(cache=True)
@@ -104,11 +102,17 @@ def _count_vertex_faces(faces, off):
 
 
 @nb.njit(cache=True, inline="always")
-def _find32(parent, x):
-    while parent[x] != x:
-        parent[x] = parent[parent[x]]
-        x = parent[x]
-    return x
+def join_face(parent, faces, q, o, used):
+    """Join the corners of face q (union-find nodes ``o`` + vertex, lower roots kept) and mark them used."""
+    a = faces[q, 0]
+    used[a] = True
+    ra = _find(parent, o + a)
+    for c in range(1, 3):
+        b = faces[q, c]
+        used[b] = True
+        rb = _find(parent, o + b)
+        if ra != rb:
+            ra = _link(parent, ra, rb)
 
 
 @nb.njit(cache=True)
@@ -118,22 +122,10 @@ def vertex_connected_shells(faces, nv):
     parent = np.arange(nv).astype(np.int32)
     used = np.zeros(nv, dtype=np.bool_)
     for q in range(faces.shape[0]):
-        a = faces[q, 0]
-        used[a] = True
-        ra = _find32(parent, a)
-        for c in range(1, 3):
-            b = faces[q, c]
-            used[b] = True
-            rb = _find32(parent, b)
-            if ra != rb:
-                if ra < rb:
-                    parent[rb] = ra
-                else:
-                    parent[ra] = rb
-                    ra = rb
+        join_face(parent, faces, q, 0, used)
     n = 0
     for v in range(nv):
-        if used[v] and _find32(parent, v) == v:
+        if used[v] and _find(parent, v) == v:
             n += 1
     return n
 
