@@ -13,18 +13,30 @@ import numpy as np
 B = 8  # brick edge in voxels (as OpenVDB's leaf nodes)
 
 
+#: :func:`brick_of`'s slot for a voxel outside the lattice (-1 is a tile).
+OFF_LATTICE = -2
+
+
 @nb.njit(cache=True, inline="always")
-def voxel_value(index, tile, bricks, band, i, j, k):
-    """Value of voxel (i, j, k); outside the lattice counts as outside (+band)."""
+def brick_of(index, i, j, k):
+    """Slot of the brick holding voxel (i, j, k) (-1: a tile, ``OFF_LATTICE``) and its coarse cell."""
     nb0, nb1, nb2 = index.shape
     if i < 0 or j < 0 or k < 0:
-        return band
+        return OFF_LATTICE, 0, 0, 0
     a = i // B
     b = j // B
     c = k // B
     if a >= nb0 or b >= nb1 or c >= nb2:
+        return OFF_LATTICE, a, b, c
+    return index[a, b, c], a, b, c
+
+
+@nb.njit(cache=True, inline="always")
+def voxel_value(index, tile, bricks, band, i, j, k):
+    """Value of voxel (i, j, k); outside the lattice counts as outside (+band)."""
+    s, a, b, c = brick_of(index, i, j, k)
+    if s == OFF_LATTICE:
         return band
-    s = index[a, b, c]
     if s < 0:
         return band * tile[a, b, c]
     return bricks[s, i - a * B, j - b * B, k - c * B]

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ._kernels import B
+from ._kernels import OFF_LATTICE, B, brick_of
 
 B3 = B * B * B
 
@@ -199,15 +199,9 @@ def local_labels(bricks, level, out, counts, src, prev_local, prev_counts, sizes
 @nb.njit(cache=True, inline="always")
 def _node(index, tile, local, offset, tile_node, i, j, k):
     """Global node of voxel (i, j, k), or -1 when it is outside."""
-    nb0, nb1, nb2 = index.shape
-    if i < 0 or j < 0 or k < 0:
+    s, a, b, c = brick_of(index, i, j, k)
+    if s == OFF_LATTICE:
         return -1
-    a = i // B
-    b = j // B
-    c = k // B
-    if a >= nb0 or b >= nb1 or c >= nb2:
-        return -1
-    s = index[a, b, c]
     if s < 0:
         return tile_node[a, b, c]
     lab = local[s, i - a * B, j - b * B, k - c * B]
@@ -294,6 +288,16 @@ def body_of_vertices(verts, origin, voxel, index, local, offset, tile_node, node
 
 
 @nb.njit(cache=True, inline="always")
+def _face_label(local, s, axis, fixed, u, v):
+    """Local label of brick s at (u, v) of its face layer ``fixed`` across ``axis``."""
+    if axis == 0:
+        return local[s, fixed, u, v]
+    if axis == 1:
+        return local[s, u, fixed, v]
+    return local[s, u, v, fixed]
+
+
+@nb.njit(cache=True, inline="always")
 def _brick_pairs(index, local, offset, counts, tile_node, coords, s, pairs, n, write, seen):
     """Node pairs joined across the faces of brick s: with the brick beyond each upper face, and with
     the inside tile beyond any face; each distinct pair once per face (``seen``: scratch of B*B
@@ -329,23 +333,13 @@ def _brick_pairs(index, local, offset, counts, tile_node, coords, s, pairs, n, w
             ns = 0
             for u in range(B):
                 for v in range(B):
-                    if axis == 0:
-                        lab = local[s, fixed, u, v]
-                    elif axis == 1:
-                        lab = local[s, u, fixed, v]
-                    else:
-                        lab = local[s, u, v, fixed]
+                    lab = _face_label(local, s, axis, fixed, u, v)
                     if lab < 0:
                         continue
                     if t < 0:
                         nd = tn
                     else:
-                        if axis == 0:
-                            lb = local[t, other, u, v]
-                        elif axis == 1:
-                            lb = local[t, u, other, v]
-                        else:
-                            lb = local[t, u, v, other]
+                        lb = _face_label(local, t, axis, other, u, v)
                         if lb < 0:
                             continue
                         nd = ot + lb

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..grid._kernels import B, voxel_value
+from ..grid._kernels import B, brick_of, voxel_value
 from ..mesh._winding_kernels import DELTA_U, DELTA_W, _cover
 
 
@@ -339,15 +339,7 @@ def _face_neighbour(d, i, j, k):
 @nb.njit(cache=True, inline="always")
 def _tie_at(index, tie, i, j, k):
     """Is voxel (i, j, k) an unresolved tie? (Tiles and the outside never are.)"""
-    nb0, nb1, nb2 = index.shape
-    if i < 0 or j < 0 or k < 0:
-        return False
-    a = i // B
-    b = j // B
-    c = k // B
-    if a >= nb0 or b >= nb1 or c >= nb2:
-        return False
-    s = index[a, b, c]
+    s, a, b, c = brick_of(index, i, j, k)
     if s < 0:
         return False
     return tie[s, i - a * B, j - b * B, k - c * B]
