@@ -25,7 +25,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..mesh.query import closest_point_triangle
+from ..mesh.query import closest_point_triangle, edge_cross
 
 #: Relative slack of every box test (a box is skipped only when clearly farther
 #: than the bound), so that rounding never drops a triangle at the bound.
@@ -345,13 +345,8 @@ def _unit_or_zero(nx, ny, nz):
 
 @nb.njit(cache=True, inline="always")
 def _area_normal(verts, a, b, c):
-    ux = verts[b, 0] - verts[a, 0]
-    uy = verts[b, 1] - verts[a, 1]
-    uz = verts[b, 2] - verts[a, 2]
-    wx = verts[c, 0] - verts[a, 0]
-    wy = verts[c, 1] - verts[a, 1]
-    wz = verts[c, 2] - verts[a, 2]
-    return uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+    return edge_cross(verts[a, 0], verts[a, 1], verts[a, 2], verts[b, 0], verts[b, 1], verts[b, 2],
+                      verts[c, 0], verts[c, 1], verts[c, 2])
 
 
 @nb.njit(cache=True, parallel=True)

@@ -104,16 +104,22 @@ def csr_from_keys(keys, vals, nkeys):
 # binned rays for arbitrary points
 # --------------------------------------------------------------------------- #
 @nb.njit(cache=True, inline="always")
+def extent(tv, f, d):
+    """Smallest and largest coordinate ``d`` of the corners of triangle f."""
+    return (min(tv[f, 0, d], min(tv[f, 1, d], tv[f, 2, d])),
+            max(tv[f, 0, d], max(tv[f, 1, d], tv[f, 2, d])))
+
+
+@nb.njit(cache=True, inline="always")
+def clip_range(lo, hi, n):
+    """The index range [lo, hi] clipped to [0, n - 1]."""
+    return max(lo, 0), min(hi, n - 1)
+
+
+@nb.njit(cache=True, inline="always")
 def _bin_range(tv, f, d, h, n):
-    mn = min(tv[f, 0, d], min(tv[f, 1, d], tv[f, 2, d]))
-    mx = max(tv[f, 0, d], max(tv[f, 1, d], tv[f, 2, d]))
-    lo = int(np.floor(mn / h))
-    hi = int(np.floor(mx / h))
-    if lo < 0:
-        lo = 0
-    if hi > n - 1:
-        hi = n - 1
-    return lo, hi
+    mn, mx = extent(tv, f, d)
+    return clip_range(int(np.floor(mn / h)), int(np.floor(mx / h)), n)
 
 
 @nb.njit(cache=True, inline="always")
@@ -229,18 +235,30 @@ def _ray_bin(pu, pw, h, nbs, u, w):
     return iu * nbs[w] + iw
 
 
+@nb.njit(cache=True, inline="always")
+def _shifted(axis, x, y, z):
+    """A point's coordinates (a, u, w) along the rays of ``axis``, u and w shifted as the rays are."""
+    pa, pu, pw = _along(axis, x, y, z)
+    return pa, pu + DELTA_U, pw + DELTA_W
+
+
+@nb.njit(cache=True, inline="always")
+def _ray(axis, x, y, z, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
+    """The rays +-``axis`` from (x, y, z): the plane's axes u, w and bins (offsets, triangles), the
+    point along the rays (:func:`_shifted`) and its bin (-1 off the lattice)."""
+    u = (axis + 1) % 3
+    w = (axis + 2) % 3
+    boff, btri = _axis_bins(axis, boff0, btri0, boff1, btri1, boff2, btri2)
+    pa, pu, pw = _shifted(axis, x, y, z)
+    return u, w, boff, btri, pa, pu, pw, _ray_bin(pu, pw, h, nbs, u, w)
+
+
 @nb.njit(cache=True)
 def _point_total(x, y, z, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
     """Six-ray signed crossing total at a point (voxel units) from the bins."""
     tot = 0
     for axis in range(3):
-        u = (axis + 1) % 3
-        w = (axis + 2) % 3
-        boff, btri = _axis_bins(axis, boff0, btri0, boff1, btri1, boff2, btri2)
-        pa, pu, pw = _along(axis, x, y, z)
-        pu += DELTA_U
-        pw += DELTA_W
-        bb = _ray_bin(pu, pw, h, nbs, u, w)
+        u, w, boff, btri, pa, pu, pw, bb = _ray(axis, x, y, z, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2)
         if bb >= 0:
             tot += _list_count(btri, boff[bb], boff[bb + 1], tv, u, w, axis, pa, pu, pw)
     return tot
@@ -270,23 +288,16 @@ def point_totals_closed(pts, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri
         best_n = 0
         best_bin = -1
         for axis in range(3):
-            u = (axis + 1) % 3
-            w = (axis + 2) % 3
-            boff, btri = _axis_bins(axis, boff0, btri0, boff1, btri1, boff2, btri2)
-            pa, pu, pw = _along(axis, pts[p, 0], pts[p, 1], pts[p, 2])
-            bb = _ray_bin(pu + DELTA_U, pw + DELTA_W, h, nbs, u, w)
+            u, w, boff, btri, pa, pu, pw, bb = _ray(axis, pts[p, 0], pts[p, 1], pts[p, 2], h, nbs,
+                                                    boff0, btri0, boff1, btri1, boff2, btri2)
             n = 0 if bb < 0 else boff[bb + 1] - boff[bb]
             if best < 0 or n < best_n:
                 best, best_n, best_bin = axis, n, bb
         tot = 0
         on_surface = False
         if best_bin >= 0:
-            u = (best + 1) % 3
-            w = (best + 2) % 3
-            boff, btri = _axis_bins(best, boff0, btri0, boff1, btri1, boff2, btri2)
-            pa, pu, pw = _along(best, pts[p, 0], pts[p, 1], pts[p, 2])
-            pu += DELTA_U
-            pw += DELTA_W
+            u, w, boff, btri, pa, pu, pw, bb = _ray(best, pts[p, 0], pts[p, 1], pts[p, 2], h, nbs,
+                                                    boff0, btri0, boff1, btri1, boff2, btri2)
             for e in range(boff[best_bin], boff[best_bin + 1]):
                 f = btri[e]
                 sg, la, lb, lc = _cover(tv, f, u, w, pu, pw)

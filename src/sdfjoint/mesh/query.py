@@ -24,8 +24,20 @@ _STACK = 128
 
 
 # --------------------------------------------------------------------------- #
-# point-triangle closest point
+# triangle normals, point-triangle closest point
 # --------------------------------------------------------------------------- #
+@nb.njit(cache=True, inline="always")
+def cross(ux, uy, uz, vx, vy, vz):
+    """u x v."""
+    return uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+
+
+@nb.njit(cache=True, inline="always")
+def edge_cross(ax, ay, az, bx, by, bz, cx, cy, cz):
+    """(b - a) x (c - a): the normal of triangle (a, b, c), twice its area long."""
+    return cross(bx - ax, by - ay, bz - az, cx - ax, cy - ay, cz - az)
+
+
 @nb.njit(cache=True, inline="always")
 def _closest_on_segment(px, py, pz, ax, ay, az, bx, by, bz):
     dx = bx - ax
@@ -220,31 +232,21 @@ def _build_bvh(tri, leaf):
 
 
 @nb.njit(cache=True, inline="always")
+def _gap1(p, lo, hi):
+    """Squared distance from p to the interval [lo, hi] (0 inside)."""
+    x = lo - p
+    if x > 0.0:
+        return x * x
+    x = p - hi
+    if x > 0.0:
+        return x * x
+    return 0.0
+
+
+@nb.njit(cache=True, inline="always")
 def _gap2(px, py, pz, lx, ly, lz, hx, hy, hz):
     """Squared distance from p to the box [l, h] (0 inside)."""
-    d = 0.0
-    x = lx - px
-    if x > 0.0:
-        d += x * x
-    else:
-        x = px - hx
-        if x > 0.0:
-            d += x * x
-    x = ly - py
-    if x > 0.0:
-        d += x * x
-    else:
-        x = py - hy
-        if x > 0.0:
-            d += x * x
-    x = lz - pz
-    if x > 0.0:
-        d += x * x
-    else:
-        x = pz - hz
-        if x > 0.0:
-            d += x * x
-    return d
+    return _gap1(px, lx, hx) + _gap1(py, ly, hy) + _gap1(pz, lz, hz)
 
 
 @nb.njit(cache=True, inline="always")
@@ -535,7 +537,7 @@ class MeshQuery:
         Slivers (edges within 1e-3 rad of parallel) get a zero plane: their
         computed normal is too rough to bound with.
         """
-        if getattr(self, "_tbox", None) is None:
+        if self._tbox is None:
             tri = self._tri
             self._tbox = np.ascontiguousarray(np.concatenate([tri.min(axis=1), tri.max(axis=1)], axis=1))
             e1 = tri[:, 1] - tri[:, 0]

@@ -13,39 +13,44 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..mesh._winding_kernels import (DELTA_U, DELTA_W, _along, _axis_bins, _crossing, _list_count,
-                                     _ray_bin, _tri_box)
+from ..mesh._winding_kernels import (DELTA_U, DELTA_W, _along, _axis_bins, _crossing, _list_count, _ray,
+                                     _ray_bin, _shifted, _tri_box, extent)
+from ..mesh.query import edge_cross
+
+
+@nb.njit(cache=True, inline="always")
+def _axis_pair(axis, x, y, z, x2, y2, z2, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
+    """Signed crossings of the rays +-``axis`` from two points, walking their bin once when both
+    points fall in it."""
+    u, w, boff, btri, pa, pu, pw, b1 = _ray(axis, x, y, z, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2)
+    qa, qu, qw = _shifted(axis, x2, y2, z2)
+    b2 = _ray_bin(qu, qw, h, nbs, u, w)
+    t1 = 0
+    t2 = 0
+    if b1 >= 0 and b1 == b2:
+        for k in range(boff[b1], boff[b1 + 1]):
+            f = btri[k]
+            t1 += _crossing(tv, f, u, w, axis, pa, pu, pw)
+            t2 += _crossing(tv, f, u, w, axis, qa, qu, qw)
+    else:
+        if b1 >= 0:
+            t1 = _list_count(btri, boff[b1], boff[b1 + 1], tv, u, w, axis, pa, pu, pw)
+        if b2 >= 0:
+            t2 = _list_count(btri, boff[b2], boff[b2 + 1], tv, u, w, axis, qa, qu, qw)
+    return t1, t2
 
 
 @nb.njit(cache=True)
 def _point_total_pair(x, y, z, x2, y2, z2, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
-    """:func:`_point_total` at two points, walking each bin once when both
+    """Six-ray totals at two points, walking each bin once when both
     points fall in it (the two probes of :func:`_separates` are 2e-5 voxel
     apart)."""
     t1 = 0
     t2 = 0
     for axis in range(3):
-        u = (axis + 1) % 3
-        w = (axis + 2) % 3
-        boff, btri = _axis_bins(axis, boff0, btri0, boff1, btri1, boff2, btri2)
-        pa, pu, pw = _along(axis, x, y, z)
-        qa, qu, qw = _along(axis, x2, y2, z2)
-        pu += DELTA_U
-        pw += DELTA_W
-        qu += DELTA_U
-        qw += DELTA_W
-        b1 = _ray_bin(pu, pw, h, nbs, u, w)
-        b2 = _ray_bin(qu, qw, h, nbs, u, w)
-        if b1 >= 0 and b1 == b2:
-            for k in range(boff[b1], boff[b1 + 1]):
-                f = btri[k]
-                t1 += _crossing(tv, f, u, w, axis, pa, pu, pw)
-                t2 += _crossing(tv, f, u, w, axis, qa, qu, qw)
-        else:
-            if b1 >= 0:
-                t1 += _list_count(btri, boff[b1], boff[b1 + 1], tv, u, w, axis, pa, pu, pw)
-            if b2 >= 0:
-                t2 += _list_count(btri, boff[b2], boff[b2 + 1], tv, u, w, axis, qa, qu, qw)
+        a1, a2 = _axis_pair(axis, x, y, z, x2, y2, z2, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2)
+        t1 += a1
+        t2 += a2
     return t1, t2
 
 
@@ -74,8 +79,9 @@ def _span(lo, hi, shift, h, n):
 def _piece_box(pieces, f, lo, hi):
     """Bounding box of piece f grown by ``_PIECE_MARGIN`` (into lo, hi)."""
     for d in range(3):
-        lo[d] = min(pieces[f, 0, d], min(pieces[f, 1, d], pieces[f, 2, d])) - _PIECE_MARGIN
-        hi[d] = max(pieces[f, 0, d], max(pieces[f, 1, d], pieces[f, 2, d])) + _PIECE_MARGIN
+        mn, mx = extent(pieces, f, d)
+        lo[d] = mn - _PIECE_MARGIN
+        hi[d] = mx + _PIECE_MARGIN
 
 
 @nb.njit(cache=True)
@@ -114,12 +120,7 @@ def _piece_fill(pieces, f, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2,
     for axis in range(3):
         u = (axis + 1) % 3
         w = (axis + 2) % 3
-        if axis == 0:
-            boff, btri = boff0, btri0
-        elif axis == 1:
-            boff, btri = boff1, btri1
-        else:
-            boff, btri = boff2, btri2
+        boff, btri = _axis_bins(axis, boff0, btri0, boff1, btri1, boff2, btri2)
         iu0, iu1 = _span(lo[u], hi[u], DELTA_U, h, nbs[u])
         iw0, iw1 = _span(lo[w], hi[w], DELTA_W, h, nbs[w])
         lu = lo[u] + DELTA_U
@@ -196,15 +197,8 @@ def _separates_listed(x, y, z, nx, ny, nz, tv, h, nbs, lst, off):
 
 @nb.njit(cache=True, inline="always")
 def _unit_normal(tv, f):
-    e1x = tv[f, 1, 0] - tv[f, 0, 0]
-    e1y = tv[f, 1, 1] - tv[f, 0, 1]
-    e1z = tv[f, 1, 2] - tv[f, 0, 2]
-    e2x = tv[f, 2, 0] - tv[f, 0, 0]
-    e2y = tv[f, 2, 1] - tv[f, 0, 1]
-    e2z = tv[f, 2, 2] - tv[f, 0, 2]
-    nx = e1y * e2z - e1z * e2y
-    ny = e1z * e2x - e1x * e2z
-    nz = e1x * e2y - e1y * e2x
+    nx, ny, nz = edge_cross(tv[f, 0, 0], tv[f, 0, 1], tv[f, 0, 2], tv[f, 1, 0], tv[f, 1, 1], tv[f, 1, 2],
+                            tv[f, 2, 0], tv[f, 2, 1], tv[f, 2, 2])
     nn = np.sqrt(nx * nx + ny * ny + nz * nz)
     if nn == 0.0:
         return 0.0, 0.0, 0.0, 0.0
@@ -229,6 +223,53 @@ def _face_sample(pieces, f, smp, gx, gy, gz):
     return gx + 0.95 * (tx - gx), gy + 0.95 * (ty - gy), gz + 0.95 * (tz - gz)
 
 
+@nb.njit(cache=True, inline="always")
+def _separates_closed(x, y, z, nx, ny, nz, axis, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
+    """:func:`_separates` on a watertight mesh, from the two rays +-``axis`` only.
+
+    On a closed, consistently oriented mesh every ray's signed crossing count
+    is the (integer) winding number itself, so the pair of rays along one axis
+    counts ``2 w`` and a side is inside iff that count exceeds 1.
+    """
+    tp, tm = _axis_pair(axis, x + nx, y + ny, z + nz, x - nx, y - ny, z - nz, tv, h, nbs,
+                        boff0, btri0, boff1, btri1, boff2, btri2)
+    return (tp > 1 and tm < 1) or (tp < 1 and tm > 1)
+
+
+@nb.njit(cache=True, inline="always")
+def _classify_piece(pieces, f, tv, eps, closed, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
+    """2 (boundary), 1 (mixed) or 0 (buried) for piece f, see :func:`classify`; ``closed``: each probe
+    from the two rays along the axis of the piece's largest normal component, as
+    :func:`classify_closed`."""
+    nx, ny, nz, nn = _unit_normal(pieces, f)
+    if nn == 0.0:
+        return 0
+    ax = 0
+    if abs(ny) > abs(nx):
+        ax = 1
+    if abs(nz) > max(abs(nx), abs(ny)):
+        ax = 2
+    nx *= eps
+    ny *= eps
+    nz *= eps
+    gx = (pieces[f, 0, 0] + pieces[f, 1, 0] + pieces[f, 2, 0]) / 3.0
+    gy = (pieces[f, 0, 1] + pieces[f, 1, 1] + pieces[f, 2, 1]) / 3.0
+    gz = (pieces[f, 0, 2] + pieces[f, 1, 2] + pieces[f, 2, 2]) / 3.0
+    n_sep = 0
+    for smp in range(7):
+        sx, sy, sz = _face_sample(pieces, f, smp, gx, gy, gz)
+        if closed:
+            sep = _separates_closed(sx, sy, sz, nx, ny, nz, ax, tv, h, nbs,
+                                    boff0, btri0, boff1, btri1, boff2, btri2)
+        else:
+            sep = _separates(sx, sy, sz, nx, ny, nz, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2)
+        if sep:
+            n_sep += 1
+        if 0 < n_sep <= smp:  # some do and some do not: mixed, whatever the rest say
+            break
+    return 2 if n_sep == 7 else (1 if n_sep > 0 else 0)
+
+
 @nb.njit(cache=True, parallel=True)
 def classify(pieces, tv, eps, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2, cls):
     """Which triangles (or pieces of them) bound the solid of the mesh ``tv``?
@@ -241,59 +282,7 @@ def classify(pieces, tv, eps, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2, 
     some do (crosses another piece); the samples stop once both kinds are seen.
     """
     for f in nb.prange(pieces.shape[0]):
-        nx, ny, nz, nn = _unit_normal(pieces, f)
-        if nn == 0.0:
-            cls[f] = 0
-            continue
-        nx *= eps
-        ny *= eps
-        nz *= eps
-        gx = (pieces[f, 0, 0] + pieces[f, 1, 0] + pieces[f, 2, 0]) / 3.0
-        gy = (pieces[f, 0, 1] + pieces[f, 1, 1] + pieces[f, 2, 1]) / 3.0
-        gz = (pieces[f, 0, 2] + pieces[f, 1, 2] + pieces[f, 2, 2]) / 3.0
-        n_sep = 0
-        for smp in range(7):
-            sx, sy, sz = _face_sample(pieces, f, smp, gx, gy, gz)
-            if _separates(sx, sy, sz, nx, ny, nz, tv, h, nbs,
-                          boff0, btri0, boff1, btri1, boff2, btri2):
-                n_sep += 1
-            if 0 < n_sep <= smp:  # some do and some do not: mixed, whatever the rest say
-                break
-        cls[f] = 2 if n_sep == 7 else (1 if n_sep > 0 else 0)
-
-
-@nb.njit(cache=True, inline="always")
-def _separates_closed(x, y, z, nx, ny, nz, axis, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
-    """:func:`_separates` on a watertight mesh, from the two rays +-``axis`` only.
-
-    On a closed, consistently oriented mesh every ray's signed crossing count
-    is the (integer) winding number itself, so the pair of rays along one axis
-    counts ``2 w`` and a side is inside iff that count exceeds 1.
-    """
-    u = (axis + 1) % 3
-    w = (axis + 2) % 3
-    boff, btri = _axis_bins(axis, boff0, btri0, boff1, btri1, boff2, btri2)
-    pa, pu, pw = _along(axis, x + nx, y + ny, z + nz)
-    qa, qu, qw = _along(axis, x - nx, y - ny, z - nz)
-    pu += DELTA_U
-    pw += DELTA_W
-    qu += DELTA_U
-    qw += DELTA_W
-    b1 = _ray_bin(pu, pw, h, nbs, u, w)
-    b2 = _ray_bin(qu, qw, h, nbs, u, w)
-    tp = 0
-    tm = 0
-    if b1 >= 0 and b1 == b2:
-        for k in range(boff[b1], boff[b1 + 1]):
-            f = btri[k]
-            tp += _crossing(tv, f, u, w, axis, pa, pu, pw)
-            tm += _crossing(tv, f, u, w, axis, qa, qu, qw)
-    else:
-        if b1 >= 0:
-            tp = _list_count(btri, boff[b1], boff[b1 + 1], tv, u, w, axis, pa, pu, pw)
-        if b2 >= 0:
-            tm = _list_count(btri, boff[b2], boff[b2 + 1], tv, u, w, axis, qa, qu, qw)
-    return (tp > 1 and tm < 1) or (tp < 1 and tm > 1)
+        cls[f] = _classify_piece(pieces, f, tv, eps, False, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2)
 
 
 @nb.njit(cache=True, parallel=True)
@@ -309,27 +298,4 @@ def classify_closed(pieces, tv, eps, h, nbs, boff0, btri0, boff1, btri1, boff2, 
     triangle of it.
     """
     for f in nb.prange(pieces.shape[0]):
-        nx, ny, nz, nn = _unit_normal(pieces, f)
-        if nn == 0.0:
-            cls[f] = 0
-            continue
-        ax = 0
-        if abs(ny) > abs(nx):
-            ax = 1
-        if abs(nz) > max(abs(nx), abs(ny)):
-            ax = 2
-        nx *= eps
-        ny *= eps
-        nz *= eps
-        gx = (pieces[f, 0, 0] + pieces[f, 1, 0] + pieces[f, 2, 0]) / 3.0
-        gy = (pieces[f, 0, 1] + pieces[f, 1, 1] + pieces[f, 2, 1]) / 3.0
-        gz = (pieces[f, 0, 2] + pieces[f, 1, 2] + pieces[f, 2, 2]) / 3.0
-        n_sep = 0
-        for smp in range(7):
-            sx, sy, sz = _face_sample(pieces, f, smp, gx, gy, gz)
-            if _separates_closed(sx, sy, sz, nx, ny, nz, ax, tv, h, nbs,
-                                 boff0, btri0, boff1, btri1, boff2, btri2):
-                n_sep += 1
-            if 0 < n_sep <= smp:
-                break
-        cls[f] = 2 if n_sep == 7 else (1 if n_sep > 0 else 0)
+        cls[f] = _classify_piece(pieces, f, tv, eps, True, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2)

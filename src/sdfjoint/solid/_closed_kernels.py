@@ -11,6 +11,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from ..mesh.query import edge_cross
+
 
 @nb.njit(cache=True, parallel=True)
 def nondegenerate(v, f, keep):
@@ -23,15 +25,7 @@ def nondegenerate(v, f, keep):
         if a == b or b == c or c == a:
             keep[i] = False
             continue
-        e1x = v[b, 0] - v[a, 0]
-        e1y = v[b, 1] - v[a, 1]
-        e1z = v[b, 2] - v[a, 2]
-        e2x = v[c, 0] - v[a, 0]
-        e2y = v[c, 1] - v[a, 1]
-        e2z = v[c, 2] - v[a, 2]
-        nx = e1y * e2z - e1z * e2y
-        ny = e1z * e2x - e1x * e2z
-        nz = e1x * e2y - e1y * e2x
+        nx, ny, nz = edge_cross(v[a, 0], v[a, 1], v[a, 2], v[b, 0], v[b, 1], v[b, 2], v[c, 0], v[c, 1], v[c, 2])
         keep[i] = nx != 0.0 or ny != 0.0 or nz != 0.0
 
 
@@ -42,15 +36,11 @@ def projected_areas(tv):
     area = np.zeros(n)
     proj = np.zeros(n)
     for i in nb.prange(n):
-        e1x = tv[i, 1, 0] - tv[i, 0, 0]
-        e1y = tv[i, 1, 1] - tv[i, 0, 1]
-        e1z = tv[i, 1, 2] - tv[i, 0, 2]
-        e2x = tv[i, 2, 0] - tv[i, 0, 0]
-        e2y = tv[i, 2, 1] - tv[i, 0, 1]
-        e2z = tv[i, 2, 2] - tv[i, 0, 2]
-        nx = abs(e1y * e2z - e1z * e2y) * 0.5
-        ny = abs(e1z * e2x - e1x * e2z) * 0.5
-        nz = abs(e1x * e2y - e1y * e2x) * 0.5
+        cx, cy, cz = edge_cross(tv[i, 0, 0], tv[i, 0, 1], tv[i, 0, 2], tv[i, 1, 0], tv[i, 1, 1], tv[i, 1, 2],
+                                tv[i, 2, 0], tv[i, 2, 1], tv[i, 2, 2])
+        nx = abs(cx) * 0.5
+        ny = abs(cy) * 0.5
+        nz = abs(cz) * 0.5
         area[i] = np.sqrt(nx * nx + ny * ny + nz * nz)
         proj[i] = nx + ny + nz
     return area.sum(), proj.sum()
@@ -66,6 +56,15 @@ def _mix(x):
     return x
 
 
+@nb.njit(cache=True, inline="always")
+def _empty_table(n):
+    """An open-addressing table (-1: empty) of a power of two >= 2 n slots, and its index mask."""
+    size = 1
+    while size < 2 * n:
+        size *= 2
+    return np.full(size, -1, dtype=np.int64), np.uint64(size - 1)
+
+
 @nb.njit(cache=True)
 def weld_rows(rows, inv):
     """Weld bit-identical rows of ``rows`` (N, 3) unsigned ints (uint32 or uint64).
@@ -75,11 +74,7 @@ def weld_rows(rows, inv):
     vertex.
     """
     n = rows.shape[0]
-    size = 1
-    while size < 2 * n:
-        size *= 2
-    mask = np.uint64(size - 1)
-    table = np.full(size, -1, dtype=np.int64)
+    table, mask = _empty_table(n)
     first = np.empty(n, dtype=np.int64)
     m = 0
     for i in range(n):
@@ -121,11 +116,7 @@ def first_of_cycles(f):
     """Triangles (M, 3) int64 that are the first with their three vertices in
     the same cyclic order (a duplicate of opposite orientation is another key)."""
     n = f.shape[0]
-    size = 1
-    while size < 2 * n:
-        size *= 2
-    mask = np.uint64(size - 1)
-    table = np.full(size, -1, dtype=np.int64)
+    table, mask = _empty_table(n)
     keep = np.zeros(n, dtype=np.bool_)
     cf = np.empty((n, 3), dtype=np.int64)
     for i in range(n):

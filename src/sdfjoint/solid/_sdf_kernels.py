@@ -16,7 +16,8 @@ import numpy as np
 
 from ._classify_kernels import _separates_listed
 from ..grid._kernels import B
-from ..mesh.query import closest_point_triangle
+from ..mesh._winding_kernels import clip_range, extent
+from ..mesh.query import closest_point_triangle, cross, edge_cross
 
 
 # --------------------------------------------------------------------------- #
@@ -62,9 +63,7 @@ def tri_box_overlap(tv, f, cx, cy, cz, hx, hy, hz):
     e2y = v0y - v2y
     e2z = v0z - v2z
     # plane
-    nx = e0y * e1z - e0z * e1y
-    ny = e0z * e1x - e0x * e1z
-    nz = e0x * e1y - e0y * e1x
+    nx, ny, nz = cross(e0x, e0y, e0z, e1x, e1y, e1z)
     d = nx * v0x + ny * v0y + nz * v0z
     r = hx * abs(nx) + hy * abs(ny) + hz * abs(nz)
     if abs(d) > r:
@@ -103,15 +102,8 @@ def tri_box_overlap(tv, f, cx, cy, cz, hx, hy, hz):
 
 @nb.njit(cache=True, inline="always")
 def _brick_range(tv, f, d, band, nbr_d):
-    mn = min(tv[f, 0, d], min(tv[f, 1, d], tv[f, 2, d])) - band
-    mx = max(tv[f, 0, d], max(tv[f, 1, d], tv[f, 2, d])) + band
-    lo = int(np.floor(mn / B))
-    hi = int(np.floor(mx / B))
-    if lo < 0:
-        lo = 0
-    if hi > nbr_d - 1:
-        hi = nbr_d - 1
-    return lo, hi
+    mn, mx = extent(tv, f, d)
+    return clip_range(int(np.floor((mn - band) / B)), int(np.floor((mx + band) / B)), nbr_d)
 
 
 @nb.njit(cache=True, parallel=True)
@@ -207,15 +199,7 @@ def rasterise(bricks, coords, boff, btri, tv, band, voxel, cls, eps,
             cx = tv[f, 2, 0]
             cy = tv[f, 2, 1]
             cz = tv[f, 2, 2]
-            e1x = bx - ax
-            e1y = by - ay
-            e1z = bz - az
-            e2x = cx - ax
-            e2y = cy - ay
-            e2z = cz - az
-            nx = e1y * e2z - e1z * e2y
-            ny = e1z * e2x - e1x * e2z
-            nz = e1x * e2y - e1y * e2x
+            nx, ny, nz = edge_cross(ax, ay, az, bx, by, bz, cx, cy, cz)
             nn = np.sqrt(nx * nx + ny * ny + nz * nz)
             if nn == 0.0:
                 continue

@@ -16,20 +16,13 @@ import numba as nb
 import numpy as np
 
 from ..grid._kernels import B, brick_of, voxel_value
-from ..mesh._winding_kernels import DELTA_U, DELTA_W, _cover
+from ..mesh._winding_kernels import DELTA_U, DELTA_W, _cover, clip_range, extent
 
 
 @nb.njit(cache=True, inline="always")
 def _col_range(tv, f, d, delta, n):
-    mn = min(tv[f, 0, d], min(tv[f, 1, d], tv[f, 2, d]))
-    mx = max(tv[f, 0, d], max(tv[f, 1, d], tv[f, 2, d]))
-    lo = int(np.ceil(mn - delta))
-    hi = int(np.floor(mx - delta))
-    if lo < 0:
-        lo = 0
-    if hi > n - 1:
-        hi = n - 1
-    return lo, hi
+    mn, mx = extent(tv, f, d)
+    return clip_range(int(np.ceil(mn - delta)), int(np.floor(mx - delta)), n)
 
 
 @nb.njit(cache=True, parallel=True)
