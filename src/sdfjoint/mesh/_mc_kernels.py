@@ -202,6 +202,12 @@ def _rows(bits, sl, tv, lo, rows):
 
 
 @nb.njit(cache=True, inline="always")
+def _row_quad(rows, x, y):
+    """The inside bits of rows (x, y), (x + 1, y), (x, y + 1) and (x + 1, y + 1): a column of cells."""
+    return rows[x, y], rows[x + 1, y], rows[x, y + 1], rows[x + 1, y + 1]
+
+
+@nb.njit(cache=True, inline="always")
 def _crossed_cells(r, rx, ry, rxy):
     """Bit z set where cell z of a column (rows r, rx, ry, rxy of inside bits at
     (x, y), (x+1, y), (x, y+1), (x+1, y+1)) has corners of both signs."""
@@ -239,10 +245,7 @@ def count_blocks(index, tile, bits, band, level, eps, blocks, ntri, spread, rowm
             ct = 0
             for x in range(B):
                 for y in range(B):
-                    r = rows[x, y]
-                    rx = rows[x + 1, y]
-                    ry = rows[x, y + 1]
-                    rxy = rows[x + 1, y + 1]
+                    r, rx, ry, rxy = _row_quad(rows, x, y)
                     m = (spread[(r ^ rx) & 0xFF] | (spread[(r ^ ry) & 0xFF] << 1)
                          | (spread[(r ^ (r >> 1)) & 0xFF] << 2))
                     k = x * B + y
@@ -344,10 +347,7 @@ def _fill_block(q, index, tile, bricks, bits, band, level, eps, blocks, block_ma
     f = toff[q]
     for x in range(B):
         for y in range(B):
-            r = rows[x, y]
-            rx = rows[x + 1, y]
-            ry = rows[x, y + 1]
-            rxy = rows[x + 1, y + 1]
+            r, rx, ry, rxy = _row_quad(rows, x, y)
             act = _crossed_cells(r, rx, ry, rxy)
             while act != 0:
                 z = _ctz(act)

@@ -117,7 +117,10 @@ class PrintMesh:
 
     def submesh(self, face_mask: np.ndarray) -> "PrintMesh":
         """The faces selected by ``face_mask`` with only the vertices they use."""
-        f = self.faces[face_mask]
+        return self._compact(self.faces[face_mask])
+
+    def _compact(self, f: np.ndarray) -> "PrintMesh":
+        """Faces ``f`` (of this mesh's vertices) with only the vertices they use, renumbered in order."""
         used = np.zeros(len(self.vertices), dtype=bool)
         used[f] = True
         remap = np.cumsum(used, dtype=np.int64) - 1
@@ -136,11 +139,7 @@ class PrintMesh:
         bounds = np.searchsorted(labels[order], np.arange(n + 1))
         out = []
         for b in range(n):
-            f = self.faces[order[bounds[b]:bounds[b + 1]]]
-            used = np.zeros(len(self.vertices), dtype=bool)
-            used[f] = True
-            remap = np.cumsum(used, dtype=np.int64) - 1
-            out.append(PrintMesh(self.vertices[used], remap[f]))
+            out.append(self._compact(self.faces[order[bounds[b]:bounds[b + 1]]]))
         out.sort(key=lambda pm: -pm.n_faces)
         return out
 
