@@ -392,8 +392,7 @@ def scale_axis(grid, query, *, scale: float = 1.1, step_voxels: int | None = Non
     grid : SparseGrid
         Fabrication grid (negative inside); decides which lattice points are inside.
     query : MeshQuery
-        Exact distance to the fabrication surface (``query.closest_grouped``, or
-        ``query.closest`` where it has none).
+        Exact distance to the fabrication surface (``query.closest_grouped``).
     scale : float, keyword-only
         Scale factor ``s >= 1`` of the transform (1 gives the medial axis).
     step_voxels : int, keyword-only
@@ -462,7 +461,6 @@ def scale_axis(grid, query, *, scale: float = 1.1, step_voxels: int | None = Non
     t0 = time.perf_counter()
     d = np.empty(n, dtype=np.float64)
     f = np.empty((n, 3), dtype=np.float32)
-    grouped = getattr(query, "closest_grouped", None)
     origin = np.asarray(grid.origin, dtype=np.float64)
     b0 = 0
     while b0 < len(bcoords):
@@ -471,10 +469,7 @@ def scale_axis(grid, query, *, scale: float = 1.1, step_voxels: int | None = Non
         s0, s1 = int(poff[b0]), int(poff[b1])
         x = np.empty((s1 - s0, 3))
         _lattice_points(lat[s0:s1], origin, h, x)
-        if grouped is not None:
-            dist, q, _ = grouped(x, poff[b0:b1 + 1] - s0)
-        else:
-            dist, q, _ = query.closest(x)
+        dist, q, _ = query.closest_grouped(x, poff[b0:b1 + 1] - s0)
         _features(x, q, dist, d[s0:s1], f[s0:s1])
         b0 = b1
     stats["t_distance"] = time.perf_counter() - t0
