@@ -29,6 +29,58 @@ FLAGS = {"height": "--height", "voxel": "--voxel", "clearance": "--clearance", "
          "radii": "--radii", "types": "--types", "beta_deg": "--range"}
 
 
+#: each command's --help description, one paragraph per command
+_ABOUT = """
+sdfjoint
+    Turn a skinned character into a print-in-place articulated mesh (Bächer et al., SIGGRAPH
+    2012).
+
+carve
+    Load a skinned character (glTF, FBX, COLLADA), find its joints from the skinning weights,
+    carve print-in-place ball-and-socket joints, and write one printable mesh (millimetres, Z
+    up, standing on z = 0) plus a JSON report.
+
+inspect
+    Load a skinned character (glTF, FBX, COLLADA) and segment it into rigid links (§5.1): print
+    the meshes, skins and link tree found, the unit scale, the pieces left out and the
+    transitions kept or filtered, and draw the segmentation as a PNG.
+
+kernels
+    Without options: where the compiled kernels are cached and how many a run would still
+    compile. --compile compiles every kernel into the cache with all cores (scripts/setup does);
+    --clear empties it.
+
+verify
+    Re-run the print checks of 'sdfjoint carve' on the written mesh and its report alone: the
+    mesh is re-voxelised, its parts counted against the report, every part checked watertight
+    and manifold, the gaps between parts measured, and every joint of the report swept through
+    its range and pulled on (capture). Exit status 1 with one line per failed check.
+
+tune
+    For a character at a printed height: the voxel sizes worth using, what each resolves (the
+    clearance d needs voxel < d), the geometric error against the input measured at a few coarse
+    voxel sizes (finer ones extrapolated), grid memory and an estimate of the time, and a plot
+    of error and time against voxel size with the printer's resolution marked.
+
+calibrate
+    Carve single-transition cylinders with ball-and-sockets (and hinges, where built) over a
+    range of clearances d and radii, lay them out on one plate with a label tile in front of
+    each, and write the plate plus a legend (JSON and CSV: each specimen's label, position, d,
+    radius, joint type and minimal critical area). Print it and move every joint: the smallest d
+    whose joints all move is your printer's d, the smallest minimal critical area that does not
+    break is its A_min (carve --clearance D --min-area A).
+"""
+
+
+def _about(command: str) -> str:
+    """The ``--help`` description of ``command`` (its paragraph of :data:`_ABOUT`)."""
+    paras = {}
+    for para in _ABOUT.strip().split("\n\n"):
+        head, _, body = para.partition("\n")
+        paras[head.strip()] = " ".join(body.split())
+    return paras[command]
+
+
 def error_line(exc: SdfjointError) -> str:
     """The one line an error prints: a library parameter's name at its start becomes the CLI's option."""
     msg = str(exc)
@@ -42,16 +94,13 @@ def _build_parser() -> argparse.ArgumentParser:
     from .joints.registry import joint_type_names
     p = argparse.ArgumentParser(
         prog="sdfjoint",
-        description="Turn a skinned character into a print-in-place articulated mesh "
-                    "(Bächer et al., SIGGRAPH 2012).")
+        description=_about("sdfjoint"))
     p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
     c = sub.add_parser(
         "carve", help="carve ball-and-socket joints into a skinned character",
-        description="Load a skinned character (glTF, FBX, COLLADA), find its joints from the skinning weights, "
-                    "carve print-in-place ball-and-socket joints, and write one printable mesh "
-                    "(millimetres, Z up, standing on z = 0) plus a JSON report.",
+        description=_about("carve"),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     c.add_argument("input", help="skinned character: glTF 2.0 (.glb, or .gltf with embedded or "
                                  "side-by-side buffers), or FBX / COLLADA (.fbx, .dae) through assimp")
@@ -132,9 +181,7 @@ def _build_parser() -> argparse.ArgumentParser:
 
     i = sub.add_parser(
         "inspect", help="show what sdfjoint finds in a skinned character (links, transitions)",
-        description="Load a skinned character (glTF, FBX, COLLADA) and segment it into rigid links (§5.1): print "
-                    "the meshes, skins and link tree found, the unit scale, the pieces left out and "
-                    "the transitions kept or filtered, and draw the segmentation as a PNG.",
+        description=_about("inspect"),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     i.add_argument("input", help="skinned character: glTF 2.0 (.glb, .gltf), or FBX / COLLADA through assimp")
     i.add_argument("--height", type=float, default=defaults.height,
@@ -153,9 +200,7 @@ def _build_parser() -> argparse.ArgumentParser:
     i.add_argument("--debug", action="store_true", help="log details and show tracebacks")
     _add_verify_tune(sub)
     ks = sub.add_parser("kernels", help="compile the numba kernels ahead of a run, show or clear their cache",
-                        description="Without options: where the compiled kernels are cached and how many "
-                                    "a run would still compile. --compile compiles every kernel into the "
-                                    "cache with all cores (scripts/setup does); --clear empties it.")
+                        description=_about("kernels"))
     ks.add_argument("--compile", action="store_true", help="compile every kernel now")
     ks.add_argument("--clear", action="store_true", help="delete the cached kernels")
     ks.add_argument("--jobs", type=int, default=None, help="processes for --compile (default: all cores)")
@@ -168,11 +213,7 @@ def _add_verify_tune(sub) -> None:
     """The ``verify`` and ``tune`` subcommands (sdfjoint.checks.files, sdfjoint.tools.tune)."""
     v = sub.add_parser(
         "verify", help="re-check a carved print from its files (parts, gaps, range, capture, watertight)",
-        description="Re-run the print checks of 'sdfjoint carve' on the written mesh and its report "
-                    "alone: the mesh is re-voxelised, its parts counted against the report, every part "
-                    "checked watertight and manifold, the gaps between parts measured, and every joint "
-                    "of the report swept through its range and pulled on (capture). Exit status 1 "
-                    "with one line per failed check.",
+        description=_about("verify"),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     v.add_argument("mesh", help="the print mesh written by sdfjoint carve (.stl or .3mf)")
     v.add_argument("--report", default=None,
@@ -187,11 +228,7 @@ def _add_verify_tune(sub) -> None:
 
     t = sub.add_parser(
         "tune", help="which voxel sizes are worth using for a character on a printer",
-        description="For a character at a printed height: the voxel sizes worth using, what each "
-                    "resolves (the clearance d needs voxel < d), the geometric error against the input "
-                    "measured at a few coarse voxel sizes (finer ones extrapolated), grid memory and "
-                    "an estimate of the time, and a plot of error and time against voxel size with "
-                    "the printer's resolution marked.",
+        description=_about("tune"),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     t.add_argument("input", help="skinned character (glTF, FBX, COLLADA)")
     t.add_argument("-o", "--output", required=True, metavar="PLOT.png",
@@ -221,12 +258,7 @@ def _add_calibrate(sub) -> None:
 
     k = sub.add_parser(
         "calibrate", help="a calibration plate to find your printer's clearance d and A_min (§6)",
-        description="Carve single-transition cylinders with ball-and-sockets (and hinges, where built) over a "
-                    "range of clearances d and radii, lay them out on one plate with a label tile in front "
-                    "of each, and write the plate plus a legend (JSON and CSV: each specimen's label, "
-                    "position, d, radius, joint type and minimal critical area). Print it and move every "
-                    "joint: the smallest d whose joints all move is your printer's d, the smallest minimal "
-                    "critical area that does not break is its A_min (carve --clearance D --min-area A).",
+        description=_about("calibrate"),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     k.add_argument("-o", "--output", required=True, metavar="PLATE.stl",
                    help="plate to write: .stl or .3mf (one object per part), in mm")
