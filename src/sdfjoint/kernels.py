@@ -3,11 +3,15 @@
 Every stage's numba kernels are compiled on their first call and kept in
 numba's on-disk cache, so a run compiles only what changed since the last one.
 
-* **Where the cache lives.** In the package's own ``__pycache__`` folders when
-  they are writable (an editable install, a clone); otherwise in
-  ``$XDG_CACHE_HOME/sdfjoint/numba`` (``~/.cache/sdfjoint/numba``), set through
-  ``NUMBA_CACHE_DIR`` before numba is imported (:func:`configure_cache`, run
-  when :mod:`sdfjoint` is imported). A ``NUMBA_CACHE_DIR`` the user set wins.
+* **Where the cache lives.** In ``$XDG_CACHE_HOME/sdfjoint/numba/VERSION-HASH``
+  (``~/.cache/sdfjoint/...``), set through ``NUMBA_CACHE_DIR`` when
+  :mod:`sdfjoint` is imported, before any stage imports numba
+  (:func:`configure_cache`); HASH is that of every kernel module's source.
+  numba keys a cached kernel on its own file only, so a kernel that inlines a
+  helper from another file would keep a stale copy when only the helper
+  changed; one folder per state of all the sources cannot. It also works from
+  a read-only install (a wheel in site-packages, a read-only checkout). The
+  three newest folders are kept. A ``NUMBA_CACHE_DIR`` the user set wins.
 * **Compiling ahead.** :data:`SIGNATURES` lists every kernel with the argument
   types a run calls it with (recorded by ``benchmarks/bench_compile.py
   --record``). :func:`compile_all` compiles them from that list in a few
@@ -38,46 +42,79 @@ SIGNATURES = Path(__file__).with_name("kernel_signatures.pkl")
 _PKG = Path(__file__).resolve().parent
 
 
+#: cache folders of other source states kept beside the current one
+KEEP = 3
+
+
 def user_cache_dir() -> Path:
-    """Where the kernels are cached when the package's folder is read-only."""
+    """The folder holding one cache folder per state of the kernels' sources."""
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(base) / "sdfjoint" / "numba"
 
 
-def _writable(folder: Path) -> bool:
-    cache = folder / "__pycache__"
-    return os.access(folder, os.W_OK) and (not cache.exists() or os.access(cache, os.W_OK))
+def source_hash() -> str:
+    """A hash of every kernel module's source (12 hex digits)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for path in sorted(_PKG.rglob("*.py")):
+        text = path.read_bytes()
+        if b"njit(" in text:
+            h.update(str(path.relative_to(_PKG)).encode() + b"\0" + text)
+    return h.hexdigest()[:12]
+
+
+def _chosen() -> bool:
+    return os.environ.get("SDFJOINT_NUMBA_CACHE") == os.environ.get("NUMBA_CACHE_DIR")
 
 
 def configure_cache() -> None:
-    """Send numba's cache to :func:`user_cache_dir` when the package cannot hold it (module docstring)."""
-    if os.environ.get("NUMBA_CACHE_DIR") or _writable(_PKG):
+    """Point numba's cache at this source state's folder (module docstring), unless the user chose one."""
+    if os.environ.get("NUMBA_CACHE_DIR") and not _chosen():
         return
-    folder = user_cache_dir()
-    os.environ["NUMBA_CACHE_DIR"] = str(folder)
+    from . import __version__
+
+    folder = user_cache_dir() / f"{__version__}-{source_hash()}"
+    os.environ["NUMBA_CACHE_DIR"] = os.environ["SDFJOINT_NUMBA_CACHE"] = str(folder)
     if "numba" in sys.modules:  # imported before sdfjoint: tell its config too
         sys.modules["numba"].config.CACHE_DIR = str(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        others = sorted((p for p in folder.parent.iterdir() if p.is_dir() and p != folder),
+                        key=lambda p: p.stat().st_mtime, reverse=True)
+        for old in others[KEEP:]:
+            import shutil
+
+            shutil.rmtree(old, ignore_errors=True)
+    except OSError:  # numba says so itself if it cannot write there
+        pass
 
 
 def cache_location() -> str:
     """Where this installation's kernels are cached (for the CLI and the README)."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return os.environ["NUMBA_CACHE_DIR"]
-    return f"{_PKG}/**/__pycache__ (numba's *.nbi and *.nbc files)"
+    return os.environ.get("NUMBA_CACHE_DIR", "numba's default")
 
 
 def clear_cache() -> int:
-    """Delete every cached kernel of this package; returns how many files went."""
-    roots = [Path(os.environ["NUMBA_CACHE_DIR"])] if os.environ.get("NUMBA_CACHE_DIR") else []
-    roots += [p for p in _PKG.rglob("__pycache__")]
+    """Delete every cached kernel of this package; returns how many files went.
+
+    Ours (:func:`user_cache_dir`, every source state) go whole; in a
+    ``NUMBA_CACHE_DIR`` the user chose, only the files numba keeps for sdfjoint.
+    """
+    import shutil
+
     n = 0
-    for root in roots:
-        if not root.is_dir():
-            continue
-        for f in root.rglob("*"):
-            if f.suffix in (".nbi", ".nbc") and (root in roots[1:] or "sdfjoint" in str(f)):
-                f.unlink()
-                n += 1
+    if _chosen() or not os.environ.get("NUMBA_CACHE_DIR"):
+        root = user_cache_dir()
+        if root.is_dir():
+            n = sum(1 for f in root.rglob("*") if f.suffix in (".nbi", ".nbc"))
+            shutil.rmtree(root, ignore_errors=True)
+        return n
+    root = Path(os.environ["NUMBA_CACHE_DIR"])
+    for f in root.rglob("*"):
+        if f.suffix in (".nbi", ".nbc") and "sdfjoint" in f.relative_to(root).parts:
+            f.unlink()
+            n += 1
     return n
 
 
