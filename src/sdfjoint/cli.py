@@ -98,10 +98,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
-    c = sub.add_parser(
-        "carve", help="carve ball-and-socket joints into a skinned character",
-        description=_about("carve"),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    c = _command(sub, "carve", "carve ball-and-socket joints into a skinned character")
     c.add_argument("input", help="skinned character: glTF 2.0 (.glb, or .gltf with embedded or "
                                  "side-by-side buffers), or FBX / COLLADA (.fbx, .dae) through assimp")
     c.add_argument("-o", "--output", required=True,
@@ -177,12 +174,8 @@ def _build_parser() -> argparse.ArgumentParser:
     c.add_argument("--quiet", "-q", action="store_true", help="print only errors")
     c.add_argument("--progress", choices=("auto", "always", "never"), default="auto",
                    help="show each stage on stderr as it runs (auto: when stderr is a terminal)")
-    c.add_argument("--debug", action="store_true", help="log details and show tracebacks")
 
-    i = sub.add_parser(
-        "inspect", help="show what sdfjoint finds in a skinned character (links, transitions)",
-        description=_about("inspect"),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    i = _command(sub, "inspect", "show what sdfjoint finds in a skinned character (links, transitions)")
     i.add_argument("input", help="skinned character: glTF 2.0 (.glb, .gltf), or FBX / COLLADA through assimp")
     i.add_argument("--height", type=float, default=defaults.height,
                    help="height of the character along its up axis, in mm")
@@ -197,24 +190,26 @@ def _build_parser() -> argparse.ArgumentParser:
     i.add_argument("--write-joints", default=None, metavar="SETTINGS.toml",
                    help="also write a joint settings file listing every kept transition's joint with "
                         "its defaults, ready to edit and pass to 'sdfjoint carve --joints'")
-    i.add_argument("--debug", action="store_true", help="log details and show tracebacks")
     _add_verify_tune(sub)
-    ks = sub.add_parser("kernels", help="compile the numba kernels ahead of a run, show or clear their cache",
-                        description=_about("kernels"))
+    ks = _command(sub, "kernels", "compile the numba kernels ahead of a run, show or clear their cache")
     ks.add_argument("--compile", action="store_true", help="compile every kernel now")
     ks.add_argument("--clear", action="store_true", help="delete the cached kernels")
     ks.add_argument("--jobs", type=int, default=None, help="processes for --compile (default: all cores)")
-    ks.add_argument("--debug", action="store_true", help="log details and show tracebacks")
     _add_calibrate(sub)
     return p
 
 
+def _command(sub, name: str, help: str) -> argparse.ArgumentParser:
+    """A subcommand with its --help description (:data:`_ABOUT`) and the --debug every command has."""
+    c = sub.add_parser(name, help=help, description=_about(name),
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    c.add_argument("--debug", action="store_true", help="log details and show tracebacks")
+    return c
+
+
 def _add_verify_tune(sub) -> None:
     """The ``verify`` and ``tune`` subcommands (sdfjoint.checks.files, sdfjoint.tools.tune)."""
-    v = sub.add_parser(
-        "verify", help="re-check a carved print from its files (parts, gaps, range, capture, watertight)",
-        description=_about("verify"),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    v = _command(sub, "verify", "re-check a carved print from its files (parts, gaps, range, capture, watertight)")
     v.add_argument("mesh", help="the print mesh written by sdfjoint carve (.stl or .3mf)")
     v.add_argument("--report", default=None,
                    help="the carve's JSON report (default: MESH with suffix .report.json)")
@@ -222,14 +217,10 @@ def _add_verify_tune(sub) -> None:
                    help="voxel edge for re-voxelising the mesh, in mm (default: the carve's)")
     v.add_argument("--json", default=None, metavar="OUT.json", help="also write the results as JSON")
     v.add_argument("--quiet", "-q", action="store_true", help="print only failed checks")
-    v.add_argument("--debug", action="store_true", help="log details and show tracebacks")
 
     from .printers import DEFAULT_PRINTER, PROFILES
 
-    t = sub.add_parser(
-        "tune", help="which voxel sizes are worth using for a character on a printer",
-        description=_about("tune"),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    t = _command(sub, "tune", "which voxel sizes are worth using for a character on a printer")
     t.add_argument("input", help="skinned character (glTF, FBX, COLLADA)")
     t.add_argument("-o", "--output", required=True, metavar="PLOT.png",
                    help="plot of error and time against voxel size to write (PNG)")
@@ -248,7 +239,6 @@ def _add_verify_tune(sub) -> None:
     t.add_argument("--budget", type=float, default=30.0,
                    help="skip a measurement estimated to take longer than this, in seconds")
     t.add_argument("--json", default=None, metavar="OUT.json", help="also write the table as JSON")
-    t.add_argument("--debug", action="store_true", help="log details and show tracebacks")
 
 
 def _add_calibrate(sub) -> None:
@@ -256,10 +246,7 @@ def _add_calibrate(sub) -> None:
     from .joints.registry import joint_type_names
     from .printers import DEFAULT_PRINTER, PROFILES
 
-    k = sub.add_parser(
-        "calibrate", help="a calibration plate to find your printer's clearance d and A_min (§6)",
-        description=_about("calibrate"),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    k = _command(sub, "calibrate", "a calibration plate to find your printer's clearance d and A_min (§6)")
     k.add_argument("-o", "--output", required=True, metavar="PLATE.stl",
                    help="plate to write: .stl or .3mf (one object per part), in mm")
     k.add_argument("--printer", default=DEFAULT_PRINTER, choices=list(PROFILES),
@@ -281,7 +268,6 @@ def _add_calibrate(sub) -> None:
     k.add_argument("--quiet", "-q", action="store_true", help="print only errors")
     k.add_argument("--progress", choices=("auto", "always", "never"), default="auto",
                    help="show each specimen on stderr as it is carved (auto: when stderr is a terminal)")
-    k.add_argument("--debug", action="store_true", help="log details and show tracebacks")
 
 
 def _cmd_calibrate(args) -> int:
@@ -461,9 +447,9 @@ def _say_compiling(quiet: bool) -> None:
 
     m = missing()
     if m.kernels and not quiet:
-        print(f"sdfjoint: compiling kernels once (about {max(m.seconds, 1.0):.0f} s: {m.kernels} of {m.total} "
-              "are not in the cache yet; 'sdfjoint kernels --compile' compiles them all ahead)",
-              file=sys.stderr, flush=True)
+        about = f"about {m.seconds:.0f} s: " if m.seconds >= 1 else ""
+        print(f"sdfjoint: compiling kernels once ({about}{m.kernels} of {m.total} are not in the cache yet; "
+              "'sdfjoint kernels --compile' compiles them all ahead)", file=sys.stderr, flush=True)
 
 
 def _cmd_inspect(args) -> int:
