@@ -10,6 +10,8 @@ from sdfjoint.grid.labels import components
 from sdfjoint.joints.ball import optimize_ball_socket
 from sdfjoint.rig.locate import JointLocation
 
+from fixtures.grids import capped_cylinder
+
 VOX = 0.1
 RADIUS = 5.0
 LENGTH = 24.0
@@ -18,13 +20,7 @@ D = 0.3
 
 @pytest.fixture(scope="module")
 def cylinder():
-    x = np.arange(-7, 7 + 1e-9, VOX)
-    z = np.arange(-2, LENGTH + 2 + 1e-9, VOX)
-    X, Y, Z = np.meshgrid(x, x, z, indexing="ij")
-    dr = np.hypot(X, Y) - RADIUS
-    dz = np.maximum(-Z, Z - LENGTH)
-    sdf = np.where((dr > 0) & (dz > 0), np.hypot(dr, dz), np.maximum(dr, dz))
-    return SparseGrid.from_dense(sdf, (x[0], x[0], z[0]), VOX, 3 * VOX), sdf
+    return capped_cylinder(VOX, RADIUS, LENGTH)
 
 
 def hull_at(grid, zc, axis=(0, 0, 1.0), r_max=RADIUS):

@@ -18,11 +18,12 @@ from sdfjoint.checks.audit import joint_description, rebuild_joint
 from sdfjoint.checks.motion import check_joint_motion
 from sdfjoint.errors import SettingsError
 from sdfjoint.grid.labels import components
-from sdfjoint.grid.sparse import SparseGrid
 from sdfjoint.joints import design_joint, joint_type, joint_type_names, register_joint
 from sdfjoint.joints.registry import KERNEL_SAMPLED, Joint, unregister_joint
 from sdfjoint.joints.settings import JointSpec
 from sdfjoint.rig.locate import JointLocation
+
+from fixtures.grids import capped_cylinder
 
 VOX = 0.1
 RADIUS = 5.0
@@ -104,13 +105,7 @@ def pin():
 
 @pytest.fixture(scope="module")
 def cylinder():
-    x = np.arange(-7, 7 + 1e-9, VOX)
-    z = np.arange(-2, LENGTH + 2 + 1e-9, VOX)
-    X, Y, Z = np.meshgrid(x, x, z, indexing="ij")
-    dr = np.hypot(X, Y) - RADIUS
-    dz = np.maximum(-Z, Z - LENGTH)
-    sdf = np.where((dr > 0) & (dz > 0), np.hypot(dr, dz), np.maximum(dr, dz))
-    return SparseGrid.from_dense(sdf, (x[0], x[0], z[0]), VOX, 3 * VOX)
+    return capped_cylinder(VOX, RADIUS, LENGTH)[0]
 
 
 def test_the_paper_joints_are_registered_and_unknown_names_are_refused():
