@@ -447,7 +447,7 @@ def _say_compiling(quiet: bool) -> None:
 
     m = missing()
     if m.kernels and not quiet:
-        about = f"about {m.seconds:.0f} s: " if m.seconds >= 1 else ""
+        about = f"at most about {m.seconds:.0f} s: " if m.seconds >= 1 else ""
         print(f"sdfjoint: compiling kernels once ({about}{m.kernels} of {m.total} are not in the cache yet; "
               "'sdfjoint kernels --compile' compiles them all ahead)", file=sys.stderr, flush=True)
 
