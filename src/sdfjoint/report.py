@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -295,12 +296,9 @@ class CarveResult:
             if key == "thin_regions":
                 out["joints"] = [j.to_json() for j in self.joints]
         out["print_checks"] = self.checks.to_json()
-        out["seconds"] = s["seconds"]
         return out
 
-    @property
+    @cached_property
     def report(self) -> dict:
         """:meth:`to_json`, built once; the CLI adds the files it wrote to it."""
-        if "_report" not in self.__dict__:
-            self.__dict__["_report"] = self.to_json()
-        return self.__dict__["_report"]
+        return self.to_json()
