@@ -19,6 +19,18 @@ from .writer import write_generated
 __all__ = ["ROBOT_BONES", "outer_area", "robot_character", "robot_pieces", "skinned_robot"]
 
 
+def _mirrored(chain: tuple[str, ...], root: str, origins: tuple[tuple[float, float, float], ...]
+              ) -> tuple[tuple[str, str, tuple[float, float, float]], ...]:
+    """A chain of bones under `root` on the left (+x) side, then its mirror image on the right."""
+    bones = []
+    for side, sx in (("L", 1.0), ("R", -1.0)):
+        parent = root
+        for name, (x, y, z) in zip(chain, origins):
+            bones.append((f"{name}.{side}", parent, (sx * x, y, z)))
+            parent = f"{name}.{side}"
+    return tuple(bones)
+
+
 #: Bones of :func:`robot_character`: ``(name, parent, origin)`` in glTF units,
 #: Y up, the figure in a T pose facing +Z, 162.5 units tall.
 ROBOT_BONES: tuple[tuple[str, str | None, tuple[float, float, float]], ...] = (
@@ -26,20 +38,9 @@ ROBOT_BONES: tuple[tuple[str, str | None, tuple[float, float, float]], ...] = (
     ("torso", "hips", (0.0, 80.0, 0.0)),
     ("neck", "torso", (0.0, 120.0, 0.0)),
     ("head", "neck", (0.0, 126.0, 0.0)),
-    ("antenna.L", "head", (8.0, 148.0, 0.0)),
-    ("antenna.R", "head", (-8.0, 148.0, 0.0)),
-    ("upper_arm.L", "torso", (23.0, 114.0, 0.0)),
-    ("lower_arm.L", "upper_arm.L", (48.0, 114.0, 0.0)),
-    ("hand.L", "lower_arm.L", (72.0, 114.0, 0.0)),
-    ("upper_arm.R", "torso", (-23.0, 114.0, 0.0)),
-    ("lower_arm.R", "upper_arm.R", (-48.0, 114.0, 0.0)),
-    ("hand.R", "lower_arm.R", (-72.0, 114.0, 0.0)),
-    ("upper_leg.L", "hips", (14.0, 72.0, 0.0)),
-    ("lower_leg.L", "upper_leg.L", (14.0, 42.0, 0.0)),
-    ("foot.L", "lower_leg.L", (14.0, 8.0, 0.0)),
-    ("upper_leg.R", "hips", (-14.0, 72.0, 0.0)),
-    ("lower_leg.R", "upper_leg.R", (-14.0, 42.0, 0.0)),
-    ("foot.R", "lower_leg.R", (-14.0, 8.0, 0.0)),
+    *_mirrored(("antenna",), "head", ((8.0, 148.0, 0.0),)),
+    *_mirrored(("upper_arm", "lower_arm", "hand"), "torso", ((23.0, 114.0, 0.0), (48.0, 114.0, 0.0), (72.0, 114.0, 0.0))),
+    *_mirrored(("upper_leg", "lower_leg", "foot"), "hips", ((14.0, 72.0, 0.0), (14.0, 42.0, 0.0), (14.0, 8.0, 0.0))),
 )
 
 
