@@ -48,15 +48,8 @@ def _chain_weights(c: np.ndarray, boundaries: np.ndarray, blend: float) -> np.nd
     return np.concatenate([ones, t], axis=1) - np.concatenate([t, zeros], axis=1)
 
 
-def cylinder_character(
-    *,
-    n_links: int = 3,
-    radius: float = 5.0,
-    length: float = 30.0,
-    segments: int = 48,
-    rings_per_link: int = 8,
-    blend: float = 0.15,
-) -> Character:
+def cylinder_character(*, n_links: int = 3, radius: float = 5.0, length: float = 30.0, segments: int = 48,
+                       rings_per_link: int = 8, blend: float = 0.15) -> Character:
     """A closed, capped cylinder along +Y (y = 0 .. `length`) with a chain of links.
 
     Link ``k`` spans ``k h <= y <= (k + 1) h`` with ``h = length / n_links``;
@@ -114,16 +107,8 @@ def star_arm_directions(arms: int) -> np.ndarray:
     return np.stack([np.cos(angle), np.sin(angle), np.zeros(arms)], axis=1)
 
 
-def star_character(
-    *,
-    arms: int = 3,
-    links_per_arm: int = 2,
-    hub_radius: float = 6.0,
-    arm_radius: float = 3.0,
-    arm_length: float = 20.0,
-    blend: float = 0.15,
-    voxel: float | None = None,
-) -> Character:
+def star_character(*, arms: int = 3, links_per_arm: int = 2, hub_radius: float = 6.0, arm_radius: float = 3.0,
+                   arm_length: float = 20.0, blend: float = 0.15, voxel: float | None = None) -> Character:
     """A hub (sphere) with `arms` capsule limbs in the glTF XY plane: a branching link tree.
 
     The root link is the hub, centred at the origin.  Arm ``i`` points along
@@ -199,18 +184,9 @@ def star_character(
     )
 
 
-def speckled_character(
-    *,
-    n_links: int = 3,
-    radius: float = 5.0,
-    length: float = 45.0,
-    specks: int = 200,
-    speck_radius: float = 0.35,
-    eye_gap: float = 0.25,
-    void_radius: float = 2.0,
-    loose_radius: float = 2.5,
-    seed: int = 0,
-) -> Character:
+def speckled_character(*, n_links: int = 3, radius: float = 5.0, length: float = 45.0,
+                       specks: int = 200, speck_radius: float = 0.35, eye_gap: float = 0.25,
+                       void_radius: float = 2.0, loose_radius: float = 2.5, seed: int = 0) -> Character:
     """A capped cylinder chain (:func:`cylinder_character`) with the extra pieces real characters carry.
 
     * a sealed cavity: an inward-facing sphere of `void_radius` inside the root
