@@ -128,15 +128,11 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="printer profile setting d, A_min and r_b (§6): "
                         + "; ".join(f"{p.name}: d {p.clearance:g} mm, A_min {p.min_area:g} mm²"
                                     for p in PROFILES.values()))
-    c.add_argument("--clearance", "-d", type=float, default=None, dest="clearance",
-                   help="printer's minimal distance d between moving parts, in mm (§4, §6); "
-                        "default: the printer profile's")
-    c.add_argument("--min-area", type=float, default=None,
-                   help="critical area threshold A_min, in mm²: weaker joints are rejected (§4); "
-                        "default: the printer profile's")
-    c.add_argument("--bump-radius", type=float, default=None,
-                   help="friction bump radius r_b, in mm (§5.3; 0 = no bumps); the number of bumps per "
-                        "joint is the joint settings' 'bumps' (default 6); default: the printer profile's")
+    for flags, what in ((("--clearance", "-d"), "printer's minimal distance d between moving parts, in mm (§4, §6)"),
+                        (("--min-area",), "critical area threshold A_min, in mm²: weaker joints are rejected (§4)"),
+                        (("--bump-radius",), "friction bump radius r_b, in mm (§5.3; 0 = no bumps); the number "
+                                             "of bumps per joint is the joint settings' 'bumps' (default 6)")):
+        c.add_argument(*flags, type=float, default=None, help=what + "; default: the printer profile's")
     c.add_argument("--range", type=float, default=defaults.beta_deg, dest="opening_range",
                    help="opening range β of the default ball-and-socket joints, in degrees (§5.2)")
     c.add_argument("--degeneracy-factor", type=float, default=defaults.degeneracy_factor,
@@ -571,19 +567,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     logging.basicConfig(level=logging.DEBUG if args.debug else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
+    commands = {"carve": _cmd_carve, "inspect": _cmd_inspect, "verify": _cmd_verify, "tune": _cmd_tune,
+                "calibrate": _cmd_calibrate, "kernels": _cmd_kernels}
     try:
-        if args.command == "carve":
-            return _cmd_carve(args)
-        if args.command == "inspect":
-            return _cmd_inspect(args)
-        if args.command == "verify":
-            return _cmd_verify(args)
-        if args.command == "tune":
-            return _cmd_tune(args)
-        if args.command == "calibrate":
-            return _cmd_calibrate(args)
-        if args.command == "kernels":
-            return _cmd_kernels(args)
+        return commands[args.command](args)
     except SdfjointError as exc:
         print(f"sdfjoint: error: {error_line(exc)}", file=sys.stderr)
         return 2
@@ -596,7 +583,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sdfjoint: internal error: {type(exc).__name__}: {exc} (rerun with --debug for "
               "details, and please report it)", file=sys.stderr)
         return 3
-    return 2
 
 
 if __name__ == "__main__":  # pragma: no cover
