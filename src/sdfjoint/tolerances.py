@@ -35,7 +35,11 @@ class Tolerances:
 
 @dataclass(frozen=True)
 class Defaults:
-    """The settings a carve starts from (mm, degrees)."""
+    """The settings a carve starts from (mm, degrees).
+
+    :class:`sdfjoint.pipeline.CarveSettings`, the CLI's options and the joint
+    settings' ``[defaults]`` table take their values from here.
+    """
 
     height: float = 150.0
     voxel: float = 0.15

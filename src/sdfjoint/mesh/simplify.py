@@ -39,6 +39,10 @@ log = logging.getLogger(__name__)
 class Simplification:
     """What :func:`simplify_print` did, measured on its output.
 
+    The report's ``simplification`` entry (:meth:`to_json`) and the summary's
+    triangle and error lines are read from it; the pipeline lowers the raw
+    print's gaps by twice ``deviation_to_raw_mm``.
+
     Attributes
     ----------
     max_error_mm : float

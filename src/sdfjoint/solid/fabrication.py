@@ -129,12 +129,12 @@ class FabricationGrid:
     n_faces_used: int
     n_faces_input: int = 0
     n_faces_clean: int = 0
+    timings: dict = field(default_factory=dict)
     estimated_bytes: int = 0
     n_pairs: int = 0
     n_crossings: int = 0
     n_specks: int = 0
     n_ties: int = 0
-    timings: dict = field(default_factory=dict)
 
 # --------------------------------------------------------------------------- #
 # input cleaning
