@@ -67,3 +67,37 @@ def test_branches_and_repeatable_ambiguous_order(tmp_path):
 def test_bad_degeneracy_factor(cylinder):
     with pytest.raises(SettingsError):
         segment(cylinder, degeneracy_factor=0.5)
+
+
+@pytest.fixture(scope="module")
+def robot(tmp_path_factory):
+    from sdfjoint.synthetic import skinned_robot
+
+    return load_skinned(skinned_robot(tmp_path_factory.mktemp("seg") / "robot.glb"), height=150.0)
+
+
+def test_contact_transitions_point_from_parent_into_child(robot):
+    """Rigid pieces meet by overlapping: n must still point from m into o (§5.1's s)."""
+    seg = segment(robot)
+    contact = [t for t in seg.kept if t.source == "contact"]
+    assert len(contact) >= 10
+    for t in contact:
+        child = robot.vertices[seg.labels == t.child].mean(axis=0)
+        parent = robot.vertices[seg.labels == t.parent].mean(axis=0)
+        assert (child - t.center) @ t.normal > 0, robot.link_names[t.child]
+        assert (parent - t.center) @ t.normal < (child - t.center) @ t.normal
+        assert not t.flipped  # the edge ends' votes already agree with the child's centroid
+
+
+def test_mirrored_limbs_get_mirrored_transitions(robot):
+    """The robot is mirror-symmetric in x: each .L transition mirrors its .R twin."""
+    seg = segment(robot)
+    names = robot.link_names
+    by_child = {names[t.child]: t for t in seg.kept}
+    mirror = np.array([-1.0, 1.0, 1.0])
+    pairs = [(n, n[:-2] + ".R") for n in by_child if n.endswith(".L") and n[:-2] + ".R" in by_child]
+    assert len(pairs) >= 5
+    for left, right in pairs:
+        tl, tr = by_child[left], by_child[right]
+        assert np.allclose(tl.center * mirror, tr.center, atol=0.2), left
+        assert tl.normal * mirror @ tr.normal > 0.95, left

@@ -55,6 +55,9 @@ class Transition:
         True when m and o have the same depth and the order was drawn by the seed.
     source : str
         "edges" (transition edges of the skin) or "contact" (overlapping pieces).
+    flipped : bool
+        True when the child link's centroid turned n round against the edge
+        ends' votes (:func:`_orient_towards_child`).
     """
 
     parent: int
@@ -67,6 +70,7 @@ class Transition:
     reason: str = ""
     ambiguous_order: bool = False
     source: str = "edges"
+    flipped: bool = False
 
     @property
     def ratio(self) -> float:
@@ -197,6 +201,9 @@ def segment(
             else:
                 transitions.append(t)
 
+    for t in transitions:
+        _orient_towards_child(t, V, labels)
+
     counts = np.bincount(labels, minlength=mesh.n_links)
     seg = Segmentation(labels, transitions, float(degeneracy_factor), counts)
     log.info("segmentation: %d transitions, %d kept", len(transitions), len(seg.kept))
@@ -230,6 +237,24 @@ def _transition_from_points(pts, vm, vo, m, o, ambiguous, f, min_points) -> Tran
         t.kept = False
         t.reason = f"degenerate: λ3/λ2 = {t.ratio:.2f} >= f = {f:g} (transition points do not span a loop)"
     return t
+
+
+def _orient_towards_child(t: Transition, V: np.ndarray, labels: np.ndarray) -> None:
+    """Make n point from m into o by o's own geometry: n · (centroid of o − p) > 0 (§5.1, the sign s).
+
+    The edge-end votes of :func:`_transition_from_points` decide the sign where
+    o's centroid lies within 1 % of the transition's extent of its plane (a link
+    that is little more than the ring around its transition).
+    """
+    if not t.eigenvalues[2] > 0:
+        return
+    child = V[labels == t.child]
+    if not len(child):
+        return
+    g = float((child.mean(axis=0) - t.center) @ t.normal)
+    if g < -0.01 * float(np.sqrt(t.eigenvalues[2])):
+        t.normal = -t.normal
+        t.flipped = True
 
 
 def mesh_pieces(faces: np.ndarray, n_vertices: int) -> np.ndarray:
@@ -305,6 +330,9 @@ def contact_points(mesh: SkinnedMesh, labels: np.ndarray) -> dict:
             if not cross.any():
                 continue
             ec = ea[cross]
+            # each crossing edge as (end outside b, end inside b): on a's side, on b's side
+            inside0 = w[ec[:, 0]] > 0.5
+            ec = np.where(inside0[:, None], ec[:, ::-1], ec)
             mid = 0.5 * (V[ec[:, 0]] + V[ec[:, 1]])
             if tree is None:
                 tree = cKDTree(V[vb_idx])
@@ -316,9 +344,10 @@ def contact_points(mesh: SkinnedMesh, labels: np.ndarray) -> dict:
                 sel = (la == x) & (lb == y)
                 key = (min(x, y), max(x, y))
                 pts = mid[sel]
+                # both ends of a crossing edge belong to piece a (link x); the one inside
+                # piece b stands for link y's side of the contact surface
                 ends_x = V[ec[sel][:, 0]]
                 ends_y = V[ec[sel][:, 1]]
-                # both ends of a crossing edge belong to piece a (link x): use them for both sides
                 side_a, side_b = (ends_x, ends_y) if x < y else (ends_y, ends_x)
                 if key in out:
                     p0, a0, b0 = out[key]
