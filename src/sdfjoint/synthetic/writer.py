@@ -6,7 +6,8 @@ identity (random joint frames, an ``Armature`` node above the skeleton) so
 that a loader has to compose them.  :func:`write_character` varies the
 encoding (normalised integer weights, sparse accessors, several skins,
 side-by-side buffers, Draco, a rigid piece under a joint, a mesh outside the
-skeleton); :func:`gltf_document` and :func:`save_gltf` are its two halves, for
+skeleton) and can add keyframed joint rotations (:mod:`.animation`);
+:func:`gltf_document` and :func:`save_gltf` are its two halves, for
 writers that edit the document in between (the bad-file fixtures of the tests).
 """
 
@@ -19,13 +20,16 @@ import math
 import os
 import struct
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
 from ..errors import SettingsError
 from ._base import Character, at_least, positive
 from ._geometry import box, rotation
+
+if TYPE_CHECKING:
+    from .animation import Animation
 
 __all__ = ["gltf_document", "quaternion", "save_gltf", "write_character", "write_generated"]
 
@@ -132,7 +136,7 @@ def _influences(weights: np.ndarray, slots: int) -> tuple[np.ndarray, np.ndarray
 
 def gltf_document(character: Character, *, seed: int | None, weights: str, sparse: bool, skins: int,
                   weight_sets: int, armature_scale: float, rigid_under: int | None, outside_mesh: bool,
-                  draco: bool) -> tuple[dict, _Blob]:
+                  draco: bool, animations: "list[Animation] | None" = None) -> tuple[dict, _Blob]:
     """The glTF JSON (as a dict) and binary buffer for `character`."""
     if weights not in ("float", "uint8", "uint16"):
         raise SettingsError(f"weights must be 'float', 'uint8' or 'uint16', got {weights!r}")
@@ -178,7 +182,7 @@ def gltf_document(character: Character, *, seed: int | None, weights: str, spars
         p = int(character.joint_parent[j])
         local = np.linalg.inv(armature if p < 0 else world[p]) @ world[j]
         node: dict[str, Any] = {"name": character.joint_names[j]}
-        if j == 0:
+        if j == 0 and not animations:  # an animated node must be TRS (glTF)
             node["matrix"] = [float(v) for v in local.T.reshape(-1)]  # column-major
         else:
             node.update(_trs(local))
@@ -245,6 +249,9 @@ def gltf_document(character: Character, *, seed: int | None, weights: str, spars
         nodes.append({"name": "Pedestal", "mesh": len(meshes) - 1})
         scene_roots.append(len(nodes) - 1)
 
+    rest = [armature[:3, :3] / armature_scale] + [w[:3, :3] for w in world]  # rest rotations; 0: the Armature
+    written = [_animation(blob, a, [rest[int(p) + 1] for p in character.joint_parent], rest[1:], joint_node)
+               for a in animations or []]
     doc: dict[str, Any] = {
         "asset": {"version": "2.0", "generator": "sdfjoint.synthetic"},
         "scene": 0,
@@ -253,10 +260,34 @@ def gltf_document(character: Character, *, seed: int | None, weights: str, spars
         "meshes": meshes,
         "skins": skin_list,
     }
+    if written:
+        doc["animations"] = written
     if draco:
         doc["extensionsUsed"] = ["KHR_draco_mesh_compression"]
         doc["extensionsRequired"] = ["KHR_draco_mesh_compression"]
     return doc, blob
+
+
+def _animation(blob: _Blob, animation: "Animation", parent_rest: list[np.ndarray], joint_rest: list[np.ndarray],
+               joint_node: list[int]) -> dict:
+    """One glTF animation: a rotation channel per :class:`RotationKeys`, local ``R_p0ᵀ D R_j0``."""
+    samplers, channels = [], []
+    for keys in animation.channels:
+        if not 0 <= keys.joint < len(joint_node):
+            raise SettingsError(f"animation {animation.name!r} animates joint {keys.joint}, but the character has "
+                                f"{len(joint_node)}")
+        quats = np.array([quaternion(parent_rest[keys.joint].T @ d @ joint_rest[keys.joint]) for d in keys.rotations])
+        for k in range(1, len(quats)):  # one hemisphere along the keys, for LINEAR and CUBICSPLINE alike
+            if quats[k] @ quats[k - 1] < 0:
+                quats[k] = -quats[k]
+        if keys.interpolation == "CUBICSPLINE":
+            tangents = keys.tangents if keys.tangents is not None else np.zeros((len(quats), 2, 4))
+            quats = np.stack([tangents[:, 0], quats, tangents[:, 1]], axis=1).reshape(-1, 4)
+        times = blob.accessor(keys.times, _FLOAT, "SCALAR", minmax=True)
+        samplers.append({"input": times, "output": blob.accessor(quats, _FLOAT, "VEC4"),
+                         "interpolation": keys.interpolation})
+        channels.append({"sampler": len(samplers) - 1, "target": {"node": joint_node[keys.joint], "path": "rotation"}})
+    return {"name": animation.name, "samplers": samplers, "channels": channels}
 
 
 def _primitive(blob: _Blob, pos: np.ndarray, tri: np.ndarray, joints: np.ndarray, infl: np.ndarray, *,
@@ -404,6 +435,7 @@ def write_character(
     rigid_under: int | None = None,
     outside_mesh: bool = False,
     draco: bool = False,
+    animations: "list[Animation] | None" = None,
 ) -> Path:
     """Write `character` as glTF 2.0: ``.glb`` if the suffix is ``.glb``, else ``.gltf``.
 
@@ -439,6 +471,9 @@ def write_character(
         Add a "Pedestal" box at the scene root, outside the skeleton.
     draco : bool
         Compress the skinned primitives with KHR_draco_mesh_compression (needs DracoPy).
+    animations : list of Animation, optional
+        Keyframed rotations of the joints (:mod:`.animation`), written as glTF
+        animations; the root joint is then written as TRS, not a matrix.
 
     Returns
     -------
@@ -449,6 +484,7 @@ def write_character(
     doc, blob = gltf_document(
         character, seed=seed, weights=weights, sparse=sparse, skins=skins, weight_sets=weight_sets,
         armature_scale=armature_scale, rigid_under=rigid_under, outside_mesh=outside_mesh, draco=draco,
+        animations=animations,
     )
     doc["bufferViews"] = blob.views
     doc["accessors"] = blob.accessors
