@@ -247,6 +247,8 @@ class BallSocket(Joint):
     opening: Opening | None = None
 
     kernel = KERNEL_BALL
+    #: β < 90° (eq. 4 needs it); towards 90° T starts (h + d) / cos β up the child and the cut runs far along it
+    max_range_deg = 80.0
 
     def __post_init__(self):
         if self.opening is None:

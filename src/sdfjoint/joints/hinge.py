@@ -255,6 +255,8 @@ class Hinge(Joint):
     b: float = float("nan")
 
     kernel = KERNEL_HINGE
+    #: γ < 90° (T must exist); towards 90° T starts 1 / cos γ up the child and the cut runs far along it
+    max_range_deg = 80.0
 
     @classmethod
     def design(cls, spec, r_max: float, d: float, *, a_min: float, bump_radius: float,

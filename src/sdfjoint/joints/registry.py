@@ -106,6 +106,9 @@ class Joint:
     type_name: ClassVar[str] = ""
     #: which hull kernel carves it (KERNEL_*)
     kernel: ClassVar[float] = KERNEL_SAMPLED
+    #: the largest range angle (degrees: a ball's opening β, a hinge's swings γf, γb) a range taken
+    #: from the animations may ask of this type (sdfjoint.rig.animation); None: none is taken
+    max_range_deg: ClassVar[float | None] = None
 
     @property
     def type(self) -> str:
