@@ -115,8 +115,19 @@ def test_a_pose_turns_the_arms_45_degrees_down():
     for pose, angle in (("T", 0.0), ("A", 45.0)):
         c = humanoid_character(pose=pose, voxel=3.0)
         index = _index(c)
-        d = c.joint_origins[index["forearm_L"]] - c.joint_origins[index["upper_arm_L"]]
+        d = c.joint_origins[index["hand_L"]] - c.joint_origins[index["upper_arm_L"]]
         assert np.degrees(np.arctan2(-d[1], d[0])) == pytest.approx(angle, abs=1e-9)
+
+
+def test_the_rest_pose_bends_elbows_backwards_and_knees_forwards(figure):
+    _, c = figure
+    index = _index(c)
+    for side in "LR":
+        o = {k: c.joint_origins[index[f"{k}_{side}"]] for k in ("upper_arm", "forearm", "hand", "thigh", "shin",
+                                                                 "foot")}
+        elbow_off_line = o["forearm"] - (o["upper_arm"] + o["hand"]) / 2
+        knee_off_line = o["shin"] - (o["thigh"] + o["foot"]) / 2
+        assert elbow_off_line[2] < -0.5 and knee_off_line[2] > 0.5  # the figure faces +z
 
 
 @pytest.mark.parametrize("touch", [True, False])

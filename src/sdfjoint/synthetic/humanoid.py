@@ -96,9 +96,11 @@ def _layout(pose: str, thighs_touch: bool, spine_links: int, clavicles: bool):
         arm = np.array([1.0, 0.0, 0.0])
     else:  # "A": arms 45 degrees down from the T pose, turned about z at the shoulder
         arm = np.array([math.sqrt(0.5), -math.sqrt(0.5), 0.0])
-    elbow, wrist = shoulder + 27.0 * arm, shoulder + 51.0 * arm
+    # the rest pose bends each elbow a little backwards and each knee a little forwards (as rigs are
+    # built), so that it shows which way they bend
+    elbow, wrist = shoulder + 27.0 * arm + [0.0, 0.0, -0.8], shoulder + 51.0 * arm
     hand_tip = shoulder + 65.0 * arm  # the tip of the hand
-    hip, knee, ankle = (hip_x, 88.0, 0.0), (hip_x, 48.0, 0.5), (hip_x, 9.0, 0.0)
+    hip, knee, ankle = (hip_x, 88.0, 0.0), (hip_x, 48.0, 0.8), (hip_x, 9.0, 0.0)
 
     spine_y = {2: (100.0, 116.0), 3: (100.0, 111.0, 122.0)}[spine_links]
     bones: list[tuple[str, str | None, tuple[float, float, float]]] = [("hips", None, (0.0, 92.0, 0.0))]
@@ -212,7 +214,9 @@ def humanoid_character(
     naming : {'mixamo', 'unreal', 'rigify', 'cc', 'plain'}
         Bone names (:func:`humanoid_bone_names`).
     pose : {'T', 'A'}
-        Arms straight out, or 45 degrees down.
+        Arms out, or 45 degrees down; in both the elbows are bent 0.8 mm
+        backwards and the knees 0.8 mm forwards (at 170 mm), so that the rest
+        pose shows which way they bend.
     thighs_touch : bool
         The thighs' surfaces overlap a little below the crotch (by up to about
         1 mm on each side of x = 0 at 170 mm), as real characters' do; if
