@@ -200,7 +200,8 @@ def test_height_and_unit():
 
 
 @pytest.mark.parametrize("options", [{"naming": "maya"}, {"pose": "X"}, {"unit": "cm"}, {"spine_links": 4},
-                                     {"height": -1.0}, {"blend": 1.0}, {"voxel": 0.0}])
+                                     {"height": -1.0}, {"blend": 1.0}, {"voxel": 0.0},
+                                     {"voxel": 9.0}])
 def test_bad_options_raise(options):
     with pytest.raises(SettingsError):
         humanoid_character(**options)

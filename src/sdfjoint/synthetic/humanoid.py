@@ -230,7 +230,8 @@ def humanoid_character(
     unit : {'mm', 'm'}
         Unit of the coordinates written.
     voxel : float or None
-        Marching cubes step in mm (default ``height / 170``).
+        Marching cubes step in mm (default ``height / 170``, at most
+        ``8 height / 170``).
     blend : float
         Width of the weight blend across each joint's plane, as a fraction of
         the mean length of its two links, in [0, 1).
@@ -256,6 +257,8 @@ def humanoid_character(
     blend = check_blend(blend)
     s = height / _BASE_HEIGHT
     voxel = positive(voxel if voxel is not None else s, "voxel") / s  # in base-height mm
+    if voxel > 8.0:  # coarser steps lose the forearms and hands (radius 2.6 to 4.2 mm at 170 mm)
+        raise SettingsError(f"voxel must be at most {8.0 * s:g} mm for a figure {height:g} mm tall, got {voxel * s:g}")
     crease = positive(crease if crease is not None else 2.0 * s, "crease") / s
 
     bones, left, middle, limbs, chains, tips = _layout(pose, bool(thighs_touch), spine_links, bool(clavicles))
@@ -284,8 +287,6 @@ def humanoid_character(
     verts, faces, _, _ = marching_cubes(field, 0.0, spacing=(voxel, voxel, voxel))
     half = verts.astype(np.float64) + lo
     seam = half[:, 0] == 0.0
-    if not seam.any():
-        raise SettingsError("the figure's surface does not cross x = 0")  # unreachable for the layout above
     index = np.arange(len(half))
     mirror_index = np.where(seam, index, len(half) + np.cumsum(~seam) - 1)
     vertices = np.concatenate([half, half[~seam] * [-1.0, 1.0, 1.0]])
