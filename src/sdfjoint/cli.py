@@ -160,6 +160,10 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="joint settings file (§5.2): per bone (the joint's child link) its type "
                         f"({', '.join(joint_type_names())}, none = fuse), ranges, frame rotation and link order, over "
                         "[defaults]; write one to edit with 'sdfjoint inspect INPUT --write-joints FILE'")
+    c.add_argument("--ranges-from-animation", action="store_true",
+                   help="joint types, ranges and hinge axes from the file's animations (glTF rotation keys): a "
+                        "joint that turns about one axis becomes a hinge about it with the swings seen, the others "
+                        "balls with the opening seen; a --joints file's bone tables override it key by key")
     c.add_argument("--max-memory", type=float, default=defaults.max_memory_gb,
                    help="refuse to allocate grids larger than this, in GB")
     c.add_argument("--save-grid", default=None, metavar="FILE.vdb",
@@ -367,13 +371,14 @@ def _cmd_carve(args) -> int:
         seed=args.seed, max_bytes=int(args.max_memory * 2**30), centres=args.centres,
         floating=args.floating, keep_voids=args.keep_voids,
         max_error=args.max_error, max_triangles=args.max_triangles,
-        scale_factor=args.scale_factor)
+        scale_factor=args.scale_factor, ranges_from_animation=args.ranges_from_animation)
     if args.joints:
         from .joints.settings import JointSpec, load_joint_settings
 
         settings.joints_file = str(args.joints)
-        settings.default_joint, settings.joints = load_joint_settings(args.joints).resolve(
-            JointSpec(beta_deg=settings.opening_range_deg))
+        joint_file = load_joint_settings(args.joints)
+        settings.default_joint, settings.joints = joint_file.resolve(JointSpec(beta_deg=settings.opening_range_deg))
+        settings.joint_keys = joint_file.joints
     show = {"always": True, "never": False}.get(args.progress, sys.stderr.isatty())
     progress = _Progress(show and not args.quiet)
     t0 = time.perf_counter()

@@ -79,6 +79,12 @@ class CarveSettings:
     joints: dict = field(default_factory=dict)
     default_joint: "JointSpec | None" = None
     joints_file: str | None = None  # where ``joints`` came from (named in errors and the report)
+    #: joint types, ranges and hinge axes from the file's animations (sdfjoint.rig.animation), over
+    #: ``default_joint`` and under each bone's own keys of the settings file
+    ranges_from_animation: bool = False
+    #: the keys each bone's table of the settings file sets (they override the animations' key by
+    #: key); a bone of ``joints`` missing here overrides them wholly
+    joint_keys: dict = field(default_factory=dict)
 
     def simplify_error(self) -> float:
         """The error bound (mm) the print is simplified within (sdfjoint.mesh.simplify)."""
@@ -102,6 +108,14 @@ class CarveSettings:
         if self.default_joint is not None:
             return self.default_joint
         return JointSpec(beta_deg=self.opening_range_deg)
+
+    def file_keys(self, child_name: str) -> dict:
+        """The keys the settings file sets for ``child_name`` over what the animations ask (§5.2)."""
+        if child_name not in self.joints:
+            return {}
+        if child_name in self.joint_keys:
+            return dict(self.joint_keys[child_name])
+        return self.joints[child_name].values()
 
     def validate(self) -> list[str]:
         """Raise SettingsError (naming the parameter) on an impossible setting; return warnings.
@@ -225,6 +239,10 @@ class _Rig:
 
     mesh: object
     seg: object
+    #: with ranges from the animations: the file's motion (io.animation.SkeletonMotion) and each kept
+    #: transition's (rig.animation.JointMotion, by transition index)
+    motion: object = None
+    motions: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -250,6 +268,8 @@ class _Joints:
     rejected: list
     collision_of: dict
     resolution: object
+    #: what the animations asked of each joint (rig.animation.AnimationRange, by transition index)
+    ranges: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -312,9 +332,9 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
         motions = joint_motions(cut.grid, cut.parts, cut.accepted, voxel=settings.voxel)
     printed = _mesh_and_verify(cut, settings, timer, keep_grid)
     reports = [_joint_report(rig, h.location, h.joint, True, "", joints.collision_of.get(h.location.transition),
-                             hull=h) for h in cut.accepted]
-    reports += [_joint_report(rig, loc, j, False, why, joints.collision_of.get(loc.transition))
-                for loc, j, why in joints.rejected]
+                             hull=h, animation=joints.ranges.get(h.location.transition)) for h in cut.accepted]
+    reports += [_joint_report(rig, loc, j, False, why, joints.collision_of.get(loc.transition),
+                              animation=joints.ranges.get(loc.transition)) for loc, j, why in joints.rejected]
     sections = _report_sections(path, settings, warnings, rig, joints, cut, printed)
     with timer.stage("print checks"):
         from .checks.audit import audit_print, joint_description
@@ -341,7 +361,13 @@ def _load_and_segment(path, settings: CarveSettings, timer: _Timer, warnings: li
         parents = check_joint_settings(settings, mesh, None, warnings)
         seg = segment(mesh, degeneracy_factor=settings.degeneracy_factor, seed=settings.seed, parents=parents)
         check_joint_settings(settings, mesh, seg, warnings)
-    return _Rig(mesh, seg)
+    if not settings.ranges_from_animation:
+        return _Rig(mesh, seg)
+    from .rig.animation import transition_motions
+
+    with timer.stage("animation"):
+        motion, motions = transition_motions(path, mesh, seg, warnings)
+    return _Rig(mesh, seg, motion, motions)
 
 
 def _fabrication_solid(rig: _Rig, settings: CarveSettings, timer: _Timer) -> _Solid:
@@ -376,7 +402,9 @@ def _design_joints(rig: _Rig, solid: _Solid, settings: CarveSettings, timer: _Ti
     from .carving.collisions import resolve_on_grid
     from .carving.hulls import JointHull, ZoneError
     from .joints import design_joint
+    from .joints.settings import default_spec
     from .mesh.query import MeshQuery
+    from .rig.animation import animation_range, fit_range
     from .rig.locate import exposed_faces, locate_joints
     from .solid.scale_axis import scale_axis
 
@@ -394,27 +422,43 @@ def _design_joints(rig: _Rig, solid: _Solid, settings: CarveSettings, timer: _Ti
     with timer.stage("joints"):
         candidates: list[JointHull] = []
         rejected: list[tuple[object, object, str]] = []
+        ranges, spec_of = {}, {}
+
+        def build(spec, loc):
+            j = design_joint(spec, loc.r_max, d, a_min=settings.printer.min_area, bump_radius=rb)
+            if not j.feasible:
+                return j, None, j.reason
+            try:
+                return j, JointHull.build(grid, loc, j), ""
+            except ZoneError as exc:
+                return j, None, str(exc)
+
         for loc in locs:
+            name = mesh.link_names[seg.transitions[loc.transition].child]
+            if loc.transition in rig.motions and settings.file_keys(name).get("type") != NO_JOINT:
+                ranges[loc.transition] = animation_range(rig.motions[loc.transition], loc.normal)
             if not loc.ok:
                 rejected.append((loc, None, loc.reason))
                 continue
-            spec = settings.joint_spec(mesh.link_names[seg.transitions[loc.transition].child])
-            if spec.type == NO_JOINT:
+            spec = settings.joint_spec(name)
+            if loc.transition in ranges:  # the animations' range, fitted to what can be made here
+                spec, (j, hull, why) = fit_range(ranges[loc.transition], default_spec(settings),
+                                                 settings.file_keys(name), lambda s: build(s, loc))
+            elif spec.type == NO_JOINT:
                 rejected.append((loc, None, FUSED))
                 continue
-            j = design_joint(spec, loc.r_max, d, a_min=settings.printer.min_area, bump_radius=rb)
-            if not j.feasible:
-                rejected.append((loc, j, j.reason))
-                continue
-            try:
-                candidates.append(JointHull.build(grid, loc, j))
-            except ZoneError as exc:
-                rejected.append((loc, j, str(exc)))
+            else:
+                j, hull, why = build(spec, loc)
+            spec_of[loc.transition] = spec
+            if hull is None:
+                rejected.append((loc, j, why))
+            else:
+                candidates.append(hull)
     # §5.4: shrink colliding joints (centres fixed), exclude one only when a group
     # cannot be resolved otherwise (sdfjoint.carving.collisions)
     with timer.stage("collisions"):
         child_of = [mesh.link_names[seg.transitions[h.location.transition].child] for h in candidates]
-        resolution = resolve_on_grid(grid, candidates, [settings.joint_spec(c) for c in child_of],
+        resolution = resolve_on_grid(grid, candidates, [spec_of[h.location.transition] for h in candidates],
                                      d=d, a_min=settings.printer.min_area, names=child_of, bump_radius=rb)
         collision_of = {h.location.transition: o for h, o in zip(candidates, resolution.joints)}
         accepted: list[JointHull] = []
@@ -424,7 +468,7 @@ def _design_joints(rig: _Rig, solid: _Solid, settings: CarveSettings, timer: _Ti
             else:
                 accepted.append(h)
         accepted.sort(key=lambda h: -h.joint.min_area)
-    return _Joints(axis, accepted, rejected, collision_of, resolution)
+    return _Joints(axis, accepted, rejected, collision_of, resolution, ranges)
 
 
 def _carve_joints(solid: _Solid, joints: _Joints, timer: _Timer) -> _Cut:
@@ -519,19 +563,21 @@ FUSED = "fused by the joint settings"
 NOT_SEPARATED = "does not separate its links (the cross-section reaches beyond the hull)"
 
 
-def _joint_report(rig: _Rig, loc, j, accepted: bool, reason: str, collision=None, hull=None) -> JointReport:
+def _joint_report(rig: _Rig, loc, j, accepted: bool, reason: str, collision=None, hull=None,
+                  animation=None) -> JointReport:
     t = rig.seg.transitions[loc.transition]
     names = rig.mesh.link_names
     return JointReport(parent=names[t.parent], child=names[t.child],
                        type=j.type if j is not None else (NO_JOINT if reason == FUSED else None),
                        accepted=accepted, reason=reason, center=loc.center, normal=loc.normal, r_max=loc.r_max,
                        section_radius=loc.section_radius, on_scale_axis=loc.on_scale_axis, joint=j, hull=hull,
-                       collision=collision)
+                       collision=collision, animation=animation)
 
 
 def _report_sections(path, settings: CarveSettings, warnings: list, rig: _Rig, joints: _Joints, cut: _Cut,
                      printed: _Print) -> dict:
     """The report's sections other than ``joints`` and ``print_checks`` (JSON)."""
+    from .rig.animation import motion_report
     from .solid.scale_axis import thin_regions
 
     mesh, seg, axis = rig.mesh, rig.seg, joints.axis
@@ -559,7 +605,8 @@ def _report_sections(path, settings: CarveSettings, warnings: list, rig: _Rig, j
                      "max_error_mm": settings.simplify_error(), "max_triangles": settings.max_triangles,
                      "scale_axis_points": (int(len(axis.points)) if axis is not None else None),
                      "band_voxels": settings.band_voxels,
-                     "joint_settings": _joint_settings_report(settings)},
+                     "joint_settings": _joint_settings_report(settings),
+                     "ranges_from_animation": settings.ranges_from_animation},
         "warnings": list(warnings),
         "links": [{"name": n, "parent": (mesh.link_names[p] if p >= 0 else None),
                    "vertices": int(seg.link_vertex_counts[i])}
@@ -595,6 +642,7 @@ def _report_sections(path, settings: CarveSettings, warnings: list, rig: _Rig, j
                    "triangles": int(len(printed.mesh.faces)), "triangles_raw": printed.raw_triangles,
                    "min_gap_raw_mm": (round(raw_gaps[0], 4) if math.isfinite(raw_gaps[0]) else None)},
         "simplify": printed.simplified.to_json(),
+        **({"animation": motion_report(rig.motion, rig.motions, seg)} if settings.ranges_from_animation else {}),
         "seconds": {},
     }
 

@@ -50,6 +50,8 @@ class JointReport:
     hull: object = None
     #: the §5.4 outcome (carving.collisions.JointOutcome), when the joint reached the resolution
     collision: object = None
+    #: what the animations asked of it (rig.animation.AnimationRange), with ranges from the animations
+    animation: object = None
 
     @property
     def failed(self) -> list[str]:
@@ -77,6 +79,8 @@ class JointReport:
                   "status": (c.status if c is not None and (self.accepted or c.status == "excluded")
                              else "rejected"),
                   "group": ("C" + ".".join(str(x) for x in c.group) if c is not None and c.group else None)})
+        if self.animation is not None:
+            e["animation"] = self.animation.to_json()
         return e
 
 

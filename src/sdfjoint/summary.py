@@ -44,6 +44,7 @@ def summary(rep: dict, out: Path | None, report_path: Path) -> str:
     for j in js:
         if not j["accepted"]:
             lines.append(f"  {'fused' if j.get('type') == 'none' else 'rejected'} {j['child']}: {j['reason']}")
+    lines += animation_lines(rep)
     fl = rep.get("floating_pieces", [])
     if fl:
         fs = rep.get("floating", {})
@@ -102,6 +103,34 @@ def summary(rep: dict, out: Path | None, report_path: Path) -> str:
                  + f", {report_path}"
                  + (f", {len(rep['output']['part_files'])} part files" if rep["output"].get("part_files") else ""))
     return "\n".join(lines)
+
+
+def animation_lines(rep: dict) -> list[str]:
+    """What the animations gave each joint (``--ranges-from-animation``): type, range, axis and why."""
+    an = rep.get("animation")
+    if an is None:
+        return []
+    clips = an["clips"]
+    lines = [f"animation {len(clips)} of {an['animations_in_file']} animations read ("
+             + (", ".join(f"{c['name']}: {c['samples']} samples, {'/'.join(c['interpolations'])}" for c in clips)
+                or "no rotation keys") + "): joint types and ranges from them (--ranges-from-animation)"]
+    for j in rep["joints"]:
+        a = j.get("animation")
+        if a is None:
+            continue
+        if a["type"] == "hinge":
+            rng = (f"γf {a['gamma_f_deg']:.1f}° γb {a['gamma_b_deg']:.1f}° (seen {a['gamma_f_seen_deg']:.1f}°, "
+                   f"{a['gamma_b_seen_deg']:.1f}°), axis a ({', '.join(f'{x:.2f}' for x in a['axis'])}) "
+                   f"{a['axis_tilt_deg']:.0f}° out of ⊥ n")
+        else:
+            rng = f"β {a['beta_deg']:.1f}° (seen {a['opening_seen_deg']:.1f}°)"
+        built = "built" if j["accepted"] else "not built"
+        lines.append(f"  {j['child'][:22]:<22} {a['type']:<5} {rng}, {built}: {a['why']}")
+        lines += [f"    clamped {c}" for c in a["clamped"]]
+        lines += [f"    note: {n}" for n in a["notes"]]
+        if a["overridden"]:
+            lines.append(f"    the joint settings file sets {', '.join(a['overridden'])} over it")
+    return lines
 
 
 def fixes_for(rep: dict) -> list[str]:
