@@ -74,7 +74,7 @@ def test_a_twist_about_the_bone_is_a_ball_not_a_hinge(tmp_path):
     jm = joint_motion(motion, 0, 1)
     assert jm.kind == "hinge"  # one axis ...
     rng = animation_range(jm, N)
-    assert rng.type == "ball" and "twists about its own length" in rng.why  # ... but it is n
+    assert rng.type == "ball" and "turns mostly about n itself" in rng.why  # ... but it is n
     assert rng.beta_deg < 0.1 and rng.axis_tilt_deg > 89.0
 
 

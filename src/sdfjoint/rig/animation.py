@@ -29,9 +29,9 @@ keys of a :class:`~sdfjoint.joints.settings.JointSpec`:
   towards f = a × n: forward); a is signed so that the larger swing is
   forward: γf = max φ_s, γb = max(-φ_s), both at least 0 (the print is in
   the rest pose, inside the range).  An axis more than ``TILT_NOTE_DEG`` out
-  of the plane is reported; more than ``TILT_BALL_DEG`` (the joint mostly
-  twists about its own length, which a hinge cannot do and a ball does
-  freely, §5.2) makes it a ball;
+  of the plane is reported; more than ``TILT_BALL_DEG`` (the joint turns
+  mostly about n itself, which a hinge cannot do and a ball does freely,
+  §5.2) makes it a ball;
 * a ball's opening β is the largest angle between n and ``D(s) n`` (the
   twist about n is free and not counted).
 
@@ -237,8 +237,8 @@ def animation_range(jm: JointMotion, n: np.ndarray) -> AnimationRange:
     kind, why, notes = jm.kind, jm.why, []
     if kind == "hinge" and tilt > TILT_BALL_DEG:
         kind = "ball"
-        why += (f"; but its axis is {tilt:.0f}° out of the plane ⊥ n (> {TILT_BALL_DEG:g}°): the joint mostly "
-                "twists about its own length, which a ball allows and a hinge cannot")
+        why += (f"; but its axis is {tilt:.0f}° out of the plane ⊥ n (> {TILT_BALL_DEG:g}°): it turns mostly "
+                "about n itself, which a ball allows and a hinge cannot")
     elif kind == "hinge" and tilt > TILT_NOTE_DEG:
         notes.append(f"the animations' axis is {tilt:.0f}° out of the plane ⊥ n; the hinge turns about its "
                      "projection")
