@@ -16,8 +16,8 @@ import math
 
 import numba as nb
 
-from ..joints._row import (AX, AY, AZ, CX, CY, CZ, D, FX, FY, FZ, HALPHA, HGB, HGF, HH, HHB, HL, HPIN,
-                          HR, HRI, HRN, HRO, NX, NY, NZ, UX, UY, UZ, VX, VY, VZ, ZLO, ZTOP)
+from ..joints._row import (AX, D, FX, HALPHA, HGB, HGF, HH, HHB, HL, HPIN, HR, HRI, HRN, HRO, NX, UX, VX, ZLO, ZTOP,
+                          frame_coord)
 from ._zone_kernels import zone_lookup
 
 
@@ -44,12 +44,9 @@ def sector_sdf(y, z, t1, t2):
 @nb.njit(cache=True)
 def hinge_hull_sdf_point(prm, zone, x, y, z):
     """Signed distance to the removed volume (the joint hull) of a hinge; negative inside."""
-    qx = x - prm[CX]
-    qy = y - prm[CY]
-    qz = z - prm[CZ]
-    zz = qx * prm[NX] + qy * prm[NY] + qz * prm[NZ]
-    xa = qx * prm[AX] + qy * prm[AY] + qz * prm[AZ]
-    yf = qx * prm[FX] + qy * prm[FY] + qz * prm[FZ]
+    zz = frame_coord(prm, x, y, z, NX)
+    xa = frame_coord(prm, x, y, z, AX)
+    yf = frame_coord(prm, x, y, z, FX)
     rho = math.sqrt(yf * yf + zz * zz)
     ax = abs(xa)
     d = prm[D]
@@ -57,21 +54,20 @@ def hinge_hull_sdf_point(prm, zone, x, y, z):
     alpha = prm[HALPHA]
     gf = prm[HGF]
     gb = prm[HGB]
-    h = prm[HH]
     # parent keeps {z <= h} minus slot S and opening O, plus the pin
     slot = max(ax - hb, rho - prm[HR])
     opening = max(max(ax - hb, rho - prm[HRO]), sector_sdf(yf, zz, -(alpha + gb), alpha + gf))
-    pk = max(zz - h, -min(slot, opening))
+    pk = max(zz - prm[HH], -min(slot, opening))
     pk = min(pk, rho - prm[HPIN])
     # child keeps the knuckle and the eroded, clipped neck in its strip, plus T
     neck = max(sector_sdf(yf, zz, -alpha, alpha) + d, rho - prm[HRN])
     ck = max(max(ax - (hb - d), prm[HRI] - rho), min(rho - prm[HL], neck))
-    hd = h + d
+    hd = prm[HH] + d
     tf = hd - (zz * math.cos(gf) - yf * math.sin(gf))
     tb = hd - (zz * math.cos(gb) + yf * math.sin(gb))
     ck = min(ck, max(tf, tb))
-    a = qx * prm[UX] + qy * prm[UY] + qz * prm[UZ]
-    b = qx * prm[VX] + qy * prm[VY] + qz * prm[VZ]
+    a = frame_coord(prm, x, y, z, UX)
+    b = frame_coord(prm, x, y, z, VX)
     side = zone_lookup(prm, zone, a, b, zz, 0)
     zn = max(side, max(prm[ZLO] - zz, zz - prm[ZTOP]))
     return max(zn, max(-pk, -ck))

@@ -24,7 +24,8 @@ from ._zone_kernels import zone_lookup
 
 from ..joints._row import (ALPHA, AX, AY, AZ, BETA, BUMP0, BX_CA, BX_CAB, BX_CTB, BX_ELLIPTIC, BX_EXACT,
                           BX_PHIA, BX_PHIB, BX_PHIMIN, BX_SA, BX_SAB, BX_STB, CX, CY, CZ, D, FX, FY, FZ, H,
-                          KERNEL, NBUMP, NX, NY, NZ, R, RBUMP, RMAX, RP, UX, UY, UZ, VX, VY, VZ, ZK, ZLO, ZTOP)
+                          KERNEL, NBUMP, NX, NY, NZ, R, RBUMP, RMAX, RP, UX, UY, UZ, VX, VY, VZ, ZK, ZLO, ZTOP,
+                          frame_coord)
 from ..joints.registry import KERNEL_BALL, KERNEL_HINGE, KERNEL_SAMPLED
 
 
@@ -71,12 +72,9 @@ def sampled_hull_sdf_point(prm, zone, x, y, z):
     ``max(zone, slab, H_type)``: the type's own hull (``Joint.local_hull_sdf``)
     read back trilinearly, cut to the zone as the compiled hulls are.
     """
-    qx = x - prm[CX]
-    qy = y - prm[CY]
-    qz = z - prm[CZ]
-    zz = qx * prm[NX] + qy * prm[NY] + qz * prm[NZ]
-    a = qx * prm[UX] + qy * prm[UY] + qz * prm[UZ]
-    b = qx * prm[VX] + qy * prm[VY] + qz * prm[VZ]
+    zz = frame_coord(prm, x, y, z, NX)
+    a = frame_coord(prm, x, y, z, UX)
+    b = frame_coord(prm, x, y, z, VX)
     side = zone_lookup(prm, zone, a, b, zz, 0)
     own = zone_lookup(prm, zone, a, b, zz, int(prm[ZK]))
     return max(max(side, max(prm[ZLO] - zz, zz - prm[ZTOP])), own)

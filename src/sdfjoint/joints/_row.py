@@ -7,6 +7,8 @@ One float64 row per placed joint. The shared fields (centre, axis n, frame
 kernel (``registry.KERNEL_*``).
 """
 
+import numba as nb
+
 # fields shared by every joint type
 (CX, CY, CZ, NX, NY, NZ, R, RP, H, ALPHA, BETA, D, RCUT, ZLO, ZTOP, RMAX,
  UX, UY, UZ, VX, VY, VZ, A0, B0, Z0, STEP, DZ) = range(27)
@@ -37,3 +39,9 @@ MAX_BUMPS = 16
 #: layers of the zone's side-wall stack; a sampled hull's layers follow them in the same array
 ZK = BUMP0 + 3 * MAX_BUMPS
 NPARAM = ZK + 1
+
+
+@nb.njit(cache=True)
+def frame_coord(prm, x, y, z, e):
+    """(p − c) · e for the row's centre c and the unit axis whose x component is field ``e`` (NX, UX, AX, ...)."""
+    return (x - prm[CX]) * prm[e] + (y - prm[CY]) * prm[e + 1] + (z - prm[CZ]) * prm[e + 2]
