@@ -26,7 +26,7 @@ import math
 import numba as nb
 import numpy as np
 
-from ..grid._kernels import B, trilinear_vox
+from ..grid._kernels import B, brick_trilinear, trilinear_vox
 from ..joints._row import A0, B0, DZ, STEP, Z0, ZK
 
 #: piece search outcomes (``zone_piece``'s status)
@@ -65,18 +65,7 @@ def _inside(index, tile, bricks, band, origin, voxel, x, y, z):
             s = index[a, b, c]
             if s < 0:
                 return tile[a, b, c] < 0
-            tx = fx - i0
-            ty = fy - j0
-            tz = fz - k0
-            acc = 0.0
-            for di in range(2):
-                wx = tx if di == 1 else 1.0 - tx
-                for dj in range(2):
-                    wy = ty if dj == 1 else 1.0 - ty
-                    for dk in range(2):
-                        wz = tz if dk == 1 else 1.0 - tz
-                        acc += wx * wy * wz * bricks[s, li + di, lj + dj, lk + dk]
-            return acc < 0
+            return brick_trilinear(bricks, s, li, lj, lk, fx - i0, fy - j0, fz - k0) < 0
         # a stencil across tiles that are all unallocated with one sign has that sign
         a1 = (i0 + 1) // B
         b1 = (j0 + 1) // B
@@ -274,6 +263,19 @@ def _zone_piece(index, tile, bricks, band, origin, voxel, c, n, u, v, zs, ax, rh
     return state == 2, PIECE_TOO_WIDE if wide[0] != 0 else PIECE_OK, rho_max
 
 
+@nb.njit(cache=True)
+def _grow_row(row, out):
+    """``out[j] = row[j − 1] | row[j] | row[j + 1]`` (within the row)."""
+    n = row.shape[0]
+    for j in range(n):
+        v = row[j]
+        if j > 0:
+            v |= row[j - 1]
+        if j < n - 1:
+            v |= row[j + 1]
+        out[j] = v
+
+
 @nb.njit(cache=True, parallel=True)
 def dilate_in_plane(piece):
     """``piece`` grown by L1 distance 2 within each slice ``[k]`` (two 2D cross dilations).
@@ -288,20 +290,8 @@ def dilate_in_plane(piece):
         r1 = np.zeros((M0, M1), dtype=np.uint8)
         r2 = np.zeros((M0, M1), dtype=np.uint8)
         for i in range(M0):
-            for j in range(M1):
-                v = m[i, j]
-                if j > 0:
-                    v |= m[i, j - 1]
-                if j < M1 - 1:
-                    v |= m[i, j + 1]
-                r1[i, j] = v
-            for j in range(M1):
-                v = r1[i, j]
-                if j > 0:
-                    v |= r1[i, j - 1]
-                if j < M1 - 1:
-                    v |= r1[i, j + 1]
-                r2[i, j] = v
+            _grow_row(m[i], r1[i])
+            _grow_row(r1[i], r2[i])
         o = out[k].view(np.uint8)
         for i in range(M0):
             for j in range(M1):

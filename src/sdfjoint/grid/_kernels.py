@@ -31,6 +31,12 @@ def brick_of(index, i, j, k):
     return index[a, b, c], a, b, c
 
 
+@nb.njit(cache=True)
+def brick_origin(coords, s):
+    """Voxel index of brick ``s``'s first voxel (its brick coordinates times B)."""
+    return coords[s, 0] * B, coords[s, 1] * B, coords[s, 2] * B
+
+
 @nb.njit(cache=True, inline="always")
 def voxel_value(index, tile, bricks, band, i, j, k):
     """Value of voxel (i, j, k); outside the lattice counts as outside (+band)."""
@@ -52,13 +58,27 @@ def trilinear_vox(index, tile, bricks, band, fx, fy, fz):
     ty = fy - j0
     tz = fz - k0
     acc = 0.0
-    for di in range(2):
-        wx = tx if di == 1 else 1.0 - tx
-        for dj in range(2):
-            wy = ty if dj == 1 else 1.0 - ty
-            for dk in range(2):
-                wz = tz if dk == 1 else 1.0 - tz
-                acc += wx * wy * wz * voxel_value(index, tile, bricks, band, i0 + di, j0 + dj, k0 + dk)
+    for q in range(8):
+        acc += corner_weight(tx, ty, tz, q) * voxel_value(index, tile, bricks, band, i0 + (q >> 2),
+                                                          j0 + ((q >> 1) & 1), k0 + (q & 1))
+    return acc
+
+
+@nb.njit(cache=True)
+def corner_weight(tx, ty, tz, q):
+    """Trilinear weight of stencil corner ``q`` = 4 di + 2 dj + dk at fractions (tx, ty, tz)."""
+    wx = tx if q & 4 else 1.0 - tx
+    wy = ty if q & 2 else 1.0 - ty
+    wz = tz if q & 1 else 1.0 - tz
+    return wx * wy * wz
+
+
+@nb.njit(cache=True)
+def brick_trilinear(bricks, s, li, lj, lk, tx, ty, tz):
+    """:func:`trilinear_vox` where the 2×2×2 stencil from voxel (li, lj, lk) lies in brick ``s``."""
+    acc = 0.0
+    for q in range(8):
+        acc += corner_weight(tx, ty, tz, q) * bricks[s, li + (q >> 2), lj + ((q >> 1) & 1), lk + (q & 1)]
     return acc
 
 
@@ -98,9 +118,7 @@ def max_at_crossings(index, tile, bricks, band, coords, slots, f_index, f_tile, 
     for q in nb.prange(slots.shape[0]):
         s = slots[q]
         best = -np.inf
-        a0 = coords[s, 0] * B
-        b0 = coords[s, 1] * B
-        c0 = coords[s, 2] * B
+        a0, b0, c0 = brick_origin(coords, s)
         for i in range(B):
             for j in range(B):
                 for k in range(B):

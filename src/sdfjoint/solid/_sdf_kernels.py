@@ -15,7 +15,7 @@ import numba as nb
 import numpy as np
 
 from ._classify_kernels import _separates_listed
-from ..grid._kernels import B
+from ..grid._kernels import B, brick_origin
 from ..mesh._winding_kernels import clip_range, extent
 from ..mesh.query import closest_point_triangle, cross, edge_cross
 
@@ -185,9 +185,7 @@ def rasterise(bricks, coords, boff, btri, tv, band, voxel, cls, eps,
     band_mm = np.float32(band * voxel)
     for s in nb.prange(coords.shape[0]):
         d2 = np.full((B, B, B), band2)
-        base0 = coords[s, 0] * B
-        base1 = coords[s, 1] * B
-        base2 = coords[s, 2] * B
+        base0, base1, base2 = brick_origin(coords, s)
         for k in range(boff[s], boff[s + 1]):
             f = btri[k]
             ax = tv[f, 0, 0]

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..grid._kernels import B, brick_of, voxel_value
+from ..grid._kernels import B, brick_of, brick_origin, voxel_value
 from ..mesh._winding_kernels import DELTA_U, DELTA_W, _cover, clip_range, extent
 
 
@@ -194,9 +194,7 @@ def sign_bricks(bricks, coords, shape, off0, tt0, cum0, off1, tt1, cum1, off2, t
     for s in nb.prange(coords.shape[0]):
         tot = np.zeros((B, B, B), dtype=np.int32)
         vals = np.empty(B, dtype=np.int32)
-        b0 = coords[s, 0] * B
-        b1 = coords[s, 1] * B
-        b2 = coords[s, 2] * B
+        b0, b1, b2 = brick_origin(coords, s)
         # axis 0: columns (j, k), walk i
         for lj in range(B):
             for lk in range(B):
@@ -264,9 +262,7 @@ def find_specks(index, tile, bricks, coords, band, near, flip):
     winding-number sign (its six-ray estimate is 1/2 +- 1/6 next to open sheets
     buried in a closed piece)."""
     for s in nb.prange(coords.shape[0]):
-        b0 = coords[s, 0] * B
-        b1 = coords[s, 1] * B
-        b2 = coords[s, 2] * B
+        b0, b1, b2 = brick_origin(coords, s)
         for i in range(B):
             for j in range(B):
                 for k in range(B):
@@ -346,9 +342,7 @@ def resolve_ties(index, tile, bricks, coords, band, tie, tie_next, floor):
     fl = np.float32(floor)
     count = 0
     for s in nb.prange(coords.shape[0]):
-        b0 = coords[s, 0] * B
-        b1 = coords[s, 1] * B
-        b2 = coords[s, 2] * B
+        b0, b1, b2 = brick_origin(coords, s)
         for i in range(B):
             for j in range(B):
                 for k in range(B):
