@@ -66,6 +66,27 @@ def _empty_table(n):
 
 
 @nb.njit(cache=True)
+def _insert_row(table, mask, keys, i):
+    """The first row of ``keys`` (N, 3) in ``table`` equal to row ``i``, or ``i`` after inserting it.
+
+    Open addressing with linear probing on the hash of the row's three words;
+    ``table`` holds row indices (-1: empty).
+    """
+    a = keys[i, 0]
+    b = keys[i, 1]
+    c = keys[i, 2]
+    h = _mix(np.uint64(a) ^ _mix(np.uint64(b) ^ _mix(np.uint64(c)))) & mask
+    while True:
+        j = table[h]
+        if j < 0:
+            table[h] = i
+            return i
+        if keys[j, 0] == a and keys[j, 1] == b and keys[j, 2] == c:
+            return j
+        h = (h + np.uint64(1)) & mask
+
+
+@nb.njit(cache=True)
 def weld_rows(rows, inv):
     """Weld bit-identical rows of ``rows`` (N, 3) unsigned ints (uint32 or uint64).
 
@@ -78,23 +99,13 @@ def weld_rows(rows, inv):
     first = np.empty(n, dtype=np.int64)
     m = 0
     for i in range(n):
-        x = rows[i, 0]
-        y = rows[i, 1]
-        z = rows[i, 2]
-        h = _mix(np.uint64(x) ^ _mix(np.uint64(y) ^ _mix(np.uint64(z)))) & mask
-        while True:
-            j = table[h]
-            if j < 0:
-                table[h] = m
-                first[m] = i
-                inv[i] = m
-                m += 1
-                break
-            c = first[j]
-            if rows[c, 0] == x and rows[c, 1] == y and rows[c, 2] == z:
-                inv[i] = j
-                break
-            h = (h + np.uint64(1)) & mask
+        j = _insert_row(table, mask, rows, i)
+        if j == i:
+            first[m] = i
+            inv[i] = m
+            m += 1
+        else:
+            inv[i] = inv[j]
     return first[:m].copy()
 
 
@@ -130,14 +141,5 @@ def first_of_cycles(f):
         cf[i, 0] = a
         cf[i, 1] = b
         cf[i, 2] = c
-        h = _mix(np.uint64(a) ^ _mix(np.uint64(b) ^ _mix(np.uint64(c)))) & mask
-        while True:
-            j = table[h]
-            if j < 0:
-                table[h] = i
-                keep[i] = True
-                break
-            if cf[j, 0] == a and cf[j, 1] == b and cf[j, 2] == c:
-                break
-            h = (h + np.uint64(1)) & mask
+        keep[i] = _insert_row(table, mask, cf, i) == i
     return keep
