@@ -155,3 +155,9 @@ def test_fit_range_finds_the_largest_range_that_can_be_made_and_the_file_overrid
     spec, _ = fit_range(rng, JointSpec(), {"type": "hinge", "gamma_b_deg": 7.0}, build)
     assert spec.type == "hinge" and spec.gamma_b_deg == 7.0 and spec.gamma_f_deg == rng.gamma_f_deg
     assert rng.overridden == ("type", "gamma_b_deg")
+    # an elliptical opening of [defaults] gives way to the opening seen; the bone's own one does not
+    ellipse = JointSpec(phi_a_deg=10.0, phi_b_deg=5.0)
+    spec, _ = fit_range(animation_range(jm, N), ellipse, {}, build)
+    assert not spec.elliptical and spec.beta_deg <= 30.0
+    spec, _ = fit_range(animation_range(jm, N), ellipse, {"phi_a_deg": 12.0}, build)
+    assert spec.elliptical and (spec.phi_a_deg, spec.phi_b_deg) == (12.0, 5.0)

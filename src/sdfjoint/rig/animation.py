@@ -266,6 +266,9 @@ def fit_range(rng: AnimationRange, base: JointSpec, file_keys: dict, build: Call
               ) -> tuple[JointSpec, tuple]:
     """The spec (`base` < the animations' keys < `file_keys`) and what `build` made of it, the range fitted.
 
+    The animations' opening is constant: an elliptical one of `base` is
+    dropped unless `file_keys` (the bone's own table) sets it.
+
     ``build(spec)`` makes the joint of a spec at the location and returns
     ``(joint, built, reason)``: ``built`` is None when the joint cannot be
     made there (infeasible or below A_min, §4; its cut cannot separate the
@@ -276,7 +279,10 @@ def fit_range(rng: AnimationRange, base: JointSpec, file_keys: dict, build: Call
     ``rng.clamped``; when none can, the result of the range seen is returned.
     """
     rng.overridden = tuple(k for k in rng.keys() if k in file_keys)
-    spec = replace(base, **{**rng.keys(), **file_keys})
+    asked = rng.keys()
+    if "phi_a_deg" not in file_keys and "phi_b_deg" not in file_keys:
+        asked.update(phi_a_deg=None, phi_b_deg=None)  # the opening seen is constant, whatever [defaults] says
+    spec = replace(base, **{**asked, **file_keys})
     spec.validate(f"the animations' joint {rng.motion.child}")
     result = build(spec)
     keys = RANGE_KEYS.get(spec.type, ())
