@@ -161,3 +161,25 @@ def test_fit_range_finds_the_largest_range_that_can_be_made_and_the_file_overrid
     assert not spec.elliptical and spec.beta_deg <= 30.0
     spec, _ = fit_range(animation_range(jm, N), ellipse, {"phi_a_deg": 12.0}, build)
     assert spec.elliptical and (spec.phi_a_deg, spec.phi_b_deg) == (12.0, 5.0)
+
+
+def test_transition_motions_warn_where_there_is_nothing_to_read(tmp_path):
+    from sdfjoint.rig.animation import transition_motions
+    from sdfjoint.rig.segment import segment
+
+    warnings = []
+    assert transition_motions(tmp_path / "robot.fbx", None, None, warnings) == (None, {})
+    assert warnings == ["ranges from the animations are read from glTF files; robot.fbx is read through assimp, "
+                        "so every joint keeps its settings"]
+    for animations, moving in (([], set()), ([Animation("bend", [swing(2, (1.0, 0.0, 0.0), [0, 30])])], {"link2"})):
+        path = write_character(tmp_path / "chain.glb", CHAIN, animations=animations)
+        mesh = load_skinned(path)
+        seg = segment(mesh)
+        warnings = []
+        motion, motions = transition_motions(path, mesh, seg, warnings)
+        assert {m.child for m in motions.values()} == moving
+        assert all(seg.transitions[i].kept and mesh.link_names[seg.transitions[i].child] == m.child
+                   for i, m in motions.items())
+        assert warnings == ([] if animations else
+                            ["chain.glb has no animation with rotation keys on its skeleton (0 animations): every "
+                             "joint keeps its settings"])
