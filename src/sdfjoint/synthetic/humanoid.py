@@ -19,6 +19,9 @@ Weights (the smooth LBS weights of §3.1, eq. 1)
     joints (normal to the bisector of the two bones), with a linear blend over
     a fraction `blend` of the mean length of the two links, reaching 1/2 on
     the plane (as :func:`~sdfjoint.synthetic.characters.cylinder_character` does).
+    On the seam x = 0 a left bone and its right mirror image can weigh the
+    same (where the thighs touch at the crotch): a max-weight segmentation
+    breaks that tie one way, the only asymmetry it can see.
 
 Frame and units: glTF's, Y up, the figure faces +Z, its left side is +X;
 millimetres by default (``unit="m"`` writes metres).
