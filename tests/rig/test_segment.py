@@ -101,3 +101,37 @@ def test_mirrored_limbs_get_mirrored_transitions(robot):
         tl, tr = by_child[left], by_child[right]
         assert np.allclose(tl.center * mirror, tr.center, atol=0.2), left
         assert tl.normal * mirror @ tr.normal > 0.95, left
+
+
+@pytest.fixture(scope="module")
+def humanoid(tmp_path_factory):
+    from sdfjoint.synthetic import skinned_humanoid
+
+    path = skinned_humanoid(tmp_path_factory.mktemp("seg") / "human.glb", naming="mixamo", thighs_touch=False)
+    return load_skinned(path, height=170.0)
+
+
+def test_split_limb_borders_merge_into_one_transition(humanoid):
+    """An upper arm bordering its clavicle and the chest gets one transition from the union (issue 11, 2)."""
+    seg = segment(humanoid)
+    names = humanoid.link_names
+    arms = [t for t in seg.kept if names[t.child].endswith(("LeftArm", "RightArm"))]
+    assert len(arms) == 2
+    for t in arms:
+        assert t.source == "merged" and t.ratio < seg.degeneracy_factor
+        assert len(t.merged_from) >= 2
+        pieces = [p for p in seg.transitions if p.source != "merged"
+                  and (min(p.parent, p.child), max(p.parent, p.child)) in t.merged_from]
+        assert pieces and all(not p.kept and "merged into" in p.reason for p in pieces)
+        # each piece alone was filtered; the union has all their points
+        assert len(t.points) == sum(len(p.points) for p in pieces)
+        # n points down the arm, away from the body's midline
+        assert t.normal[0] * np.sign(t.center[0]) > 0.5
+    left, right = sorted(arms, key=lambda t: t.center[0])
+    assert np.allclose(left.center * [-1, 1, 1], right.center, atol=0.3)
+
+
+def test_merged_pieces_serve_one_transition(humanoid):
+    seg = segment(humanoid)
+    seen = [p for t in seg.transitions if t.source == "merged" and t.kept for p in t.merged_from]
+    assert len(seen) == len(set(seen)) > 0

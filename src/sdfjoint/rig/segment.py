@@ -55,6 +55,9 @@ class Transition:
         True when m and o have the same depth and the order was drawn by the seed.
     source : str
         "edges" (transition edges of the skin) or "contact" (overlapping pieces).
+    merged_from : list of (int, int)
+        For a ``source`` "merged" transition, the link pairs whose borders it
+        joins (:func:`_merged_limb_borders`).
     flipped : bool
         True when the child link's centroid turned n round against the edge
         ends' votes (:func:`_orient_towards_child`).
@@ -70,6 +73,7 @@ class Transition:
     reason: str = ""
     ambiguous_order: bool = False
     source: str = "edges"
+    merged_from: list = field(default_factory=list)
     flipped: bool = False
 
     @property
@@ -201,6 +205,7 @@ def segment(
             else:
                 transitions.append(t)
 
+    transitions += _merged_limb_borders(mesh, V, wmax, labels, edges, transitions, degeneracy_factor, min_points)
     for t in transitions:
         _orient_towards_child(t, V, labels)
 
@@ -208,6 +213,76 @@ def segment(
     seg = Segmentation(labels, transitions, float(degeneracy_factor), counts)
     log.info("segmentation: %d transitions, %d kept", len(transitions), len(seg.kept))
     return seg
+
+
+def _subtree(link_parent: np.ndarray, root: int) -> np.ndarray:
+    """Mask of the links in the subtree of ``root`` (itself included)."""
+    inside = np.zeros(len(link_parent), dtype=bool)
+    inside[root] = True
+    changed = True
+    while changed:
+        grow = (link_parent >= 0) & ~inside
+        grow[grow] = inside[link_parent[grow]]
+        changed = bool(grow.any())
+        inside |= grow
+    return inside
+
+
+def _merged_limb_borders(mesh: SkinnedMesh, V, wmax, labels, edges, transitions, f, min_points) -> list[Transition]:
+    """One transition for a limb whose border with the body is split over several links (§5.1, beyond the paper).
+
+    An arm's skin may border its clavicle, two spine links and the neck: each
+    piece of that border alone has too few points or is degenerate, so the
+    limb gets no joint. Where link o's own transition (with its parent P(o))
+    is filtered and o's subtree borders two or more links outside it, the
+    transition edges between the subtree and the rest of the body form one
+    loop: that loop becomes the transition from P(o) to the subtree's link
+    that most of the loop surrounds, ``source`` "merged", and goes through the
+    degeneracy filter like any other. When it is kept, the pieces it was made
+    of are filtered ("merged into ...") and listed in its ``merged_from``.
+    Links are taken from the root outward, and a piece serves one merged
+    transition at most.
+    """
+    parent = mesh.link_parent
+    by_pair = {(min(t.parent, t.child), max(t.parent, t.child)): t for t in transitions}
+    lj, lk = labels[edges[:, 0]], labels[edges[:, 1]]
+    used: set = set()
+    out = []
+    for o in np.argsort(mesh.link_depth(), kind="stable").tolist():
+        m = int(parent[o])
+        if m < 0:
+            continue
+        own = by_pair.get((min(m, o), max(m, o)))
+        if own is not None and own.kept:
+            continue
+        sub = _subtree(parent, o)
+        across = sub[lj] != sub[lk]
+        if not across.any():
+            continue
+        e = edges[across].copy()
+        flip = sub[labels[e[:, 0]]]  # put the end outside the subtree first (the m side)
+        e[flip] = e[flip][:, ::-1]
+        outer, inner = labels[e[:, 0]], labels[e[:, 1]]
+        pieces = sorted({(min(a, b), max(a, b)) for a, b in zip(outer.tolist(), inner.tolist())})
+        if len(pieces) < 2 or used.intersection(pieces):
+            continue
+        # named after the subtree's link that most of the loop surrounds (a limb's
+        # first link may be a sliver at its root)
+        child = int(np.bincount(inner, minlength=mesh.n_links).argmax())
+        t = _transition(V, wmax, e, m, child, False, f, min_points)
+        t.source = "merged"
+        t.merged_from = pieces
+        out.append(t)
+        if not t.kept:
+            continue
+        used.update(pieces)
+        for key in pieces:
+            if key in by_pair:
+                piece = by_pair[key]
+                piece.reason = (piece.reason + "; " if piece.reason else "") + \
+                    f"merged into the transition of {mesh.link_names[child]}"
+                piece.kept = False
+    return out
 
 
 def _transition(V, wmax, e, m, o, ambiguous, f, min_points) -> Transition:

@@ -164,6 +164,7 @@ def summarize(mesh: SkinnedMesh, seg: Segmentation) -> dict:
             "ratio": round(ratio, 4) if math.isfinite(ratio) else None,
             "rms_radius_mm": round(rms_radius(t), 4),
             "ambiguous_order": bool(t.ambiguous_order),
+            "merged_from": [[names[a], names[b]] for a, b in t.merged_from],
         })
     V = np.asarray(mesh.vertices)
     extent = np.ptp(V, axis=0) if len(V) else np.zeros(3)
@@ -234,6 +235,8 @@ def format_summary(summary: dict) -> str:
         state = "kept    " if t["kept"] else "filtered"
         line = (f"  {state} {t['parent']} -> {t['child']}: {t['points']} points ({t['source']}), "
                 f"centre ({cen}), λ3/λ2 {ratio}")
+        if t.get("merged_from"):
+            line += ", merged from " + ", ".join(f"{a}/{b}" for a, b in t["merged_from"])
         if not t["kept"]:
             line += f": {t['reason']}"
         lines.append(line)
