@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from .errors import SettingsError
-from .joints.settings import NO_JOINT
+from .joints.settings import FUSED, NO_JOINT
 from .report import CarveResult, JointReport
 from .tolerances import defaults, tol
 
@@ -257,6 +257,8 @@ class _Solid:
     floating: list
     changed: object
     min_volume: float
+    #: clearance cuts between touching links that are not parent and child (carving.contacts)
+    contacts: list = field(default_factory=list)
 
 
 @dataclass
@@ -268,8 +270,9 @@ class _Joints:
     rejected: list
     collision_of: dict
     resolution: object
-    #: what the animations asked of each joint (rig.animation.AnimationRange, by transition index)
-    ranges: dict = field(default_factory=dict)
+    #: where and from which spec each joint was built; the animations' ranges; the heights too weak
+    #: joints are designed at (carving.placement.Placement)
+    placed: object = None
 
 
 @dataclass
@@ -288,6 +291,9 @@ class _Cut:
     voids: object
     fab_bodies: int
     min_volume: float
+    contacts: list = field(default_factory=list)
+    #: range sweep and capture of each accepted joint on the carved grid (checks.audit.joint_motions)
+    motions: list = field(default_factory=list)
 
 
 @dataclass
@@ -324,18 +330,18 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     joints = _design_joints(rig, solid, settings, timer)
     cut = _carve_joints(solid, joints, timer)
     del solid
-    with timer.stage("motion"):
-        # range sweep and capture need the carved grid's values; they run before meshing so
-        # that their dense blocks never share memory with the print mesh
-        from .checks.audit import joint_motions
-
-        motions = joint_motions(cut.grid, cut.parts, cut.accepted, voxel=settings.voxel)
+    motions = cut.motions
     printed = _mesh_and_verify(cut, settings, timer, keep_grid)
     reports = [_joint_report(rig, h.location, h.joint, True, "", joints.collision_of.get(h.location.transition),
-                             hull=h, animation=joints.ranges.get(h.location.transition)) for h in cut.accepted]
+                             hull=h, animation=joints.placed.ranges.get(h.location.transition)) for h in cut.accepted]
     reports += [_joint_report(rig, loc, j, False, why, joints.collision_of.get(loc.transition),
-                              animation=joints.ranges.get(loc.transition)) for loc, j, why in joints.rejected]
+                              animation=joints.placed.ranges.get(loc.transition),
+                              min_height=joints.placed.min_height.get(loc.transition))
+                for loc, j, why in joints.rejected]
     sections = _report_sections(path, settings, warnings, rig, joints, cut, printed)
+    from .rig.roles import major_joints
+
+    sections["rig"] = major_joints(rig.mesh.link_names, rig.mesh.link_parent, [r.child for r in reports if r.accepted])
     with timer.stage("print checks"):
         from .checks.audit import audit_print, joint_description
 
@@ -372,6 +378,7 @@ def _load_and_segment(path, settings: CarveSettings, timer: _Timer, warnings: li
 
 def _fabrication_solid(rig: _Rig, settings: CarveSettings, timer: _Timer) -> _Solid:
     """§3.1: the fused solid's signed distance grid, its sealed voids filled and floating pieces handled."""
+    from .carving.contacts import cut_contacts
     from .grid.labels import components
     from .solid.fabrication import build_fabrication_grid
     from .solid.floating import handle_floating, min_printable_volume
@@ -394,17 +401,19 @@ def _fabrication_solid(rig: _Rig, settings: CarveSettings, timer: _Timer) -> _So
         if changed is not grid:
             grid = changed
             comps = components(grid)
-    return _Solid(grid, fab, comps, comps.count, voids, floating, changed, min_volume)
+    with timer.stage("contact cuts"):
+        # before the joints are located: they must see touching links apart
+        contacts = cut_contacts(grid, rig.mesh, rig.seg, d)
+        if contacts:
+            comps = components(grid)
+    return _Solid(grid, fab, comps, comps.count, voids, floating, changed, min_volume, contacts)
 
 
 def _design_joints(rig: _Rig, solid: _Solid, settings: CarveSettings, timer: _Timer) -> _Joints:
     """§5.1 joint locations, §5.2 a joint of the spec's type at each, §5.4 collisions resolved."""
     from .carving.collisions import resolve_on_grid
-    from .carving.hulls import JointHull, ZoneError
-    from .joints import design_joint
-    from .joints.settings import default_spec
+    from .carving.placement import place_joints
     from .mesh.query import MeshQuery
-    from .rig.animation import animation_range, fit_range
     from .rig.locate import exposed_faces, locate_joints
     from .solid.scale_axis import scale_axis
 
@@ -420,40 +429,8 @@ def _design_joints(rig: _Rig, solid: _Solid, settings: CarveSettings, timer: _Ti
     with timer.stage("joint locations"):
         locs = locate_joints(seg, grid, query, axis=axis)
     with timer.stage("joints"):
-        candidates: list[JointHull] = []
-        rejected: list[tuple[object, object, str]] = []
-        ranges, spec_of = {}, {}
-
-        def build(spec, loc):
-            j = design_joint(spec, loc.r_max, d, a_min=settings.printer.min_area, bump_radius=rb)
-            if not j.feasible:
-                return j, None, j.reason
-            try:
-                return j, JointHull.build(grid, loc, j), ""
-            except ZoneError as exc:
-                return j, None, str(exc)
-
-        for loc in locs:
-            name = mesh.link_names[seg.transitions[loc.transition].child]
-            if loc.transition in rig.motions and settings.file_keys(name).get("type") != NO_JOINT:
-                ranges[loc.transition] = animation_range(rig.motions[loc.transition], loc.normal)
-            if not loc.ok:
-                rejected.append((loc, None, loc.reason))
-                continue
-            spec = settings.joint_spec(name)
-            if loc.transition in ranges:  # the animations' range, fitted to what can be made here
-                spec, (j, hull, why) = fit_range(ranges[loc.transition], default_spec(settings),
-                                                 settings.file_keys(name), lambda s: build(s, loc))
-            elif spec.type == NO_JOINT:
-                rejected.append((loc, None, FUSED))
-                continue
-            else:
-                j, hull, why = build(spec, loc)
-            spec_of[loc.transition] = spec
-            if hull is None:
-                rejected.append((loc, j, why))
-            else:
-                candidates.append(hull)
+        placed = place_joints(locs, mesh, seg, grid, query, axis, settings, rig.motions)
+        candidates, rejected, spec_of = placed.candidates, placed.rejected, placed.spec_of
     # §5.4: shrink colliding joints (centres fixed), exclude one only when a group
     # cannot be resolved otherwise (sdfjoint.carving.collisions)
     with timer.stage("collisions"):
@@ -461,19 +438,26 @@ def _design_joints(rig: _Rig, solid: _Solid, settings: CarveSettings, timer: _Ti
         resolution = resolve_on_grid(grid, candidates, [spec_of[h.location.transition] for h in candidates],
                                      d=d, a_min=settings.printer.min_area, names=child_of, bump_radius=rb)
         collision_of = {h.location.transition: o for h, o in zip(candidates, resolution.joints)}
-        accepted: list[JointHull] = []
+        accepted: list = []
         for h0, h, o in zip(candidates, resolution.hulls, resolution.joints):
             if h is None:
                 rejected.append((h0.location, h0.joint, o.reason))
             else:
                 accepted.append(h)
         accepted.sort(key=lambda h: -h.joint.min_area)
-    return _Joints(axis, accepted, rejected, collision_of, resolution, ranges)
+    return _Joints(axis, accepted, rejected, collision_of, resolution, placed)
 
 
 def _carve_joints(solid: _Solid, joints: _Joints, timer: _Timer) -> _Cut:
-    """§5.3: carve every accepted hull (those that do not separate their links are dropped), then crumbs."""
+    """§5.3: carve every accepted hull, then crumbs.
+
+    A joint whose cut does not separate its links, or whose child does not
+    move through its range or is not held by it (range sweep and capture on
+    the carved grid, sdfjoint.checks.motion), is dropped and the rest carved
+    again: its links stay fused instead of failing the print.
+    """
     from .carving.hulls import carve_in_place, outside_input, uncarve
+    from .checks.audit import joint_motions, motion_failure
     from .checks.parts import separated_joints
     from .grid.labels import components, drop_bodies
 
@@ -493,14 +477,21 @@ def _carve_joints(solid: _Solid, joints: _Joints, timer: _Timer) -> _Cut:
             # bodies: only the touched bricks are labelled again
             parts = components(grid, reuse=(fab_comp, undo.touched()))
             ok_mask = separated_joints(parts, accepted)
+        why = [None if ok else NOT_SEPARATED for ok in ok_mask]
         if all(ok_mask):
-            break
+            # range sweep and capture need the carved grid's values; they run before meshing so
+            # that their dense blocks never share memory with the print mesh
+            with timer.stage("motion"):
+                motions = joint_motions(grid, parts, accepted, voxel=grid.voxel)
+            why = [motion_failure(m) for m in motions]
+            if not any(why):
+                break
         keep = []
-        for h, ok in zip(accepted, ok_mask):
-            if ok:
+        for h, w in zip(accepted, why):
+            if w is None:
                 keep.append(h)
             else:
-                joints.rejected.append((h.location, h.joint, NOT_SEPARATED))
+                joints.rejected.append((h.location, h.joint, w))
         accepted = keep
     # crumbs: bodies with no joint's ball or socket in them that are too small to print
     # (chips the cuts broke off a body, dust the input carried) are removed and reported
@@ -510,13 +501,16 @@ def _carve_joints(solid: _Solid, joints: _Joints, timer: _Timer) -> _Cut:
         if len(crumbs):
             # relabelled over the carved labels (no third label array), only the bricks that held a crumb
             parts = drop_bodies(grid, parts, crumbs)
+    if len(crumbs):
+        with timer.stage("motion"):
+            motions = joint_motions(grid, parts, accepted, voxel=grid.voxel)
     # which fabrication body each carved body came from
     fab_of_body = fab_comp.body_of_points(parts.representative_points())
     # how far the print's surface gets out of the input, measured where marching
     # cubes will put its vertices
     out = outside_input(grid, undo)
     return _Cut(grid, parts, accepted, crumbs, fab_of_body, out, fab_grid_report, solid.floating, solid.voids,
-                solid.bodies, solid.min_volume)
+                solid.bodies, solid.min_volume, solid.contacts, motions)
 
 
 def _mesh_and_verify(cut: _Cut, settings: CarveSettings, timer: _Timer, keep_grid: bool) -> _Print:
@@ -559,19 +553,18 @@ def _mesh_and_verify(cut: _Cut, settings: CarveSettings, timer: _Timer, keep_gri
 
 
 #: why a joint was not made, where the reason is the pipeline's own
-FUSED = "fused by the joint settings"
 NOT_SEPARATED = "does not separate its links (the cross-section reaches beyond the hull)"
 
 
 def _joint_report(rig: _Rig, loc, j, accepted: bool, reason: str, collision=None, hull=None,
-                  animation=None) -> JointReport:
+                  animation=None, min_height=None) -> JointReport:
     t = rig.seg.transitions[loc.transition]
     names = rig.mesh.link_names
     return JointReport(parent=names[t.parent], child=names[t.child],
                        type=j.type if j is not None else (NO_JOINT if reason == FUSED else None),
                        accepted=accepted, reason=reason, center=loc.center, normal=loc.normal, r_max=loc.r_max,
-                       section_radius=loc.section_radius, on_scale_axis=loc.on_scale_axis, joint=j, hull=hull,
-                       collision=collision, animation=animation)
+                       section_radius=loc.section_radius, on_scale_axis=loc.on_scale_axis, offset=loc.offset,
+                       joint=j, hull=hull, collision=collision, animation=animation, min_height=min_height)
 
 
 def _report_sections(path, settings: CarveSettings, warnings: list, rig: _Rig, joints: _Joints, cut: _Cut,
@@ -615,7 +608,9 @@ def _report_sections(path, settings: CarveSettings, warnings: list, rig: _Rig, j
                          "points": int(len(t.points)), "center": _vec(t.center),
                          "normal": _vec(t.normal), "eigenvalues": _vec(t.eigenvalues),
                          "ratio": (round(t.ratio, 3) if math.isfinite(t.ratio) else None),
-                         "kept": t.kept, "reason": t.reason, "ambiguous_order": t.ambiguous_order}
+                         "kept": t.kept, "reason": t.reason, "ambiguous_order": t.ambiguous_order,
+                         "source": t.source,
+                         "merged_from": [[mesh.link_names[a], mesh.link_names[b]] for a, b in t.merged_from]}
                         for t in seg.transitions],
         "floating_pieces": [{"body": f.body, "volume_mm3": round(f.volume_mm3, 3),
                              "centre": _vec(f.centre), "gap_mm": round(f.distance_mm, 3),
@@ -625,6 +620,7 @@ def _report_sections(path, settings: CarveSettings, warnings: list, rig: _Rig, j
                      **{a: sum(f.action == a for f in cut.floating)
                         for a in ("fused", "attached", "dropped", "kept")}},
         "voids": cut.voids.to_json(),
+        "contact_cuts": [c.to_json() for c in cut.contacts],
         "thin_regions": {"count": len(thin), "necks": sum(t.kind == "neck" for t in thin),
                          "note": "cross-sections below A_min (§4), from the scale axis; not "
                          "thickened; necks join thicker parts, tips end one",

@@ -52,6 +52,10 @@ class JointReport:
     collision: object = None
     #: what the animations asked of it (rig.animation.AnimationRange), with ranges from the animations
     animation: object = None
+    #: how far (mm) the joint was moved from its transition into the child link (rig.locate.slide_into_child)
+    offset: float = 0.0
+    #: a joint too weak or infeasible here: the smallest height (mm) it is designed at (carving.placement)
+    min_height: float | None = None
 
     @property
     def failed(self) -> list[str]:
@@ -62,7 +66,7 @@ class JointReport:
         e = {"parent": self.parent, "child": self.child, "type": self.type, "accepted": self.accepted,
              "reason": self.reason, "center": _vec(self.center), "normal": _vec(self.normal),
              "r_max": round(float(self.r_max), 4), "section_radius": round(float(self.section_radius), 4),
-             "on_scale_axis": bool(self.on_scale_axis)}
+             "on_scale_axis": bool(self.on_scale_axis), "offset_mm": round(float(self.offset), 3)}
         j = self.joint
         if j is not None:
             params = j.parameters()
@@ -81,6 +85,8 @@ class JointReport:
                   "group": ("C" + ".".join(str(x) for x in c.group) if c is not None and c.group else None)})
         if self.animation is not None:
             e["animation"] = self.animation.to_json()
+        if not self.accepted and self.joint is not None and not self.joint.feasible:
+            e["min_height_mm"] = self.min_height
         return e
 
 

@@ -29,6 +29,11 @@ def summary(rep: dict, out: Path | None, report_path: Path) -> str:
     js = rep["joints"]
     acc = [j for j in js if j["accepted"]]
     lines.append(f"joints    {len(acc)} built, {len(js) - len(acc)} rejected")
+    rig = rep.get("rig") or {}
+    if rig.get("preset"):
+        groups = ", ".join(f"{g} {v['built']}/{v['of']}" for g, v in rig["major_joints"].items())
+        lines.append(f"  rig preset {rig['preset']}: {rig['major_groups_built']} of {rig['major_groups']} major "
+                     f"joints built ({groups})")
     col = rep.get("collisions")
     if col and col["groups"]:
         lines.append(f"  collisions (§5.4): {col['groups']} groups, {col['shrinks']} shrink steps, "
@@ -40,11 +45,23 @@ def summary(rep: dict, out: Path | None, report_path: Path) -> str:
         par = " ".join(f"{k.replace('_deg', '')} {v:.3g}" for k, v in (j.get("parameters") or {}).items()
                        if v is not None)
         lines.append(f"  {j['child'][:22]:<22} {j['type']:<5} {c:<22} {j['r_max']:5.2f} "
-                     f"{j['min_area_mm2']:9.1f} {j.get('bumps', 0):5d} {par}")
+                     f"{j['min_area_mm2']:9.1f} {j.get('bumps', 0):5d} {par}"
+                     + (f" (moved {j['offset_mm']:.1f} mm along {j['child']}: the body is too wide at its "
+                        "transition)" if j.get("offset_mm") else ""))
     for j in js:
         if not j["accepted"]:
-            lines.append(f"  {'fused' if j.get('type') == 'none' else 'rejected'} {j['child']}: {j['reason']}")
+            grow = ""
+            if "min_height_mm" in j:
+                grow = (f" (designed from {j['min_height_mm']:.0f} mm height)" if j["min_height_mm"]
+                        else " (not within 8 times this height)")
+            what = "fused" if j.get("type") == "none" else "rejected"
+            lines.append(f"  {what} {j['child']}: {j['reason']}{grow}")
+    lines += _height_lines(rep, len(acc))
     lines += animation_lines(rep)
+    cc = rep.get("contact_cuts", [])
+    if cc:
+        lines.append(f"contacts  {len(cc)} cut apart by a gap of d (links that touch, neither the other's "
+                     "ancestor: no joint): " + ", ".join(f"{c['links'][0]}/{c['links'][1]}" for c in cc))
     fl = rep.get("floating_pieces", [])
     if fl:
         fs = rep.get("floating", {})
@@ -103,6 +120,17 @@ def summary(rep: dict, out: Path | None, report_path: Path) -> str:
                  + f", {report_path}"
                  + (f", {len(rep['output']['part_files'])} part files" if rep["output"].get("part_files") else ""))
     return "\n".join(lines)
+
+
+def _height_lines(rep: dict, built: int) -> list[str]:
+    """``height → joints built`` at a few heights: those built, and the too weak ones designed there."""
+    h = (rep.get("settings") or {}).get("height_mm")
+    grow = [j["min_height_mm"] for j in rep.get("joints", []) if j.get("min_height_mm")]
+    if not h or not grow:
+        return []
+    heights = sorted({h, 1.25 * h, 1.5 * h, 2 * h} | {g for g in grow if g <= 2 * h})[:6]
+    steps = ", ".join(f"{x:.0f} mm → {built + sum(g <= x for g in grow)}" for x in heights)
+    return [f"  height → joints built (design only, same cuts): {steps}"]
 
 
 def animation_lines(rep: dict) -> list[str]:

@@ -93,7 +93,15 @@ class Zone:
 
 
 class ZoneError(Exception):
-    """The body around a joint cannot be cut locally (the reason is the message)."""
+    """The body around a joint cannot be cut locally (the reason is the message).
+
+    ``too_wide``: the body reaches on beyond the zone within the joint's slab
+    (a limb entering a wider body); a cut further along the limb may succeed.
+    """
+
+    def __init__(self, message: str, *, too_wide: bool = False):
+        super().__init__(message)
+        self.too_wide = too_wide
 
 
 @dataclass
@@ -291,7 +299,7 @@ def build_zone(grid: SparseGrid, loc: JointLocation, joint: Joint, *,
             raise ZoneError("the joint centre is not inside the solid")
         if status == _zk.PIECE_TOO_WIDE:
             raise ZoneError(f"the body reaches beyond {reach:.1f} mm of the joint centre within the "
-                            "joint's slab, so a local cut cannot separate the links")
+                            "joint's slab, so a local cut cannot separate the links", too_wide=True)
         rho_max = float(rho_top) + step
         if rho_max <= radius + 2 * step:
             break

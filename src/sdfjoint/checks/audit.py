@@ -97,6 +97,23 @@ def run_motion(check, grid, comps, hull, *, voxel: float) -> dict:
     return res
 
 
+
+def motion_failure(m: dict) -> str | None:
+    """Why a joint fails its motion check (:func:`run_motion`'s dict), for the carve that drops it; None: it passed."""
+    why = []
+    if not m.get("sweep_ok", m["range_ok"]):
+        why.append(f"within its range its child reaches {m.get('worst_inside_overlap', float('nan')):.2f} "
+                   "voxels into its parent (range sweep)")
+    elif not m["range_ok"]:
+        why.append("its child does not stop at the end of its range (range sweep)")
+    if not m["capture_ok"]:
+        why.append("pulled past its play its child is not held (capture check)")
+    if not why:
+        return None
+    ran = not m.get("reason", "").startswith("check did not run")
+    return "; ".join(why) + ("" if ran else f" ({m['reason']})") + ": its links are left fused"
+
+
 def joint_motions(carved, carved_parts, hulls, *, voxel: float) -> list[dict]:
     """Range sweep and capture of every joint on the carved grid (needs its values)."""
     check = motion_checker()

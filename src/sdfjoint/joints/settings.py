@@ -39,6 +39,8 @@ from ..tolerances import defaults
 
 #: The joint type that fuses the two links (no joint); the others are the registry's.
 NO_JOINT = "none"
+#: The reason reported for a joint the settings fuse.
+FUSED = "fused by the joint settings"
 
 
 def joint_type_choices() -> tuple[str, ...]:

@@ -57,6 +57,9 @@ class JointLocation:
         False when no joint can be placed; ``reason`` says why.
     on_scale_axis : bool
         True when c was placed on the scale axis (``locate_joints(axis=...)``).
+    offset : float
+        How far (mm) the cut was moved from its transition into the child link
+        (:func:`slide_into_child`); 0 on the transition.
     """
 
     transition: int
@@ -69,6 +72,7 @@ class JointLocation:
     ok: bool = True
     reason: str = ""
     on_scale_axis: bool = False
+    offset: float = 0.0
 
 
 NO_AXIS_POINT = "the transition plane meets no scale-axis point inside the body"
@@ -228,4 +232,82 @@ def _on_axis(ti: int, t: Transition, grid, query, axis, P, piece, step: float, l
                         section_area=float(piece.sum() * step * step), loop_radius=loop_c,
                         on_scale_axis=True)
     log.debug("joint on the scale axis at %s r_max %.3f section radius %.3f", c, r_max, loc.section_radius)
+    return loc
+
+
+def limb_direction(t: Transition, own: np.ndarray) -> np.ndarray:
+    """The child link's direction from its transition: towards the centroid of ``own`` (its vertices).
+
+    A low-poly limb's transition loop may lie far off square to the limb, so
+    its normal n only stands in where that centroid does not lie ahead of the
+    transition (a link that bends back on itself, or one with no vertices).
+    """
+    n = t.normal / np.linalg.norm(t.normal)
+    if not len(own):
+        return n
+    w = own.mean(axis=0) - t.center
+    norm = float(np.linalg.norm(w))
+    if norm == 0.0 or float(w @ n) <= 0.0:
+        return n
+    return w / norm
+
+
+#: a vertex is the child link's own for :func:`slide_into_child` when its weight there is at least this
+OWN_WEIGHT = 0.5
+#: rays from the limb's axis that find its outline in a moved cut's plane
+OUTLINE_RAYS = 24
+
+
+def _outline(grid, p: np.ndarray, w: np.ndarray, reach: float) -> np.ndarray:
+    """Where rays from p in the plane ⊥ w first leave the solid (the limb's outline there), mm.
+
+    Rays that run on past twice the median exit (into a wider body the plane
+    still meets) are dropped. Empty when p is outside the solid.
+    """
+    u, v = plane_basis(w)
+    step = 0.5 * grid.voxel
+    r = np.arange(1, int(np.ceil(reach / step)) + 1) * step
+    ang = 2 * np.pi * np.arange(OUTLINE_RAYS) / OUTLINE_RAYS
+    dirs = np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v
+    pts = p + dirs[:, None, :] * r[None, :, None]
+    inside = grid.sample(pts.reshape(-1, 3)).reshape(pts.shape[:2]) < 0
+    if not grid.sample(p[None])[0] < 0:
+        return np.zeros((0, 3))
+    leaves = ~inside.all(axis=1)
+    first = np.argmax(~inside, axis=1)
+    exits = r[first[leaves]]
+    if not len(exits):
+        return np.zeros((0, 3))
+    keep = exits <= 2.0 * np.median(exits)
+    return p + dirs[leaves][keep] * exits[keep][:, None]
+
+
+def slide_into_child(ti: int, t: Transition, distance: float, vertices: np.ndarray, weights: np.ndarray,
+                     labels: np.ndarray, grid, query, *, axis: "ScaleAxis | None" = None,
+                     samples: int = 96) -> JointLocation:
+    """A joint location ``distance`` mm from transition ``t`` into its child link (§5.1, moved off p).
+
+    Where a limb enters a wider body (a thigh into the pelvis, an arm into the
+    chest) the plane through the transition runs on into that body, and no
+    local cut through it separates the links. Further along the limb its
+    cross-section stands alone: the cut is made there, across the limb's
+    direction (:func:`limb_direction`, from the child's own vertices: its
+    label, with weight at least ``OWN_WEIGHT``, so that a seam shared half and
+    half with a neighbour, as where two thighs touch, is no one's). The limb's
+    outline in that plane (:func:`_outline`) stands for the transition's loop;
+    c is then found as for a transition (on the scale axis when ``axis`` is
+    given) and ``offset`` records ``distance``.
+    """
+    own = vertices[(labels == t.child) & (weights[:, t.child] >= OWN_WEIGHT)]
+    w = limb_direction(t, own)
+    p = t.center + distance * w
+    reach = 3.0 * float(np.max(np.linalg.norm(t.points - t.center, axis=1)))
+    pts = _outline(grid, p, w, reach)
+    if len(pts) < OUTLINE_RAYS // 2:
+        return JointLocation(ti, p, w, ok=False, offset=distance,
+                             reason=f"the child link has no cross-section {distance:.1f} mm from its transition")
+    centre = pts.mean(axis=0)
+    moved = Transition(t.parent, t.child, centre, w, t.eigenvalues, pts, True, "", t.ambiguous_order, t.source)
+    loc = _locate_one(ti, moved, grid, query, samples, axis)
+    loc.offset = float(distance)
     return loc

@@ -311,3 +311,32 @@ def rig_roles(names: Sequence[str], parents: Sequence[int]) -> RigRoles:
         return RigRoles(None, {})
     _, preset, roles = best
     return RigRoles(preset, {names[i]: roles[i] for i in sorted(roles)})
+
+
+#: A humanoid's major joints (issue 11): group -> the roles of the joint's child link, and whether it is sided
+MAJOR_GROUPS = {"hips": (("thigh",), True), "knees": (("shin",), True),
+                "shoulders": (("upper_arm", "clavicle"), True), "neck or head": (("neck", "head"), False)}
+
+
+def major_joints(names: Sequence[str], parents: Sequence[int], built: Sequence[str]) -> dict:
+    """Which of a recognised humanoid's major joints were built, by the child links of the ``built`` joints.
+
+    ``names`` and ``parents`` are the rig's links (:func:`rig_roles`).
+    A sided group counts a side as built when a joint at any of its roles on
+    that side is (a shoulder moves at the upper arm or at the clavicle); the
+    neck group when the neck or the head moves. The report's ``rig`` entry.
+    """
+    roles = rig_roles(names, parents)
+    out: dict = {"preset": roles.preset}
+    if roles.failed:
+        return out
+    have = [roles.role(n) for n in built]
+    groups = {}
+    for group, (want, sided) in MAJOR_GROUPS.items():
+        sides = ("L", "R") if sided else (None,)
+        groups[group] = {"built": sum(any(r is not None and r.role in want and (s is None or r.side == s)
+                                          for r in have) for s in sides), "of": len(sides)}
+    out["major_joints"] = groups
+    out["major_groups_built"] = sum(g["built"] for g in groups.values())
+    out["major_groups"] = sum(g["of"] for g in groups.values())
+    return out
