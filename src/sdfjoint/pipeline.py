@@ -412,6 +412,7 @@ def _fabrication_solid(rig: _Rig, settings: CarveSettings, timer: _Timer) -> _So
 def _design_joints(rig: _Rig, solid: _Solid, settings: CarveSettings, timer: _Timer) -> _Joints:
     """§5.1 joint locations, §5.2 a joint of the spec's type at each, §5.4 collisions resolved."""
     from .carving.collisions import resolve_on_grid
+    from .carving.contacts import ClearanceQuery
     from .carving.placement import place_joints
     from .mesh.query import MeshQuery
     from .rig.locate import exposed_faces, locate_joints
@@ -427,6 +428,7 @@ def _design_joints(rig: _Rig, solid: _Solid, settings: CarveSettings, timer: _Ti
         with timer.stage("scale axis"):
             axis = scale_axis(grid, query, scale=settings.scale_factor)
     with timer.stage("joint locations"):
+        query = ClearanceQuery(query, solid.contacts)  # r_max sees the contact cuts' walls
         locs = locate_joints(seg, grid, query, axis=axis)
     with timer.stage("joints"):
         placed = place_joints(locs, mesh, seg, grid, query, axis, settings, rig.motions)

@@ -60,8 +60,9 @@ def summary(rep: dict, out: Path | None, report_path: Path) -> str:
     lines += animation_lines(rep)
     cc = rep.get("contact_cuts", [])
     if cc:
-        lines.append(f"contacts  {len(cc)} cut apart by a gap of d (links that touch, neither the other's "
-                     "ancestor: no joint): " + ", ".join(f"{c['links'][0]}/{c['links'][1]}" for c in cc))
+        lines.append(f"contacts  {len(cc)} cut apart by a gap of {cc[0].get('gap_mm', 0):.2f} mm (links that touch, "
+                     "neither the other's ancestor: no joint): "
+                     + ", ".join(f"{c['links'][0]}/{c['links'][1]}" for c in cc))
     fl = rep.get("floating_pieces", [])
     if fl:
         fs = rep.get("floating", {})

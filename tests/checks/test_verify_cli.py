@@ -119,8 +119,8 @@ def test_verify_fails_on_an_open_part(carved, tmp_path, capsys):
     assert "not watertight" in capsys.readouterr().err
 
 
-def test_carve_fails_when_a_joint_cannot_move_through_its_range(carved, tmp_path, capsys, monkeypatch):
-    """Sweeping each joint through 3x its range collides: an error line, exit 1, no mesh."""
+def test_carve_drops_a_joint_that_cannot_move_through_its_range(carved, tmp_path, capsys, monkeypatch):
+    """Sweeping each joint through 3x its range collides: the joints are dropped (their links fused)."""
     glb = carved[0]
     from dataclasses import replace
 
@@ -136,14 +136,13 @@ def test_carve_fails_when_a_joint_cannot_move_through_its_range(carved, tmp_path
     out = tmp_path / "c.stl"
     rc = main(["carve", str(glb), "-o", str(out), "--height", "30", "--voxel", str(VOXEL)])
     cap = capsys.readouterr()
-    assert rc == 1 and not out.exists()
-    assert "error: joint link0 -> link1: range sweep failed" in cap.out
-    assert "checks failed (range)" in cap.err
-    rc = main(["carve", str(glb), "-o", str(out), "--height", "30", "--voxel", str(VOXEL), "-q",
-               "--allow-failed-checks"])
     assert rc == 0 and out.exists()
+    assert "rejected link1: within its range its child reaches" in cap.out and "left fused" in cap.out
     rep = json.loads(out.with_name("c.report.json").read_text())
-    assert rep["checks_failed"] == ["range"] and not rep["print_checks"]["overall"]["range_ok"]
+    dropped = [j for j in rep["joints"] if not j["accepted"]]
+    assert dropped and all("range sweep" in j["reason"] for j in dropped)
+    assert not [j for j in rep["joints"] if j["accepted"]]
+    assert rep["print_checks"]["ok"] and rep["output"]["parts"] == rep["output"]["fabrication_bodies"]
 
 
 def _slab_grid(gap_mm, socket: bool):

@@ -4,12 +4,12 @@ Some transitions join links neither of which is the other's ancestor: two
 thighs meeting at the crotch, neighbouring fingers. A joint there would close a chain, and left alone the fused solid
 (§3.1) holds the two links together, so that even the joints that could move
 them stay locked. Such a contact gets a *clearance cut* instead: the slab of
-width d about the transition's PCA plane (§5.1) is removed from the
+width d + GAP_VOXELS voxels about the transition's PCA plane (§5.1) is removed from the
 fabrication grid where the solid belongs to one of the two links (the nearest
 skin vertex is theirs) near the transition's points. The grid is changed
 in place, before the joints are located, so that the joints see the links
 apart. ``F ← max(F, −C)`` with ``C = max(|s| − d/2, region)``, s the signed
-distance to the plane. A cut that would split a body of the solid (a foot
+distance to the plane and d the gap. A cut that would split a body of the solid (a foot
 parented to the rig's root, touching only its leg) is undone: the contact
 then stays a transition like any other.
 """
@@ -22,6 +22,10 @@ import numpy as np
 
 from ..grid.sparse import BRICK
 
+#: the gap is d plus this many voxels: the joints on either side grow their zones by two lattice
+#: steps (carving.hulls.build_zone) and their volumes by d/2 (§5.4), which must not meet across it
+#: (4 voxels were too few for the synthetic humanoids' hips at 0.25 mm)
+GAP_VOXELS = 8.0
 #: the cut reaches this far (in d) beyond the box of the transition's points
 MARGIN_D = 3.0
 #: and at least this many voxels
@@ -39,10 +43,16 @@ class ContactCut:
     normal: np.ndarray
     #: voxels that went from inside to outside
     voxels: int
+    #: the box the cut is confined to (mm)
+    lo: np.ndarray
+    hi: np.ndarray
+    #: the width of the gap (mm): d + GAP_VOXELS voxels
+    gap: float = 0.0
 
     def to_json(self) -> dict:
         return {"links": [self.parent, self.child], "center": [round(float(x), 4) for x in self.center],
-                "normal": [round(float(x), 4) for x in self.normal], "voxels_removed": int(self.voxels)}
+                "normal": [round(float(x), 4) for x in self.normal], "voxels_removed": int(self.voxels),
+                "gap_mm": round(float(self.gap), 4)}
 
 
 def _ancestor(a: int, b: int, link_parent: np.ndarray) -> bool:
@@ -85,22 +95,51 @@ def cut_contacts(grid, mesh, seg, d: float) -> list[ContactCut]:
             tree = cKDTree(mesh.vertices)
             bodies = components(grid).count
         n = t.normal / np.linalg.norm(t.normal)
-        removed, slots, saved = _cut_slab(grid, tree, seg.labels, t, n, d)
+        gap = d + GAP_VOXELS * grid.voxel
+        removed, slots, saved = _cut_slab(grid, tree, seg.labels, t, n, gap)
         if removed and components(grid).count > bodies:
             grid.bricks[slots] = saved  # the links touch only here: keep them together
             continue
         t.kept = False
         t.reason = (f"contact of links of which neither is the other's ancestor: cut apart by a gap of "
-                    f"d = {d:g} mm instead of a joint")
+                    f"{gap:.2f} mm instead of a joint")
+        lo, hi = _box(grid, t, d)
         cuts.append(ContactCut(ti, mesh.link_names[t.parent], mesh.link_names[t.child], t.center.copy(), n,
-                               removed))
+                               removed, lo, hi, gap))
     return cuts
 
 
-def _cut_slab(grid, tree, labels: np.ndarray, t, n: np.ndarray, d: float) -> int:
+class ClearanceQuery:
+    """Distances to the fabrication surface (a :class:`~sdfjoint.mesh.query.MeshQuery`) and to the cuts' walls.
+
+    r_max, the distance from a joint centre to the surface (§5.1), must see a
+    contact cut's walls: the slab's faces |s| = gap/2, for points whose
+    projection onto the cut's plane lies in its box. Two thighs cut apart at
+    the crotch then get inscribed spheres that stay on their own sides.
+    """
+
+    def __init__(self, query, cuts: list[ContactCut]):
+        self.query = query
+        self.cuts = cuts
+
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        out = self.query.distance(pts)
+        for c in self.cuts:
+            s = (pts - c.center) @ c.normal
+            foot = pts - s[:, None] * c.normal
+            within = np.all((foot >= c.lo) & (foot <= c.hi), axis=1)
+            out = np.where(within, np.minimum(out, np.maximum(np.abs(s) - 0.5 * c.gap, 0.0)), out)
+        return out
+
+
+def _box(grid, t, d: float) -> tuple[np.ndarray, np.ndarray]:
     margin = max(MARGIN_D * d, MARGIN_VOXELS * grid.voxel)
-    lo = t.points.min(axis=0) - margin
-    hi = t.points.max(axis=0) + margin
+    return t.points.min(axis=0) - margin, t.points.max(axis=0) + margin
+
+
+def _cut_slab(grid, tree, labels: np.ndarray, t, n: np.ndarray, d: float):
+    lo, hi = _box(grid, t, d)
     b0 = np.clip(np.floor((lo - grid.origin) / grid.voxel / BRICK).astype(np.int64), 0, np.array(grid.shape) - 1)
     b1 = np.clip(np.floor((hi - grid.origin) / grid.voxel / BRICK).astype(np.int64), 0, np.array(grid.shape) - 1)
     bc = np.stack(np.meshgrid(*[np.arange(a, b + 1) for a, b in zip(b0, b1)], indexing="ij"), -1).reshape(-1, 3)
