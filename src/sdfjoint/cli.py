@@ -471,6 +471,9 @@ def _cmd_inspect(args) -> int:
                                    seed=args.seed)
     render_segmentation(mesh, seg, png)
     info["png"] = str(png)
+    from .tools.inspection import joints_by_height
+
+    info["joints_by_height"] = joints_by_height(mesh, seg, args.height)
     if args.json:
         write_json(info, args.json)
     print(format_summary(info))

@@ -144,3 +144,24 @@ def test_robot_expressive(shared_models):
     assert len(s["links"]) == 43
     assert s["found"]["skins"] == 4
     assert s["left_out"] == []
+
+
+def test_joints_by_height_grow_with_the_figure(cylinder):
+    """A 10 mm-wide chain is too thin for A_min at 20 mm and strong enough at 200 mm (issue 11, 5)."""
+    from sdfjoint.tools.inspection import joints_by_height
+
+    mesh, seg, _ = inspect_mesh(cylinder, height=60.0)
+    rows = joints_by_height(mesh, seg, 60.0, heights=(20.0, 60.0, 200.0))
+    counts = [r["joints"] for r in rows]
+    assert [r["height_mm"] for r in rows] == [20.0, 60.0, 200.0]
+    assert counts == sorted(counts) and counts[-1] == len(seg.kept) == 2
+    assert counts[0] < counts[-1]
+
+
+def test_inspect_prints_heights(cylinder, tmp_path, capsys):
+    assert main(["inspect", str(cylinder), "--height", "60", "--png", str(tmp_path / "c.png"),
+                 "--json", str(tmp_path / "c.json")]) == 0
+    out = capsys.readouterr().out
+    assert "heights    100 mm →" in out and "of 2 joints designed" in out
+    info = json.loads((tmp_path / "c.json").read_text())
+    assert [h["height_mm"] for h in info["joints_by_height"]] == [100.0, 150.0, 200.0, 250.0, 300.0]

@@ -86,6 +86,39 @@ def inspect_mesh(path: str | os.PathLike, *, height: float = defaults.height,
     return mesh, seg, summary
 
 
+#: the heights (mm) ``inspect`` counts the joints a design would build at
+HEIGHTS = (100.0, 150.0, 200.0, 250.0, 300.0)
+
+
+def joints_by_height(mesh: SkinnedMesh, seg: Segmentation, height: float, *, heights=HEIGHTS,
+                     printer: str = defaults.printer) -> list[dict]:
+    """How many kept transitions get a default joint designed at each height (§5.2, §6; design only).
+
+    r_max is measured once at the kept transitions' centres (the largest
+    inscribed sphere of each cross-section) on a coarse fabrication grid of
+    the mesh at ``height``; at another height it scales with the figure while
+    the printer's d, A_min and r_b stay. Whether a cut there separates the
+    links is not part of it (the carve says).
+    """
+    from ..joints import design_joint
+    from ..joints.settings import JointSpec
+    from ..mesh.query import MeshQuery
+    from ..printers import get_printer
+    from ..rig.locate import exposed_faces, locate_joints
+    from ..solid.fabrication import build_fabrication_grid
+
+    prof = get_printer(printer)
+    rb = prof.bump_radius if prof.bump_radius > prof.clearance else 0.0
+    grid = build_fabrication_grid(mesh.vertices, mesh.faces, voxel=height / 400.0).grid
+    query = MeshQuery(mesh.vertices, exposed_faces(mesh.vertices, mesh.faces, grid))
+    r_max = [loc.r_max for loc in locate_joints(seg, grid, query) if loc.ok]
+    spec = JointSpec()
+    return [{"height_mm": float(h),
+             "joints": sum(design_joint(spec, r * h / height, prof.clearance, a_min=prof.min_area,
+                                        bump_radius=rb).feasible for r in r_max)}
+            for h in heights]
+
+
 def _jsonable(value):
     if isinstance(value, dict):
         return {str(k): _jsonable(v) for k, v in value.items()}
@@ -240,6 +273,10 @@ def format_summary(summary: dict) -> str:
         if not t["kept"]:
             line += f": {t['reason']}"
         lines.append(line)
+    hs = summary.get("joints_by_height")
+    if hs:
+        lines.append("heights    " + ", ".join(f"{h['height_mm']:.0f} mm → {h['joints']}" for h in hs)
+                     + f" of {c['kept']} joints designed (the printer's d, A_min; the carve decides the cuts)")
     for n in summary.get("notes", []):
         lines.append(f"note       {n}")
     return "\n".join(lines)
