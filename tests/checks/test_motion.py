@@ -152,7 +152,10 @@ def test_star_joints_are_captured(tmp_path):
     glb = skinned_star(tmp_path / "star.glb", arms=3)
     res = run_carve(glb, CarveSettings(height=70.0, voxel=VOX))
     pc = res.report["print_checks"]
-    assert len(pc["joints"]) == 3
+    # the hub's three joints (moved a little along their arms, the hub being wider) and, since
+    # they moved, the arms' own three
+    assert {j["child"] for j in pc["joints"] if j["parent"] == "hub"} == {"arm0_0", "arm1_0", "arm2_0"}
+    assert len(pc["joints"]) == 6
     for j in pc["joints"]:
         assert j["capture_ok"] and j["motion"]["least_capture_overlap"] >= 0.25, j["motion"]
         assert j["range_ok"] and j["motion"]["beyond_ok"]

@@ -140,8 +140,8 @@ def _box(grid, t, d: float) -> tuple[np.ndarray, np.ndarray]:
 
 def _cut_slab(grid, tree, labels: np.ndarray, t, n: np.ndarray, d: float):
     lo, hi = _box(grid, t, d)
-    b0 = np.clip(np.floor((lo - grid.origin) / grid.voxel / BRICK).astype(np.int64), 0, np.array(grid.shape) - 1)
-    b1 = np.clip(np.floor((hi - grid.origin) / grid.voxel / BRICK).astype(np.int64), 0, np.array(grid.shape) - 1)
+    b0 = np.clip(np.floor((lo - grid.origin) / grid.voxel / BRICK).astype(np.int64), 0, np.array(grid.index.shape) - 1)
+    b1 = np.clip(np.floor((hi - grid.origin) / grid.voxel / BRICK).astype(np.int64), 0, np.array(grid.index.shape) - 1)
     bc = np.stack(np.meshgrid(*[np.arange(a, b + 1) for a, b in zip(b0, b1)], indexing="ij"), -1).reshape(-1, 3)
     # only bricks and inside tiles hold material
     slot = grid.index[bc[:, 0], bc[:, 1], bc[:, 2]]
