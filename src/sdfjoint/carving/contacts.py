@@ -21,12 +21,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..grid.sparse import BRICK
+from .hulls import _brick_range
 
 #: the gap is d plus this many voxels: the joints on either side grow their zones by two lattice
 #: steps (carving.hulls.build_zone) and their volumes by d/2 (§5.4), which must not meet across it
 #: (4 voxels were too few for the synthetic humanoids' hips at 0.25 mm)
 GAP_VOXELS = 8.0
-#: the cut reaches this far (in d) beyond the box of the transition's points
+#: the cut reaches this many gap widths beyond the box of the transition's points
 MARGIN_D = 3.0
 #: and at least this many voxels
 MARGIN_VOXELS = 4.0
@@ -96,14 +97,14 @@ def cut_contacts(grid, mesh, seg, d: float) -> list[ContactCut]:
             bodies = components(grid).count
         n = t.normal / np.linalg.norm(t.normal)
         gap = d + GAP_VOXELS * grid.voxel
-        removed, slots, saved = _cut_slab(grid, tree, seg.labels, t, n, gap)
+        lo, hi = _box(grid, t, gap)
+        removed, slots, saved = _cut_slab(grid, tree, seg.labels, t, n, gap, lo, hi)
         if removed and components(grid).count > bodies:
             grid.bricks[slots] = saved  # the links touch only here: keep them together
             continue
         t.kept = False
         t.reason = (f"contact of links of which neither is the other's ancestor: cut apart by a gap of "
                     f"{gap:.2f} mm instead of a joint")
-        lo, hi = _box(grid, t, d)
         cuts.append(ContactCut(ti, mesh.link_names[t.parent], mesh.link_names[t.child], t.center.copy(), n,
                                removed, lo, hi, gap))
     return cuts
@@ -133,15 +134,13 @@ class ClearanceQuery:
         return out
 
 
-def _box(grid, t, d: float) -> tuple[np.ndarray, np.ndarray]:
-    margin = max(MARGIN_D * d, MARGIN_VOXELS * grid.voxel)
+def _box(grid, t, gap: float) -> tuple[np.ndarray, np.ndarray]:
+    margin = max(MARGIN_D * gap, MARGIN_VOXELS * grid.voxel)
     return t.points.min(axis=0) - margin, t.points.max(axis=0) + margin
 
 
-def _cut_slab(grid, tree, labels: np.ndarray, t, n: np.ndarray, d: float):
-    lo, hi = _box(grid, t, d)
-    b0 = np.clip(np.floor((lo - grid.origin) / grid.voxel / BRICK).astype(np.int64), 0, np.array(grid.index.shape) - 1)
-    b1 = np.clip(np.floor((hi - grid.origin) / grid.voxel / BRICK).astype(np.int64), 0, np.array(grid.index.shape) - 1)
+def _cut_slab(grid, tree, labels: np.ndarray, t, n: np.ndarray, gap: float, lo: np.ndarray, hi: np.ndarray):
+    b0, b1 = _brick_range(grid, lo, hi)
     bc = np.stack(np.meshgrid(*[np.arange(a, b + 1) for a, b in zip(b0, b1)], indexing="ij"), -1).reshape(-1, 3)
     # only bricks and inside tiles hold material
     slot = grid.index[bc[:, 0], bc[:, 1], bc[:, 2]]
@@ -152,7 +151,7 @@ def _cut_slab(grid, tree, labels: np.ndarray, t, n: np.ndarray, d: float):
     saved = grid.bricks[slots].copy()
     local = np.stack(np.meshgrid(*[np.arange(BRICK)] * 3, indexing="ij"), -1).reshape(-1, 3)
     removed = 0
-    half = 0.5 * d
+    half = 0.5 * gap
     pair = (t.parent, t.child)
     for s, c in zip(slots.tolist(), bc):
         x = grid.origin + (c * BRICK + local) * grid.voxel

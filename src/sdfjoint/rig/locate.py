@@ -264,6 +264,8 @@ def _outline(grid, p: np.ndarray, w: np.ndarray, reach: float) -> np.ndarray:
     Rays that run on past twice the median exit (into a wider body the plane
     still meets) are dropped. Empty when p is outside the solid.
     """
+    if not grid.sample(p[None])[0] < 0:
+        return np.zeros((0, 3))
     u, v = plane_basis(w)
     step = 0.5 * grid.voxel
     r = np.arange(1, int(np.ceil(reach / step)) + 1) * step
@@ -271,8 +273,6 @@ def _outline(grid, p: np.ndarray, w: np.ndarray, reach: float) -> np.ndarray:
     dirs = np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v
     pts = p + dirs[:, None, :] * r[None, :, None]
     inside = grid.sample(pts.reshape(-1, 3)).reshape(pts.shape[:2]) < 0
-    if not grid.sample(p[None])[0] < 0:
-        return np.zeros((0, 3))
     leaves = ~inside.all(axis=1)
     first = np.argmax(~inside, axis=1)
     exits = r[first[leaves]]
