@@ -10,18 +10,14 @@ import math
 import numpy as np
 import pytest
 from scipy import ndimage
-from skimage.measure import perimeter
 
-from sdfjoint.carving.hulls import JointHull, carve
 from sdfjoint.errors import SettingsError
-from sdfjoint.grid.sparse import SparseGrid
 from sdfjoint.joints.hinge import Hinge, hinge_areas, hinge_geometry, optimize_hinge, parent_section
 from sdfjoint.joints.frame import joint_frame
-from sdfjoint.rig.locate import JointLocation
+
+from fixtures.carved import CarvedJoint
 
 VOX = 0.1
-#: in-plane sampling of the carved SDF for section areas (trilinear), mm
-SAMPLE = VOX / 2
 #: section areas match their analytic values within this many voxels times the section's perimeter
 #: (trilinear SDF, fractional coverage of SAMPLE squares: a small fraction of a voxel) ...
 AREA_TOL_VOX = 0.1
@@ -41,7 +37,7 @@ CASES = {
 }
 
 
-class Carved:
+class Carved(CarvedJoint):
     """One hinge carved out of a cylinder: grid, labels, parts and helpers."""
 
     def __init__(self, r_max, d, gf, gb, hand, bumps=(0.0, 0)):
@@ -54,78 +50,7 @@ class Carved:
             j.feasible = True
         j.bump_radius, j.bump_count = bumps
         j.frame_rotation = -0.5 * math.pi  # a = +x, n = +z, f = −y
-        self.j = j
-        z_lo, z_top = j.zone_z_lo(), j.zone_z_top(r_max + 0.5)
-        x = np.arange(-r_max - 1, r_max + 1 + 1e-9, VOX)
-        z = np.arange(round(z_lo - 3), round(z_top + 3) + 1e-9, VOX)
-        X, Y, Z = np.meshgrid(x, x, z, indexing="ij")
-        dr = np.hypot(X, Y) - r_max
-        dz = np.maximum(-(Z - (z_lo - 2)), Z - (z_top + 2))
-        sdf = np.where((dr > 0) & (dz > 0), np.hypot(dr, dz), np.maximum(dr, dz))
-        self.grid = SparseGrid.from_dense(sdf, (x[0], x[0], z[0]), VOX, 3 * VOX)
-        self.c = np.zeros(3)
-        loc = JointLocation(0, self.c, np.array([0, 0, 1.0]), r_max=r_max,
-                            section_radius=r_max + 2 * VOX, loop_radius=r_max)
-        self.hull = JointHull.build(self.grid, loc, j)
-        self.out = carve(self.grid, [self.hull])
-        self.vals = self.out.dense((0, 0, 0), self.out.shape)
-        self.lab, self.n_labels = ndimage.label(self.vals < 0)
-        ijk = lambda p: tuple(np.round(self.out.world_to_voxel(p)).astype(int))
-        self.child_label = int(self.lab[ijk(self.hull.child_point())])
-        self.parent_label = int(self.lab[ijk(self.hull.parent_point())])
-        self.child = self.lab == self.child_label
-        self.parent = self.lab == self.parent_label
-        self.a, self.n, self.f = joint_frame(np.array([0, 0, 1.0]), j.frame_rotation)
-
-    # -- sections ------------------------------------------------------------------------
-    def section(self, origin, e1, e2, half, label, keep=None):
-        """Area (mm²) and perimeter (mm) of part ``label`` in the plane origin + s e1 + t e2.
-
-        The carved SDF is sampled trilinearly every SAMPLE mm; each sample counts
-        with the fraction of its square inside (0.5 − sdf / SAMPLE, clipped) and
-        belongs to the part of its cell's labelled corners (parts are > 1 voxel apart).
-        """
-        s = np.arange(-half, half + 1e-9, SAMPLE)
-        S, T = np.meshgrid(s, s, indexing="ij")
-        pts = origin + S[..., None] * e1 + T[..., None] * e2
-        v = self.out.sample(pts.reshape(-1, 3)).reshape(S.shape)
-        # fraction of the sample's square inside (the SDF is a distance near the surface)
-        cover = np.clip(0.5 - v / SAMPLE, 0.0, 1.0)
-        g = self.out.world_to_voxel(pts.reshape(-1, 3))
-        g0 = np.floor(g).astype(int)
-        lab = np.zeros(len(g0), dtype=np.int64)
-        for corner in np.ndindex(2, 2, 2):
-            idx = np.clip(g0 + np.array(corner), 0, np.array(self.lab.shape) - 1)
-            lab = np.maximum(lab, np.where(self.lab[tuple(idx.T)] == label, label, 0))
-        mine = lab.reshape(S.shape) == label
-        if keep is not None:
-            mine &= keep(S, T)
-        cover = np.where(mine, cover, 0.0)
-        return float(cover.sum()) * SAMPLE ** 2, float(perimeter(cover >= 0.5)) * SAMPLE
-
-    def section_z(self, z0, label):
-        return self.section(self.c + z0 * self.n, self.a, self.f, self.j.r_max + 0.5, label)
-
-    # -- rigid moves of the child ----------------------------------------------------------
-    def moved_overlap(self, rot=None, shift=None):
-        """The child's surface voxels moved rigidly about c: how many land inside the parent.
-
-        (Nearest voxel. A rigid move that makes the parts overlap puts some of
-        the child's surface inside the parent, so its surface is enough.)
-        """
-        if not hasattr(self, "_shell"):
-            self._shell = self.out.voxel_to_world(
-                np.argwhere(self.child & ~ndimage.binary_erosion(self.child)))
-        pts = self._shell
-        q = pts - self.c
-        if rot is not None:
-            q = q @ rot.T
-        q = q + self.c
-        if shift is not None:
-            q = q + shift
-        ijk = np.round(self.out.world_to_voxel(q)).astype(int)
-        ok = ((ijk >= 0) & (ijk < np.array(self.parent.shape))).all(axis=1)
-        return int(self.parent[tuple(ijk[ok].T)].sum())
+        super().__init__(j, r_max, VOX)
 
 
 @pytest.fixture(scope="module", params=list(CASES), ids=list(CASES))

@@ -110,7 +110,7 @@ def cylinder():
 
 def test_the_paper_joints_are_registered_and_unknown_names_are_refused():
     assert joint_type_names()[:2] == ("ball", "hinge")
-    with pytest.raises(SettingsError, match="unknown joint type 'pin'; known: ball, hinge, none"):
+    with pytest.raises(SettingsError, match="unknown joint type 'pin'; known: ball, hinge, deep_hinge, none"):
         joint_type("pin")
     with pytest.raises(ValueError, match="registered already"):
         register_joint("ball")(Pin)

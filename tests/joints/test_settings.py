@@ -255,7 +255,7 @@ def test_an_unregistered_joint_type_is_a_clear_error(tmp_path, chain, capsys):
     rc, out, _ = _carve(tmp_path, glb, toml, "pin")
     assert rc == 2 and not out.exists()
     err = capsys.readouterr().err
-    assert "type must be one of 'ball', 'hinge', 'none', got 'pin'" in err
+    assert "type must be one of 'ball', 'hinge', 'deep_hinge', 'none', got 'pin'" in err
 
 
 def test_missing_file_and_library_errors(tmp_path):

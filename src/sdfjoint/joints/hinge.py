@@ -370,13 +370,7 @@ class Hinge(Joint):
         ``beyond`` (2, 3, 3): past each end by d / contact_radius (the clearance
         d, used up at the body's edge) plus one ``step``: γf + ε and −(γb + ε).
         """
-        if not step > 0:
-            raise SettingsError(f"range step must be > 0, got {step}")
-        m = max(2, int(math.ceil((self.gamma_f + self.gamma_b) / step)) + 1)
-        inside = np.array([self.rotation(a, t) for t in np.linspace(-self.gamma_b, self.gamma_f, m)])
-        eps = self.d / self.contact_radius + step
-        beyond = np.array([self.rotation(a, self.gamma_f + eps), self.rotation(a, -self.gamma_b - eps)])
-        return inside, beyond
+        return hinge_turns(a, self.gamma_f, self.gamma_b, self.d / self.contact_radius, step)
 
     def capture_play(self, w: np.ndarray, a: np.ndarray, n: np.ndarray, f: np.ndarray) -> np.ndarray:
         """How far (mm) the child can translate along world unit directions w (k, 3).
@@ -384,13 +378,9 @@ class Hinge(Joint):
         The pin has play d in its hole across a, the knuckle's faces d to the
         prongs along a (the knuckle's rim, the neck and T are d or more from the
         parent along the same directions), so the free translations are
-        |t·a| <= d and |t − (t·a) a| <= d: ``d / max(|w·a|, |w − (w·a) a|)``.
+        |t·a| <= d and |t − (t·a) a| <= d (:func:`pin_play`).
         """
-        w = np.asarray(w, dtype=np.float64).reshape(-1, 3)
-        a = np.asarray(a, dtype=np.float64)
-        wa = np.abs(w @ a)
-        wp = np.sqrt(np.maximum(1.0 - wa * wa, 0.0))
-        return self.d / np.maximum(wa, wp)
+        return pin_play(w, a, self.d)
 
     def bump_centres(self, center, a, n, f) -> np.ndarray:
         """Centres (k, 3) of friction bumps on the knuckle's rim (ρ = R − d, x = 0), §5.3.
@@ -402,26 +392,10 @@ class Hinge(Joint):
         rub the wall over the whole swing. Fewer (or none) when the arc is too
         short for that many dimples side by side; ``extra["bumps_dropped"]`` says so.
         """
-        k = int(self.bump_count) if self.bump_radius > 0 else 0
-        if k <= 0:
-            return np.zeros((0, 3))
-        c = np.asarray(center, dtype=np.float64)
-        n = np.asarray(n, dtype=np.float64)
-        f = np.asarray(f, dtype=np.float64)
         L = self.R - self.d
         m = math.asin(min(1.0, (self.bump_radius + self.d) / L))
         lo = self.alpha + self.gamma_f + self.gamma_b + m
-        hi = 2 * math.pi - lo
-        fit = 0 if hi < lo else 1 + int((hi - lo) / (2 * m))
-        if fit < k:
-            self.extra["bumps_dropped"] = (f"{k - fit} of {k}: the knuckle's rim has room for {fit} "
-                                           f"outside the range's opening")
-            k = fit
-        if k == 0:
-            return np.zeros((0, 3))
-        phis = [math.pi] if k == 1 else np.linspace(lo, hi, k)
-        return np.array([c + L * (math.sin(t) * f + math.cos(t) * n) for t in phis])
-
+        return rim_bumps(self, center, n, f, L, lo, 2 * math.pi - lo)
 
     # -- the report ----------------------------------------------------------------------
     def parameters(self) -> dict:
@@ -431,6 +405,51 @@ class Hinge(Joint):
         return {"R": mm(self.R), "r": mm(self.r), "b": mm(self.b), "h": mm(self.h),
                 "gamma_f_deg": deg(self.gamma_f), "gamma_b_deg": deg(self.gamma_b)}
 
+
+
+
+def rim_bumps(j: Joint, center, n, f, L: float, lo: float, hi: float) -> np.ndarray:
+    """Centres (k, 3) of ``j.bump_count`` friction bumps on a knuckle's rim (ρ = L, x = 0), §5.3.
+
+    Spread evenly over the rest angles lo <= φ <= hi (from n towards f), at
+    least a dimple's angular width 2 asin((r_b + d) / L) apart; fewer (or none)
+    when the arc is too short for that many, noted in ``j.extra["bumps_dropped"]``.
+    """
+    k = int(j.bump_count) if j.bump_radius > 0 else 0
+    if k <= 0:
+        return np.zeros((0, 3))
+    c, n, f = (np.asarray(v, dtype=np.float64) for v in (center, n, f))
+    m = math.asin(min(1.0, (j.bump_radius + j.d) / L))
+    fit = 0 if hi < lo else 1 + int((hi - lo) / (2 * m))
+    if fit < k:
+        j.extra["bumps_dropped"] = (f"{k - fit} of {k}: the knuckle's rim has room for {fit} "
+                                    f"outside the range's opening")
+        k = fit
+    if k == 0:
+        return np.zeros((0, 3))
+    phis = [0.5 * (lo + hi)] if k == 1 else np.linspace(lo, hi, k)
+    return np.array([c + L * (math.sin(t) * f + math.cos(t) * n) for t in phis])
+
+def hinge_turns(a, gamma_f: float, gamma_b: float, clearance_angle: float, step: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """A hinge's range as turns about a: ``inside`` from −γb to γf spaced at most ``step`` (rad),
+    ``beyond`` past each end by ``clearance_angle`` plus one step (the stops just closed)."""
+    if not step > 0:
+        raise SettingsError(f"range step must be > 0, got {step}")
+    m = max(2, int(math.ceil((gamma_f + gamma_b) / step)) + 1)
+    inside = np.array([Hinge.rotation(a, t) for t in np.linspace(-gamma_b, gamma_f, m)])
+    eps = clearance_angle + step
+    beyond = np.array([Hinge.rotation(a, gamma_f + eps), Hinge.rotation(a, -gamma_b - eps)])
+    return inside, beyond
+
+
+def pin_play(w: np.ndarray, a: np.ndarray, d: float) -> np.ndarray:
+    """Free travel (mm) along unit directions w (k, 3) of a part held by a pin along a with play d
+    in its hole and faces d from the prongs: ``d / max(|w·a|, |w − (w·a) a|)``."""
+    w = np.asarray(w, dtype=np.float64).reshape(-1, 3)
+    wa = np.abs(w @ np.asarray(a, dtype=np.float64))
+    wp = np.sqrt(np.maximum(1.0 - wa * wa, 0.0))
+    return d / np.maximum(wa, wp)
 
 def _params_uv(u, r_max: float, d: float):
     """(R, r, b) from normalised coordinates u in [0, 1]³ (each constraint a box bound).
