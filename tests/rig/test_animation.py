@@ -121,12 +121,13 @@ def test_bones_without_keys_keep_their_settings_and_still_bones_are_still(tmp_pa
 
 
 def test_ranges_beyond_the_design_are_clamped_and_reported(tmp_path):
-    motion = _motions(tmp_path, [Animation("fold", [swing(1, (1.0, 0.0, 0.0), [0, 120])]),
+    motion = _motions(tmp_path, [Animation("fold", [swing(1, (1.0, 0.0, 0.0), [0, 170])]),
                                  Animation("wave", [cone(2, (0.0, 1.0, 0.0), 85.0)])])
     hinge = animation_range(joint_motion(motion, 0, 1), N)
-    top = joint_type("hinge").max_range_deg
-    assert hinge.gamma_f_seen_deg == pytest.approx(120.0, abs=0.1) and hinge.gamma_f_deg == top
-    assert hinge.clamped == [f"γf 120.0° -> {top:g}°: the hinge design is built up to {top:g}°"]
+    top = joint_type("deep_hinge").max_range_deg
+    assert hinge.type == "deep_hinge"  # beyond the plain hinge's swing
+    assert hinge.gamma_f_seen_deg == pytest.approx(170.0, abs=0.1) and hinge.gamma_f_deg == top
+    assert hinge.clamped == [f"γf 170.0° -> {top:g}°: the deep_hinge design is built up to {top:g}°"]
     ball = animation_range(joint_motion(motion, 1, 2), N)
     assert ball.opening_seen_deg == pytest.approx(85.0, abs=0.1)
     assert ball.beta_deg == joint_type("ball").max_range_deg and len(ball.clamped) == 1
@@ -183,3 +184,14 @@ def test_transition_motions_warn_where_there_is_nothing_to_read(tmp_path):
         assert warnings == ([] if animations else
                             ["chain.glb has no animation with rotation keys on its skeleton (0 animations): every "
                              "joint keeps its settings"])
+
+
+def test_a_swing_beyond_the_hinge_asks_for_the_deep_hinge_and_one_within_it_for_the_hinge(tmp_path):
+    motion = _motions(tmp_path, [Animation("knee", [swing(1, (1.0, 0.0, 0.0), [0, 120])]),
+                                 Animation("nod", [swing(2, (1.0, 0.0, 0.0), [0, 60])])])
+    deep = animation_range(joint_motion(motion, 0, 1), N)
+    assert deep.type == "deep_hinge" and deep.gamma_f_deg == pytest.approx(120.0, abs=0.1) and not deep.clamped
+    assert joint_type("hinge").max_range_deg < 120.0 <= joint_type("deep_hinge").max_range_deg
+    assert "deep hinge" in deep.why
+    plain = animation_range(joint_motion(motion, 1, 2), N)
+    assert plain.type == "hinge" and plain.gamma_f_deg == pytest.approx(60.0, abs=0.1)

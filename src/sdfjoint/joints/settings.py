@@ -66,6 +66,12 @@ class JointSpec:
     socket; the joint's own bone (the table's name) becomes the child.
     ``bumps``: friction bumps (§5.3) on this joint, None = the joint type's default.
     ``exclude_priority``: higher = excluded first when §5.4 must drop a joint.
+    ``f_direction`` (beyond the paper; not a settings-file key): a world
+    direction the frame's f is turned towards at the joint's location, set by
+    a rig preset (:mod:`sdfjoint.rig.presets`: the side a knee's or an elbow's
+    child folds to). Where the joint is designed, :meth:`at_normal` turns it
+    into ``frame_rotation_deg`` for the location's n; a settings file's
+    ``frame_rotation_deg`` clears it.
     """
 
     type: str = "ball"
@@ -79,6 +85,7 @@ class JointSpec:
     bumps: int | None = None
     exclude_priority: float = 0.0
     extra: dict = field(default_factory=dict)
+    f_direction: tuple[float, float, float] | None = None
 
     @property
     def elliptical(self) -> bool:
@@ -99,7 +106,29 @@ class JointSpec:
 
     def values(self) -> dict:
         """The user-visible fields (the TOML keys) and their values."""
-        return {k: v for k, v in asdict(self).items() if k != "extra"}
+        return {k: v for k, v in asdict(self).items() if k not in _NOT_KEYS}
+
+    def at_normal(self, n) -> "JointSpec":
+        """This spec at a location with normal n: ``frame_rotation_deg`` turning f towards ``f_direction``.
+
+        With [a, n, f] = joint_frame(n, ρ) (:func:`sdfjoint.joints.frame.joint_frame`),
+        a = n × f' for f' the direction projected onto the plane ⊥ n, and
+        ρ = atan2(a·v, a·u) with (u, v) = plane_basis(n). Unchanged without
+        ``f_direction``, or where it is (nearly) parallel to n.
+        """
+        if self.f_direction is None:
+            return self
+        import numpy as np
+
+        from ..rig.locate import plane_basis
+
+        n = np.asarray(n, dtype=np.float64)
+        n = n / np.linalg.norm(n)
+        a = np.cross(n, np.asarray(self.f_direction, dtype=np.float64))
+        if np.linalg.norm(a) < 1e-6:
+            return self
+        u, v = plane_basis(n)
+        return replace(self, frame_rotation_deg=round(math.degrees(math.atan2(float(a @ v), float(a @ u))), 6))
 
 
 # ----------------------------------------------------------------------------
@@ -133,7 +162,9 @@ KEYS: dict[str, tuple[str, tuple, str]] = {
                          "when §5.4 must drop a colliding joint, higher values are dropped first"),
 }
 
-_SPEC_FIELDS = {f.name for f in fields(JointSpec)} - {"extra"}
+#: JointSpec fields that are not settings-file keys
+_NOT_KEYS = frozenset({"extra", "f_direction"})
+_SPEC_FIELDS = {f.name for f in fields(JointSpec)} - _NOT_KEYS
 assert set(KEYS) == _SPEC_FIELDS, "KEYS and JointSpec out of step"
 
 
@@ -526,3 +557,10 @@ def check_joint_settings(settings, mesh, seg, warnings: list[str]):
     check_parent_overrides(src, settings.joints, mesh, seg)
     warnings.extend(unused_joint_settings(settings.joints, mesh, seg))
     return {}
+
+
+def joint_settings_report(settings) -> dict:
+    """The joint settings a carve used (§5.2): file, defaults, and each bone's spec (the report's entry)."""
+    dflt = default_spec(settings)
+    return {"file": settings.joints_file, "defaults": dflt.values(),
+            "joints": {b: s.values() for b, s in settings.joints.items()}}

@@ -35,7 +35,10 @@ keys of a :class:`~sdfjoint.joints.settings.JointSpec`:
 * a ball's opening β is the largest angle between n and ``D(s) n`` (the
   twist about n is free and not counted).
 
-Both are clamped to the joint type's ``max_range_deg`` and then, by
+A hinge whose swing exceeds what ``"hinge"`` builds (its ``max_range_deg``)
+asks for ``"deep_hinge"`` (:data:`DEEP_HINGE`, beyond the paper: a hinge that
+swings past 90° forward) where that type is registered.  Both are clamped to
+the joint type's ``max_range_deg`` and then, by
 :func:`fit_range`, to the largest range whose joint is feasible and strong
 enough (A_min) at the location; each clamp is reported.
 """
@@ -57,8 +60,8 @@ if TYPE_CHECKING:
     from ..io.skinned import SkinnedMesh
     from .segment import Segmentation
 
-__all__ = ["AnimationRange", "HINGE_SPREAD", "JointMotion", "STILL_DEG", "animation_range", "fit_range",
-           "joint_motion", "motion_report", "transition_motions"]
+__all__ = ["AnimationRange", "DEEP_HINGE", "HINGE_SPREAD", "JointMotion", "RANGE_KEYS", "STILL_DEG",
+           "animation_range", "fit_down", "fit_range", "joint_motion", "motion_report", "transition_motions"]
 
 #: σ2/σ1 at most: the rotations stay near one axis, a hinge
 HINGE_SPREAD = 0.2
@@ -70,8 +73,11 @@ TILT_NOTE_DEG = 30.0
 TILT_BALL_DEG = 60.0
 #: halvings of the range in :func:`fit_range`'s search (1/64 of the range seen)
 FIT_STEPS = 6
+#: the hinge that swings past the plain hinge's cap (sdfjoint.joints.deep_hinge), for wider swings seen
+DEEP_HINGE = "deep_hinge"
 #: the range keys of each joint type the animations set
-RANGE_KEYS = {"ball": ("beta_deg",), "hinge": ("gamma_f_deg", "gamma_b_deg")}
+RANGE_KEYS = {"ball": ("beta_deg",), "hinge": ("gamma_f_deg", "gamma_b_deg"),
+              DEEP_HINGE: ("gamma_f_deg", "gamma_b_deg")}
 
 
 def _deg(x: float) -> float:
@@ -187,7 +193,7 @@ class AnimationRange:
 
     def range_text(self) -> str:
         """The range asked, in words: ``β 23.1°`` or ``γf 61.0° γb 4.2°``."""
-        if self.type == "hinge":
+        if self.type != "ball":
             return f"γf {self.gamma_f_deg:.1f}° γb {self.gamma_b_deg:.1f}°"
         return f"β {self.beta_deg:.1f}°"
 
@@ -243,19 +249,32 @@ def animation_range(jm: JointMotion, n: np.ndarray) -> AnimationRange:
         notes.append(f"the animations' axis is {tilt:.0f}° out of the plane ⊥ n; the hinge turns about its "
                      "projection")
     type_ = "hinge" if kind == "hinge" else "ball"
+    if type_ == "hinge" and max(gf, gb) > _max_range("hinge") and DEEP_HINGE in _registered():
+        type_ = DEEP_HINGE
+        why += (f"; its swing ({max(gf, gb):.1f}°) is beyond the hinge's {_max_range('hinge'):g}°: a deep hinge "
+                f"(up to {_max_range(DEEP_HINGE):g}°)")
     rng = AnimationRange(motion=jm, type=type_, beta_deg=opening, gamma_f_deg=gf, gamma_b_deg=gb,
                          frame_rotation_deg=rotation, opening_seen_deg=opening, gamma_f_seen_deg=gf,
                          gamma_b_seen_deg=gb, axis=a, axis_tilt_deg=tilt, why=why, notes=notes)
-    for t, keys in RANGE_KEYS.items():
+    # each key is clamped to the type asked if it has the key, else to the first type that has it (a
+    # settings file may change the type)
+    clamp_by = {k: t for t, keys in reversed(RANGE_KEYS.items()) if t in _registered() for k in keys}
+    clamp_by.update({k: type_ for k in RANGE_KEYS[type_]})
+    for key, t in clamp_by.items():
         top = _max_range(t)
-        for key in keys:
-            seen = getattr(rng, key)
-            if seen > top:
-                setattr(rng, key, top)
-                if t == type_:
-                    rng.clamped.append(f"{_key_name(key)} {seen:.1f}° -> {top:g}°: the {t} design is built "
-                                       f"up to {top:g}°")
+        seen = getattr(rng, key)
+        if seen > top:
+            setattr(rng, key, top)
+            if t == type_:
+                rng.clamped.append(f"{_key_name(key)} {seen:.1f}° -> {top:g}°: the {t} design is built "
+                                   f"up to {top:g}°")
     return rng
+
+
+def _registered() -> tuple[str, ...]:
+    from ..joints.registry import joint_type_names
+
+    return joint_type_names()
 
 
 def _key_name(key: str) -> str:
@@ -267,27 +286,52 @@ def fit_range(rng: AnimationRange, base: JointSpec, file_keys: dict, build: Call
     """The spec (`base` < the animations' keys < `file_keys`) and what `build` made of it, the range fitted.
 
     The animations' opening is constant: an elliptical one of `base` is
-    dropped unless `file_keys` (the bone's own table) sets it.
+    dropped unless `file_keys` (the bone's own table) sets it; so is a
+    direction `base` turns the frame towards (``f_direction``, a rig
+    preset's): the animations set the frame.
 
     ``build(spec)`` makes the joint of a spec at the location and returns
     ``(joint, built, reason)``: ``built`` is None when the joint cannot be
     made there (infeasible or below A_min, §4; its cut cannot separate the
     links), and ``reason`` says why.  When the range seen cannot be made and
     the settings file sets neither the type nor the range, the range is
-    scaled down to the largest that can (bisection over :data:`FIT_STEPS`
-    halvings, after checking that the smallest can) and the clamp recorded in
-    ``rng.clamped``; when none can, the result of the range seen is returned.
+    scaled down to the largest that can (:func:`fit_down`) and the clamp
+    recorded in ``rng.clamped``; when none can, the result of the range seen
+    is returned.
     """
     rng.overridden = tuple(k for k in rng.keys() if k in file_keys)
     asked = rng.keys()
     if "phi_a_deg" not in file_keys and "phi_b_deg" not in file_keys:
         asked.update(phi_a_deg=None, phi_b_deg=None)  # the opening seen is constant, whatever [defaults] says
-    spec = replace(base, **{**asked, **file_keys})
+    spec = replace(base, f_direction=None, **{**asked, **file_keys})
     spec.validate(f"the animations' joint {rng.motion.child}")
-    result = build(spec)
     keys = RANGE_KEYS.get(spec.type, ())
-    if result[1] is not None or "type" in file_keys or not keys or any(k in file_keys for k in keys):
-        return spec, result
+    if "type" in file_keys or any(k in file_keys for k in keys):
+        return spec, build(spec)
+    fitted, made, result = fit_down(spec, keys, build)
+    if fitted is not spec:
+        steps = [f"{_key_name(k)} {getattr(spec, k):.1f}° -> {getattr(fitted, k):.1f}°" for k in keys
+                 if getattr(spec, k) > 0]
+        if steps:
+            rng.clamped.append(f"{', '.join(steps)}: the {spec.type} of the range seen cannot be made here "
+                               f"({result[2] or 'rejected'})")
+        for k in keys:
+            setattr(rng, k, getattr(fitted, k))
+    return fitted, made
+
+
+def fit_down(spec: JointSpec, keys: tuple[str, ...], build: Callable[[JointSpec], tuple], steps: int = FIT_STEPS
+             ) -> tuple[JointSpec, tuple, tuple]:
+    """The largest range (the angle keys `keys` of `spec` scaled alike) whose joint `build` makes.
+
+    Returns ``(fitted spec, its build, the build of spec)``: `spec` itself
+    when it builds; otherwise, when the range scaled to 0 builds, the largest
+    of `steps` halvings (bisection, to 1/2^steps of the range) that does;
+    when not even that builds, `spec` again (the range is not what stops it).
+    """
+    result = build(spec)
+    if result[1] is not None or not keys:
+        return spec, result, result
     full = {k: getattr(spec, k) for k in keys}
 
     def scaled(f: float) -> JointSpec:
@@ -295,23 +339,16 @@ def fit_range(rng: AnimationRange, base: JointSpec, file_keys: dict, build: Call
 
     best = (scaled(0.0), build(scaled(0.0)))
     if best[1][1] is None:  # not even without a range: the range is not what stops it
-        return spec, result
+        return spec, result, result
     lo, hi = 0.0, 1.0
-    for _ in range(FIT_STEPS):
+    for _ in range(steps):
         mid = 0.5 * (lo + hi)
         trial = build(scaled(mid))
         if trial[1] is not None:
             lo, best = mid, (scaled(mid), trial)
         else:
             hi = mid
-    fitted, made = best
-    steps = [f"{_key_name(k)} {full[k]:.1f}° -> {getattr(fitted, k):.1f}°" for k in keys if full[k] > 0]
-    if steps:
-        rng.clamped.append(f"{', '.join(steps)}: the {spec.type} of the range seen cannot be made here "
-                           f"({result[2] or 'rejected'})")
-    for k in keys:
-        setattr(rng, k, getattr(fitted, k))
-    return fitted, made
+    return best[0], best[1], result
 
 
 def transition_motions(path: str | Path, mesh: "SkinnedMesh", seg: "Segmentation", warnings: list[str]

@@ -275,7 +275,7 @@ def _has_core(roles: dict[int, BoneRole], parents: np.ndarray) -> bool:
     return limbs and any(r.role in ("neck", "head") for r in roles.values())
 
 
-def rig_roles(names: Sequence[str], parents: Sequence[int]) -> RigRoles:
+def rig_roles(names: Sequence[str], parents: Sequence[int], preset: str | None = None) -> RigRoles:
     """Recognise a humanoid rig's naming and give each bone its anatomical role.
 
     Parameters
@@ -284,14 +284,20 @@ def rig_roles(names: Sequence[str], parents: Sequence[int]) -> RigRoles:
         Bone (link) names, e.g. :attr:`SkinnedMesh.link_names <sdfjoint.io.skinned.SkinnedMesh>`.
     parents : sequence of int
         Parent index of each bone, -1 for a root (``SkinnedMesh.link_parent``).
+    preset : str, optional
+        Read the rig with this naming of :data:`PRESETS` only (``sdfjoint carve
+        --rig NAME``); None tries them all.
 
     Returns
     -------
     RigRoles
         The first specific preset of :data:`PRESETS` (mixamo, unreal, rigify,
         cc) that finds a humanoid's core and the most bones, else ``plain`` if
-        it finds the core, else ``preset=None`` and no roles.
+        it finds the core, else ``preset=None`` and no roles. With `preset`
+        given: that one if it finds the core, else ``preset=None``.
     """
+    if preset is not None and preset not in PRESETS:
+        raise ValueError(f"unknown rig preset {preset!r}; presets: {', '.join(PRESETS)}")
     names = [str(n) for n in names]
     parents = np.asarray(parents, dtype=np.int64).reshape(-1)
     if len(parents) != len(names):
@@ -299,18 +305,18 @@ def rig_roles(names: Sequence[str], parents: Sequence[int]) -> RigRoles:
     if len(parents) and (parents.min() < -1 or parents.max() >= len(names)):
         raise ValueError("parents must index names, -1 for a root")
     best: tuple[int, str, dict[int, BoneRole]] | None = None
-    for preset in PRESETS:
-        if preset == "plain" and best is not None:
+    for name in (PRESETS if preset is None else (preset,)):
+        if name == "plain" and best is not None:
             break
-        roles = _read(names, parents, preset)
+        roles = _read(names, parents, name)
         if not _has_core(roles, parents):
             continue
         if best is None or len(roles) > best[0]:
-            best = (len(roles), preset, roles)
+            best = (len(roles), name, roles)
     if best is None:
         return RigRoles(None, {})
-    _, preset, roles = best
-    return RigRoles(preset, {names[i]: roles[i] for i in sorted(roles)})
+    _, found, roles = best
+    return RigRoles(found, {names[i]: roles[i] for i in sorted(roles)})
 
 
 #: A humanoid's major joints (issue 11): group -> the roles of the joint's child link, and whether it is sided
