@@ -54,7 +54,7 @@ def hinge():
     """A hinge (a = x) carved out of a 4 mm cylinder."""
     j = optimize_hinge(4.0, 0.3, gamma_f=math.radians(45), gamma_b=math.radians(30), a_min=0.0)
     j.frame_rotation = -0.5 * math.pi
-    grid = _cylinder(4.0, j.zone_z_lo() - 2, j.zone_z_top(4.5) + 2)
+    grid = _cylinder(4.0, j.zone_z_lo(4.5) - 2, j.zone_z_top(4.5) + 2)
     loc = JointLocation(0, np.zeros(3), np.array([0, 0, 1.0]), r_max=4.0, section_radius=4.0 + 2 * VOX,
                         loop_radius=4.0)
     h = JointHull.build(grid, loc, j)

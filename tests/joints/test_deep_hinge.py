@@ -15,7 +15,7 @@ from sdfjoint.checks import motion
 from sdfjoint.errors import SettingsError
 from sdfjoint.grid.labels import components
 from sdfjoint.joints import design_joint
-from sdfjoint.joints.deep_hinge import (NOTCH_RADIUS_FACTOR, DeepHinge, child_interval, child_section,
+from sdfjoint.joints.deep_hinge import (DeepHinge, child_interval, child_section,
                                         deep_hinge_areas, optimize_deep_hinge, parent_section)
 from sdfjoint.joints.settings import JointSpec
 
@@ -139,8 +139,8 @@ def test_the_notch_covers_the_body_at_the_zone_ends():
     radius = 6.5
     c1, c2 = child_interval(j.zone_z_top(radius) - j.d, j.d, j.gamma_f, j.gamma_b)
     assert c1 <= -radius and c2 >= radius
-    c1, c2 = child_interval(-j.zone_z_lo() - j.d, j.d, j.gamma_f, j.gamma_b)  # the parent's mirror image
-    assert c1 <= -NOTCH_RADIUS_FACTOR * j.r_max + 1e-9 and c2 >= NOTCH_RADIUS_FACTOR * j.r_max - 1e-9
+    c1, c2 = child_interval(-j.zone_z_lo(radius) - j.d, j.d, j.gamma_f, j.gamma_b)  # the parent's mirror
+    assert c1 <= -radius and c2 >= radius
 
 
 def _brute_force(r_max, d, gf, gb, n=36):
@@ -174,3 +174,24 @@ def test_design_and_bad_settings():
         optimize_deep_hinge(5.0, 0.3, gamma_f=math.radians(170), gamma_b=0.0)
     with pytest.raises(SettingsError, match="clearance"):
         optimize_deep_hinge(5.0, 0.0)
+
+
+def test_compiled_hull_matches_the_numpy_model(carved):
+    """Inside the zone the compiled hull is the numpy model's, and it splits the body into PK and CK."""
+    j, cv = carved.j, carved
+    rng = np.random.default_rng(7)
+    lo, hi = cv.hull.zone.z_lo + 0.3, cv.hull.zone.z_top - 0.3
+    m = 40000
+    rr = (j.r_max - 0.3) * np.sqrt(rng.random(m))
+    t = 2 * math.pi * rng.random(m)
+    pts = np.stack([rr * np.cos(t), rr * np.sin(t), lo + (hi - lo) * rng.random(m)], axis=1)
+    far = np.ones(m, dtype=bool)
+    if len(cv.hull.bump_centres()):
+        far = np.linalg.norm(pts[:, None] - cv.hull.bump_centres()[None], axis=2).min(axis=1) > 1.5
+    q = pts - cv.c
+    model = j.hull_model(q @ cv.f, q @ cv.a, q @ cv.n)
+    hull = cv.hull.sdf(pts)
+    # the zone's own distance is below −0.3 mm here: within 0.3 mm of a part the two agree exactly
+    near = far & (np.abs(model) < 0.3)
+    assert near.sum() > 1000 and np.abs(hull - model)[near].max() < 1e-9
+    assert ((hull < 0) == (model < 0))[far].all()

@@ -64,7 +64,7 @@ class Pin(Joint):
         child = np.minimum(self.d - z, np.maximum(rho - self.p, (self.d - self.depth) - z))
         return np.maximum(-parent, -child)
 
-    def zone_z_lo(self):
+    def zone_z_lo(self, radius):
         return -(self.depth + self.d)
 
     def zone_radius(self):

@@ -1,4 +1,5 @@
-"""numba kernel for the hinge's joint hull (private; geometry in sdfjoint.joints.hinge, §5.2–5.3).
+"""numba kernels for the hinges' joint hulls (private; geometry in sdfjoint.joints.hinge and
+sdfjoint.joints.deep_hinge, §5.2–5.3).
 
 The hinge's fields live in the parameter row's HINGE0 block (offsets below);
 the shared fields (centre, n, frame a/f, D, zone stack, ZLO/ZTOP) are the row's
@@ -8,6 +9,12 @@ coordinates x = q·a, y = q·f, z = q·n, ρ = sqrt(y² + z²), φ = atan2(y, z)
 * parent keeps  PK = ({z <= h} \\ (S ∪ O)) ∪ {ρ <= p}
 * child keeps   CK = ({|x| <= b/2 − d} ∩ {ρ >= r} ∩ ({ρ <= L} ∪ N)) ∪ T
 * hull          H  = Z \\ (PK ∪ CK),  sdf_H = max(sdf_Z, −sdf_PK, −sdf_CK)
+
+The deep hinge (cut-away clevis) reads the same block (R, r, p, b/2, L, γf, γb)
+with its own parts, C' and P' its eroded child and parent sectors:
+
+* parent keeps  PK = (P' \\ S) ∪ {ρ <= p} ∪ ({|x| >= b/2} ∩ {ρ <= L})
+* child keeps   CK = (C' ∩ {ρ >= R}) ∪ ({|x| <= b/2 − d} ∩ {ρ >= r} ∩ ({ρ <= L} ∪ C'))
 """
 
 from __future__ import annotations
@@ -66,6 +73,31 @@ def hinge_hull_sdf_point(prm, zone, x, y, z):
     tf = hd - (zz * math.cos(gf) - yf * math.sin(gf))
     tb = hd - (zz * math.cos(gb) + yf * math.sin(gb))
     ck = min(ck, max(tf, tb))
+    a = frame_coord(prm, x, y, z, UX)
+    b = frame_coord(prm, x, y, z, VX)
+    side = zone_lookup(prm, zone, a, b, zz, 0)
+    zn = max(side, max(prm[ZLO] - zz, zz - prm[ZTOP]))
+    return max(zn, max(-pk, -ck))
+
+
+@nb.njit(cache=True)
+def deep_hinge_hull_sdf_point(prm, zone, x, y, z):
+    """Signed distance to the removed volume of a deep hinge (module docstring); negative inside."""
+    zz = frame_coord(prm, x, y, z, NX)
+    ax = abs(frame_coord(prm, x, y, z, AX))
+    yf = frame_coord(prm, x, y, z, FX)
+    rho = math.sqrt(yf * yf + zz * zz)
+    d = prm[D]
+    hb = prm[HHB]
+    t_f = 0.5 * math.pi - 0.5 * prm[HGF]
+    t_b = -(0.5 * math.pi - 0.5 * prm[HGB])
+    child_sector = sector_sdf(yf, zz, t_b, t_f) + 0.5 * d
+    parent_sector = sector_sdf(yf, -zz, t_b, t_f) + 0.5 * d
+    slot = max(ax - hb, rho - prm[HR])
+    ends = max(hb - ax, rho - prm[HL])
+    pk = min(min(max(parent_sector, -slot), rho - prm[HPIN]), ends)
+    knuckle = max(max(ax - (hb - d), prm[HRI] - rho), min(rho - prm[HL], child_sector))
+    ck = min(max(child_sector, prm[HR] - rho), knuckle)
     a = frame_coord(prm, x, y, z, UX)
     b = frame_coord(prm, x, y, z, VX)
     side = zone_lookup(prm, zone, a, b, zz, 0)

@@ -3,7 +3,7 @@
 A hull is described by a float64 parameter row (layout in
 :mod:`sdfjoint.joints._row`; shared fields written by ``hulls.JointHull.params``,
 each type's own by its ``fill_params``). ``hull_sdf_point`` dispatches on the
-row's KERNEL to the type's own hull (``ball_hull_sdf_point`` here, the hinge's
+row's KERNEL to the type's own hull (``ball_hull_sdf_point`` here, the hinges'
 in ``_hinge_kernels``, or a hull sampled on the zone's lattice for a type with
 no compiled one, ``sampled_hull_sdf_point``), then applies the friction bumps
 of any type (``bumps_sdf``, §5.3). A ball-and-socket's
@@ -26,7 +26,7 @@ from ..joints._row import (ALPHA, AX, AY, AZ, BETA, BUMP0, BX_CA, BX_CAB, BX_CTB
                           BX_PHIA, BX_PHIB, BX_PHIMIN, BX_SA, BX_SAB, BX_STB, CX, CY, CZ, D, FX, FY, FZ, H,
                           KERNEL, NBUMP, NX, NY, NZ, R, RBUMP, RMAX, RP, UX, UY, UZ, VX, VY, VZ, ZK, ZLO, ZTOP,
                           frame_coord)
-from ..joints.registry import KERNEL_BALL, KERNEL_HINGE, KERNEL_SAMPLED
+from ..joints.registry import KERNEL_BALL, KERNEL_DEEP_HINGE, KERNEL_HINGE, KERNEL_SAMPLED
 
 
 @nb.njit(cache=True, inline="always")
@@ -60,6 +60,8 @@ def type_hull_sdf_point(prm, zone, x, y, z):
     """The joint type's own hull H (no friction bumps), negative inside."""
     if prm[KERNEL] == KERNEL_HINGE:
         return _hk.hinge_hull_sdf_point(prm, zone, x, y, z)
+    if prm[KERNEL] == KERNEL_DEEP_HINGE:
+        return _hk.deep_hinge_hull_sdf_point(prm, zone, x, y, z)
     if prm[KERNEL] == KERNEL_SAMPLED:
         return sampled_hull_sdf_point(prm, zone, x, y, z)
     return ball_hull_sdf_point(prm, zone, x, y, z)

@@ -273,7 +273,6 @@ def build_zone(grid: SparseGrid, loc: JointLocation, joint: Joint, *,
     n = loc.normal / np.linalg.norm(loc.normal)
     u, v = plane_basis(n)
     d = joint.d
-    z_lo = joint.zone_z_lo() - grid.voxel
     pad = grid.band + 0.5 * math.sqrt(3.0) * BRICK * grid.voxel + 2 * grid.voxel
     # the joint's own sideways extent from its axis (the ball's cavity + d, the hinge's slot)
     r_in = joint.zone_radius()
@@ -286,6 +285,7 @@ def build_zone(grid: SparseGrid, loc: JointLocation, joint: Joint, *,
     rho = np.hypot(ax[:, None], ax[None, :])  # distance from the axis of lattice column (i, j)
     c = np.ascontiguousarray(loc.center, dtype=np.float64)
     for _ in range(3):
+        z_lo = joint.zone_z_lo(radius + 2 * step) - grid.voxel
         z_top = joint.zone_z_top(radius + 2 * step) + grid.voxel
         K = max(2, int(math.ceil((z_top - z_lo) / step)) + 1)
         dz = (z_top - z_lo) / (K - 1)

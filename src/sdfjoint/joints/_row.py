@@ -12,13 +12,14 @@ import numba as nb
 # fields shared by every joint type
 (CX, CY, CZ, NX, NY, NZ, R, RP, H, ALPHA, BETA, D, RCUT, ZLO, ZTOP, RMAX,
  UX, UY, UZ, VX, VY, VZ, A0, B0, Z0, STEP, DZ) = range(27)
-#: the hull kernel (registry.KERNEL_BALL, KERNEL_HINGE, KERNEL_SAMPLED)
+#: the hull kernel (registry.KERNEL_BALL, KERNEL_HINGE, KERNEL_SAMPLED, KERNEL_DEEP_HINGE)
 KERNEL = 27
 #: joint frame [a, n, f] (§5.2 User-Intervention): a = hinge axis, f = theta 0
 AX, AY, AZ, FX, FY, FZ = range(28, 34)
 #: hinge block (sdfjoint.joints.hinge): slot radius R, hole radius r, pin radius p = r − d,
 #: half width b/2, knuckle radius L = R − d, wedge half-angle α, parent top h, swings γf, γb,
-#: neck clip radius ρ_n, opening clip radius ρ_o
+#: neck clip radius ρ_n, opening clip radius ρ_o (the deep hinge, sdfjoint.joints.deep_hinge,
+#: writes R, r, p, b/2, L, γf, γb)
 HINGE0 = 34
 (HR, HRI, HPIN, HHB, HL, HALPHA, HH, HGF, HGB, HRN, HRO) = range(HINGE0, HINGE0 + 11)
 #: ball-and-socket block (sdfjoint.joints.ball): 1.0 = elliptical range, its semi-axes φa

@@ -298,7 +298,7 @@ class BallSocket(Joint):
             p[_k.BX_PHIMIN] = op.phi_min
             p[_k.BX_EXACT] = _k.EXACT_WITHIN
 
-    def zone_z_lo(self) -> float:
+    def zone_z_lo(self, radius: float) -> float:
         """Lowest z (joint frame, from c along n) the cut reaches: below the cavity."""
         return -(self.r + self.d)
 

@@ -74,15 +74,13 @@ import numpy as np
 
 from ..errors import SettingsError
 from .hinge import _params_uv, hinge_turns, pin_play, rim_bumps
-from .registry import KERNEL_SAMPLED, Joint, register_joint
+from . import _row
+from .registry import KERNEL_DEEP_HINGE, Joint, register_joint
 
 #: the largest forward swing a deep hinge is designed for (the sectors must keep an angle)
 MAX_SWING_DEG = 160.0
 #: friction bumps on the knuckle's rim when the joint settings do not say (§5.3)
 DEFAULT_BUMPS = 3
-#: the parent's notch is cut down to where P' covers this many times r_max sideways
-#: (zone_z_lo is fixed before the zone's own radius is measured)
-NOTCH_RADIUS_FACTOR = 1.5
 #: samples of z0 per level of the nested search for A3's and A4's planes, and levels
 _Z_SAMPLES = 9
 _Z_LEVELS = 4
@@ -268,7 +266,7 @@ class DeepHinge(Joint):
     r: float = float("nan")
     b: float = float("nan")
 
-    kernel = KERNEL_SAMPLED
+    kernel = KERNEL_DEEP_HINGE
     max_range_deg = MAX_SWING_DEG
 
     @classmethod
@@ -293,8 +291,23 @@ class DeepHinge(Joint):
     def _sectors(self) -> tuple[float, float]:
         return 0.5 * math.pi - 0.5 * self.gamma_f, -(0.5 * math.pi - 0.5 * self.gamma_b)
 
-    def local_hull_sdf(self, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
-        """The removed volume max(−PK, −CK) (module docstring); x along f, y along a, z along n."""
+    def fill_params(self, p: np.ndarray) -> None:
+        """The hinge block of the hull parameter row (:mod:`sdfjoint.joints._row`) that
+        ``carving._hinge_kernels.deep_hinge_hull_sdf_point`` reads."""
+        p[_row.D] = self.d
+        p[_row.HR] = self.R
+        p[_row.HRI] = self.r
+        p[_row.HPIN] = self.p
+        p[_row.HHB] = 0.5 * self.b
+        p[_row.HL] = self.L
+        p[_row.HGF] = self.gamma_f
+        p[_row.HGB] = self.gamma_b
+
+    def hull_model(self, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """The removed volume max(−PK, −CK) in numpy (module docstring), the compiled hull's reference.
+
+        Joint-frame coordinates: x along f, y along a, z along n; no zone.
+        """
         yf, xa = np.asarray(x, dtype=np.float64), np.abs(np.asarray(y, dtype=np.float64))
         z = np.asarray(z, dtype=np.float64)
         d, hb = self.d, 0.5 * self.b
@@ -316,9 +329,9 @@ class DeepHinge(Joint):
         back = (0.5 * self.d + radius * cb) / max(-sb, 1e-12)
         return max(front, back, self.R + self.d)
 
-    def zone_z_lo(self) -> float:
-        """The parent's notch, down to where P' covers NOTCH_RADIUS_FACTOR r_max sideways."""
-        return -(self._cover_height(NOTCH_RADIUS_FACTOR * self.r_max) + self.d)
+    def zone_z_lo(self, radius: float) -> float:
+        """The parent's notch, down to where P' covers the body's ``radius``."""
+        return -(self._cover_height(radius) + self.d)
 
     def zone_radius(self) -> float:
         """The slot's corner, plus d."""

@@ -321,7 +321,7 @@ class Hinge(Joint):
     def _delta_max(self) -> float:
         return max(0.0, self.alpha + max(self.gamma_f, self.gamma_b) - 0.5 * math.pi)
 
-    def zone_z_lo(self) -> float:
+    def zone_z_lo(self, radius: float) -> float:
         """Lowest z the cut reaches: the slot's bottom, or the opening's below z = 0."""
         g = self._g()
         return -(max(self.R, g["ro"] * math.sin(self._delta_max())) + self.d)

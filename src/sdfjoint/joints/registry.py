@@ -38,6 +38,7 @@ from ..errors import SettingsError
 KERNEL_BALL = 0.0
 KERNEL_HINGE = 1.0
 KERNEL_SAMPLED = 2.0
+KERNEL_DEEP_HINGE = 3.0
 
 #: Angles (radians in the joint objects) written in degrees in the report's ``params``.
 REPORT_ANGLES = ("beta", "gamma_f", "gamma_b", "frame_rotation", "alpha", "phi_a", "phi_b")
@@ -143,13 +144,13 @@ class Joint:
         """
         raise NotImplementedError(f"joint type '{self.type}' has a compiled hull")
 
-    def zone_z_lo(self) -> float:
-        """Lowest z (joint frame, from c along n) the cut reaches."""
+    def zone_z_lo(self, radius: float) -> float:
+        """Lowest z (joint frame, from c along n) the cut reaches, the body ``radius`` wide about n."""
         raise NotImplementedError
 
     def zone_radius(self) -> float:
         """How far from the axis n the joint itself reaches sideways (mm)."""
-        return -self.zone_z_lo()
+        return -self.zone_z_lo(0.0)
 
     def zone_z_top(self, radius: float) -> float:
         """Highest z the cut needs at distance ``radius`` from the axis n."""
