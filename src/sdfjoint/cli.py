@@ -26,7 +26,7 @@ FLAGS = {"height": "--height", "voxel": "--voxel", "clearance": "--clearance", "
          "bump_radius": "--bump-radius", "opening_range_deg": "--range", "degeneracy_factor": "--degeneracy-factor",
          "floating": "--floating", "centres": "--centres", "scale_factor": "--scale-factor",
          "max_error": "--max-error", "max_triangles": "--max-triangles", "clearances": "--clearances",
-         "radii": "--radii", "types": "--types", "beta_deg": "--range"}
+         "radii": "--radii", "types": "--types", "beta_deg": "--range", "rig": "--rig"}
 
 
 #: each command's --help description, one paragraph per command
@@ -92,6 +92,8 @@ def error_line(exc: SdfjointError) -> str:
 
 def _build_parser() -> argparse.ArgumentParser:
     from .joints.registry import joint_type_names
+    from .rig.presets import MODES as PRESET_MODES
+
     p = argparse.ArgumentParser(
         prog="sdfjoint",
         description=_about("sdfjoint"))
@@ -164,6 +166,11 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="joint types, ranges and hinge axes from the file's animations (glTF rotation keys): a "
                         "joint that turns about one axis becomes a hinge about it with the swings seen, the others "
                         "balls with the opening seen; a --joints file's bone tables override it key by key")
+    c.add_argument("--rig", default="auto", metavar="|".join(PRESET_MODES),
+                   help="rig preset (beyond the paper): auto recognises the rig's naming and makes knees and elbows "
+                        "deep hinges folding the way the rest pose bends, hips and shoulders wider balls and the neck "
+                        "an elliptical ball; none = the default joints everywhere; a naming forces its preset. Under "
+                        "--ranges-from-animation and a --joints file's bone tables (default: auto)")
     c.add_argument("--max-memory", type=float, default=defaults.max_memory_gb,
                    help="refuse to allocate grids larger than this, in GB")
     c.add_argument("--save-grid", default=None, metavar="FILE.vdb",
@@ -371,7 +378,7 @@ def _cmd_carve(args) -> int:
         seed=args.seed, max_bytes=int(args.max_memory * 2**30), centres=args.centres,
         floating=args.floating, keep_voids=args.keep_voids,
         max_error=args.max_error, max_triangles=args.max_triangles,
-        scale_factor=args.scale_factor, ranges_from_animation=args.ranges_from_animation)
+        scale_factor=args.scale_factor, ranges_from_animation=args.ranges_from_animation, rig=args.rig)
     if args.joints:
         from .joints.settings import JointSpec, load_joint_settings
 

@@ -85,6 +85,9 @@ class CarveSettings:
     #: the keys each bone's table of the settings file sets (they override the animations' key by
     #: key); a bone of ``joints`` missing here overrides them wholly
     joint_keys: dict = field(default_factory=dict)
+    #: the rig preset (sdfjoint.rig.presets, beyond the paper): "auto" (the naming recognised), "none", or
+    #: a naming forced; under the animations' ranges and each bone's own keys of the settings file
+    rig: str = "auto"
 
     def simplify_error(self) -> float:
         """The error bound (mm) the print is simplified within (sdfjoint.mesh.simplify)."""
@@ -156,6 +159,10 @@ class CarveSettings:
             bad("floating", f"must be auto, keep, drop or attach, got '{self.floating}'")
         if self.centres not in CENTRES:
             bad("centres", f"must be 'scale-axis' or 'section', got '{self.centres}'")
+        from .rig.presets import MODES
+
+        if self.rig not in MODES:
+            bad("rig", f"must be one of {', '.join(MODES)}, got '{self.rig}'")
         if not (math.isfinite(self.scale_factor) and self.scale_factor >= 1.0):
             bad("scale_factor", f"must be >= 1, got {self.scale_factor:g}")
         if self.max_error is not None and not (math.isfinite(self.max_error) and self.max_error >= 0):
@@ -243,6 +250,7 @@ class _Rig:
     #: transition's (rig.animation.JointMotion, by transition index)
     motion: object = None
     motions: dict = field(default_factory=dict)
+    preset: object = None  # the joints the rig preset asks for (rig.presets.RigPreset)
 
 
 @dataclass
@@ -342,6 +350,9 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
     from .rig.roles import major_joints
 
     sections["rig"] = major_joints(rig.mesh.link_names, rig.mesh.link_parent, [r.child for r in reports if r.accepted])
+    from .rig.presets import preset_report
+
+    sections["rig_preset"] = preset_report(rig.preset, joints.placed.preset, rig.seg, rig.mesh.link_names, reports)
     with timer.stage("print checks"):
         from .checks.audit import audit_print, joint_description
 
@@ -359,21 +370,23 @@ def run_carve(path: str | Path, settings: CarveSettings, *, progress: Progress |
 def _load_and_segment(path, settings: CarveSettings, timer: _Timer, warnings: list) -> _Rig:
     from .io.load import load_skinned
     from .joints.settings import check_joint_settings
+    from .rig.presets import carve_preset
     from .rig.segment import segment
 
     with timer.stage("load"):
         mesh = load_skinned(path, height=settings.height)
+        preset = carve_preset(settings.rig, path, mesh)  # a naming the rig does not have fails here
     with timer.stage("segment"):
         parents = check_joint_settings(settings, mesh, None, warnings)
         seg = segment(mesh, degeneracy_factor=settings.degeneracy_factor, seed=settings.seed, parents=parents)
         check_joint_settings(settings, mesh, seg, warnings)
     if not settings.ranges_from_animation:
-        return _Rig(mesh, seg)
+        return _Rig(mesh, seg, preset=preset)
     from .rig.animation import transition_motions
 
     with timer.stage("animation"):
         motion, motions = transition_motions(path, mesh, seg, warnings)
-    return _Rig(mesh, seg, motion, motions)
+    return _Rig(mesh, seg, motion, motions, preset)
 
 
 def _fabrication_solid(rig: _Rig, settings: CarveSettings, timer: _Timer) -> _Solid:
@@ -430,23 +443,29 @@ def _design_joints(rig: _Rig, solid: _Solid, settings: CarveSettings, timer: _Ti
     with timer.stage("joint locations"):
         query = ClearanceQuery(query, solid.contacts)  # r_max sees the contact cuts' walls
         locs = locate_joints(seg, grid, query, axis=axis)
-    with timer.stage("joints"):
-        placed = place_joints(locs, mesh, seg, grid, query, axis, settings, rig.motions)
-        candidates, rejected, spec_of = placed.candidates, placed.rejected, placed.spec_of
-    # §5.4: shrink colliding joints (centres fixed), exclude one only when a group
-    # cannot be resolved otherwise (sdfjoint.carving.collisions)
-    with timer.stage("collisions"):
-        child_of = [mesh.link_names[seg.transitions[h.location.transition].child] for h in candidates]
-        resolution = resolve_on_grid(grid, candidates, [spec_of[h.location.transition] for h in candidates],
-                                     d=d, a_min=settings.printer.min_area, names=child_of, bump_radius=rb)
-        collision_of = {h.location.transition: o for h, o in zip(candidates, resolution.joints)}
-        accepted: list = []
-        for h0, h, o in zip(candidates, resolution.hulls, resolution.joints):
-            if h is None:
-                rejected.append((h0.location, h0.joint, o.reason))
-            else:
-                accepted.append(h)
-        accepted.sort(key=lambda h: -h.joint.min_area)
+    # a preset's requests give way where §5.4 excludes a joint of their group (rig.presets.RigPreset.give_way)
+    for _round in range(3):
+        with timer.stage("joints"):
+            placed = place_joints(locs, mesh, seg, grid, query, axis, settings, rig.motions, rig.preset)
+            candidates, rejected, spec_of = placed.candidates, placed.rejected, placed.spec_of
+        # §5.4: shrink colliding joints (centres fixed), exclude one only when a group
+        # cannot be resolved otherwise (sdfjoint.carving.collisions)
+        with timer.stage("collisions"):
+            child_of = [mesh.link_names[seg.transitions[h.location.transition].child] for h in candidates]
+            resolution = resolve_on_grid(grid, candidates, [spec_of[h.location.transition] for h in candidates],
+                                         d=d, a_min=settings.printer.min_area, names=child_of, bump_radius=rb)
+        fewer = rig.preset.give_way(resolution.joints, child_of) if rig.preset is not None and _round < 2 else None
+        if fewer is None:
+            break
+        rig.preset = fewer
+    collision_of = {h.location.transition: o for h, o in zip(candidates, resolution.joints)}
+    accepted: list = []
+    for h0, h, o in zip(candidates, resolution.hulls, resolution.joints):
+        if h is None:
+            rejected.append((h0.location, h0.joint, o.reason))
+        else:
+            accepted.append(h)
+    accepted.sort(key=lambda h: -h.joint.min_area)
     return _Joints(axis, accepted, rejected, collision_of, resolution, placed)
 
 
@@ -572,6 +591,7 @@ def _joint_report(rig: _Rig, loc, j, accepted: bool, reason: str, collision=None
 def _report_sections(path, settings: CarveSettings, warnings: list, rig: _Rig, joints: _Joints, cut: _Cut,
                      printed: _Print) -> dict:
     """The report's sections other than ``joints`` and ``print_checks`` (JSON)."""
+    from .joints.settings import joint_settings_report
     from .rig.animation import motion_report
     from .solid.scale_axis import thin_regions
 
@@ -600,8 +620,8 @@ def _report_sections(path, settings: CarveSettings, warnings: list, rig: _Rig, j
                      "max_error_mm": settings.simplify_error(), "max_triangles": settings.max_triangles,
                      "scale_axis_points": (int(len(axis.points)) if axis is not None else None),
                      "band_voxels": settings.band_voxels,
-                     "joint_settings": _joint_settings_report(settings),
-                     "ranges_from_animation": settings.ranges_from_animation},
+                     "joint_settings": joint_settings_report(settings),
+                     "ranges_from_animation": settings.ranges_from_animation, "rig": settings.rig},
         "warnings": list(warnings),
         "links": [{"name": n, "parent": (mesh.link_names[p] if p >= 0 else None),
                    "vertices": int(seg.link_vertex_counts[i])}
@@ -678,12 +698,3 @@ def _find_crumbs(carved_parts, hulls, voxel: float, min_volume: float, fab_of_bo
     volume = carved_parts.voxels * voxel ** 3
     small = np.where(chip, volume < min_volume, volume < CRUMB_MM3)
     return np.array([b for b in range(carved_parts.count) if small[b] and b not in keep], dtype=np.int64)
-
-
-def _joint_settings_report(settings: CarveSettings) -> dict:
-    """The joint settings a carve used (§5.2): file, defaults, and each bone's spec."""
-    from .joints.settings import default_spec
-
-    dflt = default_spec(settings)
-    return {"file": settings.joints_file, "defaults": dflt.values(),
-            "joints": {b: s.values() for b, s in settings.joints.items()}}

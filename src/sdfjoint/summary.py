@@ -34,6 +34,7 @@ def summary(rep: dict, out: Path | None, report_path: Path) -> str:
         groups = ", ".join(f"{g} {v['built']}/{v['of']}" for g, v in rig["major_joints"].items())
         lines.append(f"  rig preset {rig['preset']}: {rig['major_groups_built']} of {rig['major_groups']} major "
                      f"joints built ({groups})")
+    lines += preset_lines(rep)
     col = rep.get("collisions")
     if col and col["groups"]:
         lines.append(f"  collisions (§5.4): {col['groups']} groups, {col['shrinks']} shrink steps, "
@@ -134,6 +135,26 @@ def _height_lines(rep: dict, built: int) -> list[str]:
     return [f"  height → joints built (design only, same cuts): {steps}"]
 
 
+def preset_lines(rep: dict) -> list[str]:
+    """What the rig preset chose (``--rig``), and where a joint was built narrower than asked or not at all."""
+    rp = rep.get("rig_preset") or {}
+    if not rp.get("mode"):
+        return []
+    lines = [f"  {rp['text']} (--rig {rp['mode']})"]
+    for j in rp.get("joints", []):
+        d = j.get("designed") or {}
+        built = j.get("built")
+        if j.get("withdrawn"):
+            lines.append(f"    {j['bone'][:22]:<22} {j['joint']}: {j['withdrawn']}"
+                         + ("" if built else f"; not built ({j.get('reason') or 'no kept transition'})"))
+        elif built is None:
+            why = j.get("reason") or "no kept transition"
+            lines.append(f"    {j['bone'][:22]:<22} {j['joint']}: not built ({why})")
+        elif d.get("note"):
+            lines.append(f"    {j['bone'][:22]:<22} {j['joint']}: {d['note']}")
+    return lines
+
+
 def animation_lines(rep: dict) -> list[str]:
     """What the animations gave each joint (``--ranges-from-animation``): type, range, axis and why."""
     an = rep.get("animation")
@@ -147,7 +168,7 @@ def animation_lines(rep: dict) -> list[str]:
         a = j.get("animation")
         if a is None:
             continue
-        if a["type"] == "hinge":
+        if a["type"] != "ball":
             rng = (f"γf {a['gamma_f_deg']:.1f}° γb {a['gamma_b_deg']:.1f}° (seen {a['gamma_f_seen_deg']:.1f}°, "
                    f"{a['gamma_b_seen_deg']:.1f}°), axis a ({', '.join(f'{x:.2f}' for x in a['axis'])}) "
                    f"{a['axis_tilt_deg']:.0f}° out of ⊥ n")

@@ -2,14 +2,18 @@
 
 :func:`place_joints` designs the joint each location's spec asks for (the
 user's settings, or the range the animations saw, fitted to what the location
-can make: :func:`sdfjoint.rig.animation.fit_range`) and builds its joint hull.
+can make: :func:`sdfjoint.rig.animation.fit_range`; or a rig preset's request,
+fitted alike: :func:`sdfjoint.rig.presets.fit_request`) and builds its joint
+hull; a spec that turns its frame towards a direction (``f_direction``: a
+knee's fold) is aimed at each location's n.
 Where a limb enters a wider body (a thigh into the pelvis, an arm into the
 chest, a neck into the shoulders) the flat cut through its transition runs on
 into that body and the zone cannot be built (:class:`ZoneError` with
 ``too_wide``); the cut is then tried at ``SLIDE_STEP`` loop radii apart along
 the child link (:func:`sdfjoint.rig.locate.slide_into_child`), up to
 ``SLIDE_STEPS`` of them. The first place that builds is kept for that joint,
-so the range fitting does not search again. A child link that branches (a
+so the range fitting does not search there again (a range that builds nowhere
+does not stop a narrower one from being searched). A child link that branches (a
 chest carrying the neck and both arms) is not searched: further along it the
 cut would come close to its branches' own joints.
 """
@@ -24,6 +28,7 @@ from ..joints import design_joint
 from ..joints.settings import FUSED, NO_JOINT, default_spec
 from ..rig.animation import animation_range, fit_range
 from ..rig.locate import slide_into_child
+from ..rig.presets import fit_request, request_spec
 from .hulls import JointHull, ZoneError
 
 #: where a limb enters a wider body, cuts are tried this far apart along the child link, in loop radii
@@ -46,6 +51,8 @@ class Placement:
     #: for a joint too weak or infeasible at this height: the smallest height (mm) it is designed at
     #: (None: not within MAX_SCALE times the height), by transition index
     min_height: dict = field(default_factory=dict)
+    #: what a rig preset asked of each joint and what was built (rig.presets.PresetFit), by transition index
+    preset: dict = field(default_factory=dict)
 
 
 #: how many times the height a too weak joint is looked for at
@@ -72,16 +79,20 @@ def smallest_height(spec, r_max: float, height: float, d: float, a_min: float, b
     return float(np.ceil(hi * height))
 
 
-def place_joints(locs, mesh, seg, grid, query, axis, settings, motions: dict) -> Placement:
-    """§5.2 at every location of ``locs`` (rig.locate.JointLocation), hulls for §5.3 (module docstring)."""
+def place_joints(locs, mesh, seg, grid, query, axis, settings, motions: dict, preset=None) -> Placement:
+    """§5.2 at every location of ``locs`` (rig.locate.JointLocation), hulls for §5.3 (module docstring).
+
+    ``preset`` is the carve's rig preset (rig.presets.RigPreset), None for none.
+    """
     d = settings.printer.clearance
     rb = settings.bump_radius_used()
     out = Placement()
-    moved_to: dict = {}  # transition -> the location along the child link that builds, or None
+    moved_to: dict = {}  # transition -> the location along the child link that builds
+    slides: dict = {}  # (transition, step) -> the location that far along the child link, computed once
     branches = np.bincount(mesh.link_parent[mesh.link_parent >= 0], minlength=mesh.n_links)
 
     def build_at(spec, loc):
-        j = design_joint(spec, loc.r_max, d, a_min=settings.printer.min_area, bump_radius=rb)
+        j = design_joint(spec.at_normal(loc.normal), loc.r_max, d, a_min=settings.printer.min_area, bump_radius=rb)
         if not j.feasible:
             return j, None, j.reason, False
         try:
@@ -101,12 +112,12 @@ def place_joints(locs, mesh, seg, grid, query, axis, settings, motions: dict) ->
             return j, None, f"{why} (and {mesh.link_names[t.child]} branches: the cut is not moved along it)"
         reach = SLIDE_STEPS * SLIDE_STEP * loc.loop_radius
         failed = f"{why}, nor within {reach:.1f} mm along {mesh.link_names[t.child]}"
-        if loc.transition in moved_to:  # searched before, for another range: nothing builds
-            return j, None, failed
-        moved_to[loc.transition] = None
         for k in range(1, SLIDE_STEPS + 1):
-            moved = slide_into_child(loc.transition, t, k * SLIDE_STEP * loc.loop_radius, mesh.vertices,
-                                     mesh.weights, seg.labels, grid, query, axis=axis)
+            if (loc.transition, k) not in slides:
+                slides[loc.transition, k] = slide_into_child(loc.transition, t, k * SLIDE_STEP * loc.loop_radius,
+                                                             mesh.vertices, mesh.weights, seg.labels, grid, query,
+                                                             axis=axis)
+            moved = slides[loc.transition, k]
             if not moved.ok:
                 continue
             j2, hull2, _, wide2 = build_at(spec, moved)
@@ -125,15 +136,22 @@ def place_joints(locs, mesh, seg, grid, query, axis, settings, motions: dict) ->
             out.rejected.append((loc, None, loc.reason))
             continue
         spec = settings.joint_spec(name)
+        request = preset.request(name) if preset is not None else None
+        if request is not None:  # the preset's keys over the defaults, under the bone's own
+            spec = request_spec(request, default_spec(settings), settings.file_keys(name))
         if loc.transition in out.ranges:  # the animations' range, fitted to what can be made here
-            spec, (j, hull, why) = fit_range(out.ranges[loc.transition], default_spec(settings),
+            spec, (j, hull, why) = fit_range(out.ranges[loc.transition], default_spec(settings) if request is None
+                                             else request.over(default_spec(settings)),
                                              settings.file_keys(name), lambda s: build(s, loc))
         elif spec.type == NO_JOINT:
             out.rejected.append((loc, None, FUSED))
             continue
+        elif request is not None:  # the preset's request, fitted to what can be made here
+            spec, (j, hull, why), out.preset[loc.transition] = fit_request(
+                request, default_spec(settings), settings.file_keys(name), lambda s: build(s, loc))
         else:
             j, hull, why = build(spec, loc)
-        out.spec_of[loc.transition] = spec
+        out.spec_of[loc.transition] = spec.at_normal((loc if hull is None else hull.location).normal)
         if hull is None and j is not None and not j.feasible:
             out.min_height[loc.transition] = smallest_height(spec, loc.r_max, settings.height, d,
                                                              settings.printer.min_area, rb)
