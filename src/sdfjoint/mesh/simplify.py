@@ -262,7 +262,7 @@ def simplify_print(mesh, face_part: np.ndarray, *, max_error: float, max_triangl
     n_before = int(len(mesh.faces))
     if max_error == 0 or n_before == 0:
         return mesh, face_part, Simplification(float(max_error), n_before, n_before, library="none")
-    m3 = _import_manifold()
+    _import_manifold()  # says what is missing before the work starts
     cap = 4.0 * max_error if error_cap is None else float(error_cap)
     t0 = time.perf_counter()
     parts = list(_split(mesh, face_part))
@@ -360,15 +360,28 @@ class _Buckets:
         self.window = float(window)
         self.ring = int(np.ceil((self.window + extent) / h))
 
+    def cell_order(self, points: np.ndarray) -> np.ndarray:
+        """The points' indices ordered by the lattice cell each lies in (row-major, ties in input order).
+
+        A query over points in this order reads the triangles (and the BVH
+        nodes) its predecessor read, from cache; every point's distance is
+        its own, whatever the order.
+        """
+        c = ((np.asarray(points, dtype=np.float64) - self.lo) * (1.0 / self.h)).astype(np.int64)
+        np.clip(c, 0, self.dims - 1, out=c)
+        return np.argsort((c[:, 0] * self.dims[1] + c[:, 1]) * self.dims[2] + c[:, 2], kind="stable")
+
     def distance(self, points: np.ndarray) -> np.ndarray:
         """Distance (mm) from each point to the mesh, clamped at the window."""
         from . import _simplify_kernels as _sk
 
+        order = self.cell_order(points)
+        near = np.empty(len(points))
+        _sk.window_distance(np.ascontiguousarray(np.asarray(points, dtype=np.float64)[order]), self.V, self.F,
+                            self.order, self.ukeys, self.ustart, self.cen, self.rad, self.lo, 1.0 / self.h,
+                            self.dims, self.ring, self.window ** 2, near)
         out = np.empty(len(points))
-        _sk.window_distance(np.ascontiguousarray(points, dtype=np.float64), self.V, self.F, self.order,
-                            self.ukeys, self.ustart, self.cen, self.rad, self.lo, 1.0 / self.h, self.dims,
-                            self.ring,
-                            self.window ** 2, out)
+        out[order] = near
         return out
 
 
@@ -392,8 +405,11 @@ def surface_deviation(simplified, raw, *, window: float, samples: int = 150_000,
     rng = np.random.default_rng(seed)
     ps = _sample_surface(simplified, samples, rng)
     pr = _sample_surface(raw, samples, rng)
-    d_to_raw = _Buckets(raw, window).distance(ps)
-    d_from_raw = MeshQuery(simplified.vertices, simplified.faces).distance(pr)
+    buckets = _Buckets(raw, window)
+    d_to_raw = buckets.distance(ps)
+    order = buckets.cell_order(pr)  # the raw samples near each other queried one after another
+    d_from_raw = np.empty(len(pr))
+    d_from_raw[order] = MeshQuery(simplified.vertices, simplified.faces).distance(pr[order])
     both = np.concatenate([d_to_raw, d_from_raw])
     return {"max_mm": float(both.max()), "mean_mm": float(both.mean()),
             "to_raw_max_mm": float(d_to_raw.max()), "from_raw_max_mm": float(d_from_raw.max()),

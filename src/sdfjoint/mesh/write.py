@@ -10,9 +10,7 @@ module does not import it, since extract imports the writers for its callers.
 from __future__ import annotations
 
 import os
-import zipfile
 from pathlib import Path
-from xml.sax.saxutils import escape, quoteattr
 
 import numpy as np
 
@@ -67,6 +65,9 @@ def _rows(fmt: str, arr: np.ndarray, block: int = 65536):
 
 def _write_3mf(mesh, fh, name: str) -> None:
     """3MF core package: one mesh object per printed part (:meth:`PrintMesh.solids`)."""
+    import zipfile  # only 3MF needs these (xml.sax.saxutils imports urllib, http and email)
+    from xml.sax.saxutils import escape, quoteattr
+
     parts = mesh.solids() if len(mesh.faces) else [mesh]
     with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as z:
         z.writestr("[Content_Types].xml", _CONTENT_TYPES)
