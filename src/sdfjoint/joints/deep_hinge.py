@@ -82,8 +82,8 @@ MAX_SWING_DEG = 160.0
 #: friction bumps on the knuckle's rim when the joint settings do not say (§5.3)
 DEFAULT_BUMPS = 3
 #: samples of z0 per level of the nested search for A3's and A4's planes, and levels
-_Z_SAMPLES = 9
-_Z_LEVELS = 4
+_Z_SAMPLES = 7
+_Z_LEVELS = 3
 
 
 def _faces(d: float, gamma_f, gamma_b):
@@ -232,11 +232,21 @@ def deep_hinge_areas(R, r, b, r_max: float, d: float, gamma_f: float, gamma_b: f
     return tuple(out), (np.where(ok, -z3, np.nan).reshape(shape), np.where(ok, z4, np.nan).reshape(shape))
 
 
-def _min_area(u, r_max, d, gamma_f, gamma_b):
-    """min(A1, A2, A3, A4) at normalised u (3, N) (0 where infeasible): the optimiser's objective."""
+def _min_area(u, r_max, d, gamma_f, gamma_b, floor: float = 0.0):
+    """min(A1, A2, A3, A4) at normalised u (3, N) (0 where infeasible): the optimiser's objective.
+
+    Points whose min(A1, A2) is at most ``floor`` get that value: they cannot
+    beat it, and their sections (A3, A4) are not searched.
+    """
     R, r, b = _params_uv(u, r_max, d)
-    (a1, a2, a3, a4), _ = deep_hinge_areas(R, r, b, r_max, d, gamma_f, gamma_b)
-    m = np.minimum(np.minimum(a1, a2), np.minimum(a3, a4))
+    R, r, b = np.broadcast_arrays(R, r, b)
+    p = r - d
+    m = np.minimum(2.0 * math.pi * p * p, 2.0 * (b - 2 * d) * (R - d - r))
+    ok = (r > d) & (R > d + r) & (r_max * r_max > 0.25 * b * b + R * R) & (b > 2 * d) & (m > floor)
+    if ok.any():
+        (_, _, a3, a4), _ = deep_hinge_areas(R[ok], r[ok], b[ok], r_max, d, gamma_f, gamma_b)
+        m = m.copy()
+        m[ok] = np.minimum(m[ok], np.minimum(a3, a4))
     return np.where(np.isfinite(m), np.maximum(m, 0.0), 0.0)
 
 
@@ -387,8 +397,8 @@ _GRID, _GRID_LEVELS, _GRID_SPAN = 8, 9, 1.5
 
 
 @functools.lru_cache(maxsize=512)
-def _optimum(r_max: float, d: float, gamma_f: float, gamma_b: float) -> tuple[float, float, float] | None:
-    """(R, r, b) maximising min(A1, A2, A3, A4), or None where no feasible point has an area.
+def _optimum(r_max: float, d: float, gamma_f: float, gamma_b: float) -> tuple | None:
+    """(R, r, b, areas) maximising min(A1, A2, A3, A4), or None where no feasible point has an area.
 
     A lattice of _GRID³ points over the normalised box, then _GRID_LEVELS − 1
     times one over ±_GRID_SPAN cells around the best point so far (each level
@@ -400,7 +410,7 @@ def _optimum(r_max: float, d: float, gamma_f: float, gamma_b: float) -> tuple[fl
     for _ in range(_GRID_LEVELS):
         axes = [np.linspace(lo[i], hi[i], _GRID) for i in range(3)]
         U = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")])
-        m = _min_area(U, *fix)
+        m = _min_area(U, *fix, floor=best_m)
         k = int(np.argmax(m))
         if m[k] > best_m:
             best_m, best_u = float(m[k]), U[:, k].copy()
@@ -409,7 +419,8 @@ def _optimum(r_max: float, d: float, gamma_f: float, gamma_b: float) -> tuple[fl
     if best_m <= 0:
         return None
     R, r, b = (float(v) for v in _params_uv(best_u, r_max, d))
-    return R, r, b
+    areas, _ = deep_hinge_areas(R, r, b, r_max, d, gamma_f, gamma_b)
+    return R, r, b, tuple(float(a) for a in areas)
 
 
 def optimize_deep_hinge(r_max: float, d: float, *, gamma_f: float = math.radians(140.0),
@@ -439,9 +450,7 @@ def optimize_deep_hinge(r_max: float, d: float, *, gamma_f: float = math.radians
         j.reason = (f"infeasible: no slot radius R, hole radius r and width b satisfy the constraints "
                     f"for r_max = {r_max:.3f} mm, d = {d:.3f} mm")
         return j
-    j.R, j.r, j.b = opt
-    (a1, a2, a3, a4), _ = deep_hinge_areas(j.R, j.r, j.b, r_max, d, gamma_f, gamma_b)
-    j.areas = tuple(float(a) for a in (a1, a2, a3, a4))  # type: ignore[assignment]
+    j.R, j.r, j.b, j.areas = opt
     j.feasible = True
     if j.min_area < a_min:
         j.reason = f"too weak: minimal critical area {j.min_area:.2f} mm² < A_min = {a_min:g} mm²"
