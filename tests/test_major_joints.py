@@ -20,7 +20,8 @@ VOXEL = 0.25
 def apart(tmp_path_factory):
     path = skinned_humanoid(tmp_path_factory.mktemp("humanoid") / "apart.glb", naming="mixamo",
                             thighs_touch=False)
-    return run_carve(path, CarveSettings(height=HEIGHT, voxel=VOXEL, max_error=0.0))
+    # issue 11's default joints: the rig preset's deep-hinge knees move along the shin (tests/test_rig_presets_cli)
+    return run_carve(path, CarveSettings(height=HEIGHT, voxel=VOXEL, max_error=0.0, rig="none"))
 
 
 def _built(res) -> dict:
