@@ -8,6 +8,7 @@ status 2; nothing is written unless the whole run succeeded.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import logging
 import sys
@@ -598,6 +599,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sdfjoint: internal error: {type(exc).__name__}: {exc} (rerun with --debug for "
               "details, and please report it)", file=sys.stderr)
         return 3
+    finally:
+        if argv is None:
+            # this process is the command and exits on return: the interpreter's exit collects
+            # garbage over every object still alive (numba's, scipy's, the run's) several times,
+            # which frozen objects are left out of; nothing here needs collecting before the end
+            gc.freeze()
 
 
 if __name__ == "__main__":  # pragma: no cover
