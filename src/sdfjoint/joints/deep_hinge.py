@@ -61,7 +61,8 @@ costs each part a wedge γf/2 of its section near the axis, which is what a
 fold of 135° must cost with the axis on the limb's centre line.
 
 Constraints: those of eq. 5 (r > d, R > d + r, r_max² > (b/2)² + R², b > 2d),
-0 < γf + γb < 360° with each in [0, 180°).
+swings 0 <= γf, γb <= 160° (the sectors keep an angle of 180° − (γf + γb)/2 > 0; a
+swing of 0 keeps that face on the plane z = 0).
 """
 
 from __future__ import annotations
@@ -92,7 +93,7 @@ def _faces(d: float, gamma_f, gamma_b):
     At height z the eroded child sector C' is ``c1(z) <= y <= c2(z)`` with
     ``c2 = (z sin φ_f − d/2) / cos φ_f`` and ``c1 = (d/2 + z sin φ_b) / cos φ_b``.
     """
-    pf = 0.5 * math.pi - 0.5 * np.asarray(gamma_f, dtype=np.float64)
+    pf = 0.5 * math.pi - 0.5 * np.maximum(np.asarray(gamma_f, dtype=np.float64), 1e-9)
     pb = -(0.5 * math.pi - 0.5 * np.maximum(np.asarray(gamma_b, dtype=np.float64), 1e-9))
     return np.sin(pf), np.cos(pf), np.sin(pb), np.cos(pb)
 
@@ -438,8 +439,6 @@ def optimize_deep_hinge(r_max: float, d: float, *, gamma_f: float = math.radians
         if not (0 <= g <= math.radians(MAX_SWING_DEG)):
             raise SettingsError(f"deep hinge {name} must be in [0, {MAX_SWING_DEG:g}] degrees, "
                                 f"got {math.degrees(g):g}")
-    if not gamma_f + gamma_b < 2 * math.pi - 1e-9 or gamma_f + gamma_b <= 0:
-        raise SettingsError("deep hinge swings must add up to more than 0 and less than 360 degrees")
     j = DeepHinge(r_max=float(r_max), d=float(d), gamma_f=float(gamma_f), gamma_b=float(gamma_b))
     if not (math.isfinite(r_max) and r_max * r_max > 5 * d * d):
         j.reason = (f"infeasible: r_max = {r_max:.3f} mm leaves no room for a pin, knuckle and slot "
