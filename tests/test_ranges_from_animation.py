@@ -120,10 +120,13 @@ def test_the_fox_reports_a_type_and_a_range_from_its_animations(shared_models, t
     assert len(built) >= 4
     for j in built:
         a = j["animation"]
-        assert a["type"] == j["type"] in ("ball", "hinge") and a["why"]
-        if j["type"] == "hinge":
+        assert a["type"] == j["type"] in ("ball", "hinge", "deep_hinge") and a["why"]
+        if j["type"] != "ball":
             assert (j["parameters"]["gamma_f_deg"], j["parameters"]["gamma_b_deg"]) == pytest.approx(
                 (a["gamma_f_deg"], a["gamma_b_deg"]), abs=0.01)
         else:
             assert j["parameters"]["beta_deg"] == pytest.approx(a["beta_deg"], abs=0.01)
-    assert {j["type"] for j in built} == {"ball", "hinge"}
+        if j["type"] == "deep_hinge":  # asked for where the swing seen is beyond the hinge's
+            assert max(a["gamma_f_seen_deg"], a["gamma_b_seen_deg"]) > 80.0
+    types = {j["type"] for j in built}
+    assert "ball" in types and types & {"hinge", "deep_hinge"}
