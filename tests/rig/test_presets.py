@@ -171,3 +171,29 @@ def test_requests_give_way_where_collisions_exclude_a_joint_of_their_group():
     assert set(again.withdrawn) == {shoulder, elbow} and "excluded " + elbow in again.withdrawn[elbow]
     assert again.give_way(outcomes, [shoulder, elbow, hand]) is None
     assert preset.give_way([o for o in outcomes if o.status != "excluded"], [shoulder, hand]) is None
+
+
+def test_the_animations_range_lies_over_the_preset_and_under_the_bone_s_own_keys(tmp_path):
+    """Precedence: a bone's table > --ranges-from-animation > the preset > the defaults."""
+    from sdfjoint.io.animation import read_motion
+    from sdfjoint.io.load import load_skinned
+    from sdfjoint.rig.animation import animation_range, fit_range, joint_motion
+    from sdfjoint.synthetic import cylinder_character, write_character
+    from sdfjoint.synthetic.animation import Animation, swing
+
+    path = write_character(tmp_path / "anim.glb", cylinder_character(n_links=3, segments=8, rings_per_link=2),
+                           animations=[Animation("bend", [swing(1, (1.0, 0.0, 0.0), [0, 50])])])
+    mesh = load_skinned(path)
+    rng = animation_range(joint_motion(read_motion(path, mesh.link_node, mesh.link_names), 0, 1),
+                          np.array([0.0, 0.0, 1.0]))
+
+    def build(spec):
+        return None, object(), ""
+
+    base = KNEE.over(JointSpec(beta_deg=5.0, bumps=2))
+    spec, _ = fit_range(rng, base, {}, build)
+    assert spec.type == "hinge" and spec.gamma_f_deg == pytest.approx(50.0, abs=0.5)  # the animations' hinge
+    assert spec.f_direction is None and spec.frame_rotation_deg == rng.frame_rotation_deg  # ... and its axis
+    assert spec.bumps == 2  # keys neither sets stay the defaults'
+    spec, _ = fit_range(rng, base, {"type": FOLD_TYPE, "gamma_f_deg": 120.0}, build)
+    assert spec.type == FOLD_TYPE and spec.gamma_f_deg == 120.0  # the bone's own table over both
