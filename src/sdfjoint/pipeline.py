@@ -444,7 +444,7 @@ def _design_joints(rig: _Rig, solid: _Solid, settings: CarveSettings, timer: _Ti
         query = ClearanceQuery(query, solid.contacts)  # r_max sees the contact cuts' walls
         locs = locate_joints(seg, grid, query, axis=axis)
     # a preset's requests give way where §5.4 excludes a joint of their group (rig.presets.RigPreset.give_way)
-    for _round in range(3):
+    for _round in range(4):
         with timer.stage("joints"):
             placed = place_joints(locs, mesh, seg, grid, query, axis, settings, rig.motions, rig.preset)
             candidates, rejected, spec_of = placed.candidates, placed.rejected, placed.spec_of
@@ -454,7 +454,7 @@ def _design_joints(rig: _Rig, solid: _Solid, settings: CarveSettings, timer: _Ti
             child_of = [mesh.link_names[seg.transitions[h.location.transition].child] for h in candidates]
             resolution = resolve_on_grid(grid, candidates, [spec_of[h.location.transition] for h in candidates],
                                          d=d, a_min=settings.printer.min_area, names=child_of, bump_radius=rb)
-        fewer = rig.preset.give_way(resolution.joints, child_of) if rig.preset is not None and _round < 2 else None
+        fewer = rig.preset.give_way(resolution.joints, child_of) if rig.preset is not None and _round < 3 else None
         if fewer is None:
             break
         rig.preset = fewer

@@ -147,6 +147,9 @@ def preset_lines(rep: dict) -> list[str]:
         if j.get("withdrawn"):
             lines.append(f"    {j['bone'][:22]:<22} {j['joint']}: {j['withdrawn']}"
                          + ("" if built else f"; not built ({j.get('reason') or 'no kept transition'})"))
+        elif j.get("narrowed"):
+            lines.append(f"    {j['bone'][:22]:<22} {j['joint']}: {j['narrowed']}"
+                         + ("" if built else f"; not built ({j.get('reason') or 'no kept transition'})"))
         elif built is None:
             why = j.get("reason") or "no kept transition"
             lines.append(f"    {j['bone'][:22]:<22} {j['joint']}: not built ({why})")

@@ -8,9 +8,9 @@ import pytest
 from sdfjoint.errors import SettingsError
 from sdfjoint.joints.frame import joint_frame
 from sdfjoint.joints.settings import JointSpec
-from sdfjoint.rig.presets import (FOLD_GAMMA_B_DEG, FOLD_GAMMA_F_DEG, FOLD_TYPE, HIP_BETA_DEG, NECK_PHI_A_DEG,
-                                  NECK_PHI_B_DEG, SHOULDER_BETA_DEG, PresetRequest, fit_request, request_spec,
-                                  rig_preset)
+from sdfjoint.rig.presets import (FOLD_GAMMA_B_DEG, FOLD_GAMMA_F_DEG, FOLD_NARROW_GAMMA_F_DEG, FOLD_TYPE,
+                                  HIP_BETA_DEG, NECK_PHI_A_DEG, NECK_PHI_B_DEG, SHOULDER_BETA_DEG, PresetRequest,
+                                  fit_request, request_spec, rig_preset)
 from sdfjoint.synthetic import HUMANOID_NAMINGS, humanoid_bone_names, humanoid_character
 
 #: the synthetic humanoid faces glTF's +Z, which is the print frame's -Y (glTF (x, y, z) -> (x, -z, y))
@@ -167,8 +167,13 @@ def test_requests_give_way_where_collisions_exclude_a_joint_of_their_group():
     assert set(fewer.withdrawn) == {shoulder}  # the wider ball gives way first, the fold stays
     assert fewer.request(shoulder) is None and fewer.request(elbow) is not None
     assert fewer.requests[shoulder] == preset.requests[shoulder]  # still listed as asked
-    again = fewer.give_way(outcomes, [shoulder, elbow, hand])
+    narrower = fewer.give_way(outcomes, [shoulder, elbow, hand])  # then the fold swings less
+    assert set(narrower.withdrawn) == {shoulder} and set(narrower.narrowed) == {elbow}
+    assert narrower.request(elbow).keys["gamma_f_deg"] == FOLD_NARROW_GAMMA_F_DEG < FOLD_GAMMA_F_DEG
+    assert narrower.requests[elbow].keys["gamma_f_deg"] == FOLD_GAMMA_F_DEG  # as asked
+    again = narrower.give_way(outcomes, [shoulder, elbow, hand])
     assert set(again.withdrawn) == {shoulder, elbow} and "excluded " + elbow in again.withdrawn[elbow]
+    assert again.request(elbow) is None
     assert again.give_way(outcomes, [shoulder, elbow, hand]) is None
     assert preset.give_way([o for o in outcomes if o.status != "excluded"], [shoulder, hand]) is None
 

@@ -23,8 +23,9 @@ child bone, the joint a humanoid's joint wants (:class:`PresetRequest`):
 Where a request cannot be made at its location, the carve narrows its range
 to the largest that builds, and failing that makes the default joint
 (:func:`fit_request`); where §5.4 excludes a joint of a collision group with
-requests, the lowest of them in :data:`GIVE_WAY` are withdrawn and the joints
-placed again (:meth:`RigPreset.give_way`). The report says what was asked
+requests, the lowest of them in :data:`GIVE_WAY` give way (a fold first
+swings less, the rest are withdrawn) and the joints are placed again
+(:meth:`RigPreset.give_way`). The report says what was asked
 and what was built.
 
 **The fold direction** of a knee or an elbow comes from the rig's rest pose
@@ -55,8 +56,8 @@ from ..errors import SettingsError
 from ..joints.settings import JointSpec
 from .roles import PRESETS, RigRoles, rig_roles
 
-__all__ = ["BEND_CLEAR_DEG", "FOLD_GAMMA_B_DEG", "FOLD_GAMMA_F_DEG", "FOLD_TYPE", "GIVE_WAY", "HIP_BETA_DEG", "MODES",
-           "NECK_PHI_A_DEG", "NECK_PHI_B_DEG", "PresetFit", "PresetRequest", "RigPreset", "SHOULDER_BETA_DEG",
+__all__ = ["BEND_CLEAR_DEG", "FOLD_GAMMA_B_DEG", "FOLD_GAMMA_F_DEG", "FOLD_NARROW_GAMMA_F_DEG", "FOLD_TYPE",
+           "GIVE_WAY", "HIP_BETA_DEG", "MODES", "NECK_PHI_A_DEG", "NECK_PHI_B_DEG", "PresetFit", "PresetRequest", "RigPreset", "SHOULDER_BETA_DEG",
            "carve_preset", "fit_request", "preset_report", "request_spec", "rest_origins", "rig_preset"]
 
 #: ``--rig`` values: recognise the naming, no preset, or one naming forced
@@ -65,6 +66,8 @@ MODES = ("auto", "none") + PRESETS
 FOLD_TYPE = "deep_hinge"
 FOLD_GAMMA_F_DEG = 140.0
 FOLD_GAMMA_B_DEG = 5.0
+#: a fold in a collision group where §5.4 excluded a joint first narrows to this forward swing
+FOLD_NARROW_GAMMA_F_DEG = 120.0
 #: hips and shoulders: balls with these openings
 HIP_BETA_DEG = 30.0
 SHOULDER_BETA_DEG = 10.0
@@ -147,37 +150,51 @@ class RigPreset:
     requests: dict[str, PresetRequest] = field(default_factory=dict)
     #: requests withdrawn after §5.4 excluded a joint of their collision group (:meth:`give_way`): bone -> why
     withdrawn: dict[str, str] = field(default_factory=dict)
+    #: folds narrowed to FOLD_NARROW_GAMMA_F_DEG after §5.4 excluded a joint of their group: bone -> why
+    narrowed: dict[str, str] = field(default_factory=dict)
 
     def request(self, bone: str) -> PresetRequest | None:
-        """The request for the joint whose child link is `bone`, None for the defaults (or withdrawn)."""
-        return None if bone in self.withdrawn else self.requests.get(bone)
+        """The request for the joint whose child link is `bone` (its fold narrowed where it gave way so),
+        None for the defaults (or withdrawn)."""
+        r = None if bone in self.withdrawn else self.requests.get(bone)
+        if r is not None and bone in self.narrowed:
+            r = replace(r, keys={**r.keys, "gamma_f_deg": min(r.keys["gamma_f_deg"], FOLD_NARROW_GAMMA_F_DEG)})
+        return r
 
     def give_way(self, outcomes: Sequence, children: Sequence[str]) -> "RigPreset | None":
-        """This preset less the requests that give way in collision groups where §5.4 excluded a joint.
+        """This preset with the requests that give way in collision groups where §5.4 excluded a joint.
 
         `outcomes` are the resolution's outcomes (carving.collisions.JointOutcome)
         of the joints whose child links are `children`. In each group with an
         excluded joint and requests, the requests of the lowest rank of
-        :data:`GIVE_WAY` are withdrawn (the wider balls before the neck before
-        the folds), so the carve can place the group again with those joints
-        as defaults. None when no request gives way.
+        :data:`GIVE_WAY` give way (the wider balls before the neck before the
+        folds): a fold swinging further than :data:`FOLD_NARROW_GAMMA_F_DEG`
+        is first narrowed to it (a deep hinge's zone grows with its swing),
+        any other request is withdrawn (the default joint instead), so the
+        carve can place the group again. None when no request gives way.
         """
         groups: dict[int, list[tuple[str, str]]] = {}
         for o, bone in zip(outcomes, children):
             if o.group:
                 groups.setdefault(o.group[0], []).append((bone, o.status))
-        out = dict(self.withdrawn)
+        withdrawn, narrowed = dict(self.withdrawn), dict(self.narrowed)
         for members in groups.values():
             excluded = [b for b, status in members if status == "excluded"]
-            asked = [b for b, _ in members if b in self.requests and b not in out]
+            asked = [b for b, _ in members if b in self.requests and b not in withdrawn]
             if not excluded or not asked:
                 continue
             low = min(GIVE_WAY[self.requests[b].joint] for b in asked)
-            out.update({b: f"§5.4 excluded {', '.join(excluded)} in its collision group: the default joint instead"
-                        for b in asked if GIVE_WAY[self.requests[b].joint] == low})
-        if len(out) == len(self.withdrawn):
+            why = f"§5.4 excluded {', '.join(excluded)} in its collision group"
+            for b in asked:
+                if GIVE_WAY[self.requests[b].joint] != low:
+                    continue
+                if b not in narrowed and self.requests[b].keys.get("gamma_f_deg", 0.0) > FOLD_NARROW_GAMMA_F_DEG:
+                    narrowed[b] = f"{why}: γf narrowed to {FOLD_NARROW_GAMMA_F_DEG:g}°"
+                else:
+                    withdrawn[b] = f"{why}: the default joint instead"
+        if withdrawn == self.withdrawn and narrowed == self.narrowed:
             return None
-        return replace(self, withdrawn=out)
+        return replace(self, withdrawn=withdrawn, narrowed=narrowed)
 
     def text(self) -> str:
         """What the preset chose, in words (the summary's line)."""
@@ -202,7 +219,7 @@ class RigPreset:
 
     def to_json(self) -> dict:
         return {"mode": self.mode, "preset": self.naming, "recognised": self.recognised,
-                "withdrawn": dict(self.withdrawn),
+                "withdrawn": dict(self.withdrawn), "narrowed": dict(self.narrowed),
                 "forward": None if self.forward is None else [round(float(x), 4) for x in self.forward],
                 "text": self.text(), "requests": [r.to_json() for r in self.requests.values()]}
 
@@ -477,6 +494,7 @@ def preset_report(preset: RigPreset | None, fits: dict, seg, names: Sequence[str
             "frame_rotation_deg": round(math.degrees(rep.joint.frame_rotation), 3)}
         e["reason"] = None if rep is None or rep.accepted else rep.reason
         e["withdrawn"] = preset.withdrawn.get(r.bone)
+        e["narrowed"] = preset.narrowed.get(r.bone)
         joints.append(e)
     out["joints"] = joints
     out.pop("requests")
