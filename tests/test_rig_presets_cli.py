@@ -51,7 +51,8 @@ def test_the_default_preset_builds_knees_as_deep_hinges_folding_backwards(mixamo
     folds = ["RightLeg"] + [n for n in ("LeftForeArm", "RightForeArm") if built[n]["type"] == "deep_hinge"]
     for name in folds:
         j = built[name]
-        assert j["type"] == "deep_hinge" and j["parameters"]["gamma_f_deg"] >= 135.0
+        # knees swing at least 135° forward; elbows that gave way in §5.4 at least the narrowed swing
+        assert j["type"] == "deep_hinge" and j["parameters"]["gamma_f_deg"] >= (135.0 if "Leg" in name else 120.0)
         _, _, f = joint_frame(np.array(j["normal"]), np.radians(j["frame_rotation_deg"]))
         assert np.dot(f, FORWARD) * (1 if "Arm" in name else -1) > 0.9, name
         assert by_bone[name]["built"]["type"] == "deep_hinge"
