@@ -11,12 +11,14 @@ signs), distances equal to rounding.
 import inspect
 import math
 import os
+from collections import OrderedDict
 
 import numpy as np
 import pytest
 from scipy import ndimage
 
 import sdfjoint.carving._zone_kernels as zk
+import sdfjoint.carving.hulls as hulls
 from sdfjoint.carving.hulls import ZONE_LOOP_FACTOR, JointHull, Zone, ZoneError, build_zone
 from sdfjoint.grid.sparse import BRICK, SparseGrid
 from sdfjoint.joints import design_joint
@@ -235,6 +237,7 @@ def test_zone_piece_is_the_labelled_component_on_any_number_of_threads(bodies, c
     calls = []
     piece = zk.zone_piece
     monkeypatch.setattr(zk, "zone_piece", lambda *a: calls.append(a) or piece(*a))
+    monkeypatch.setattr(hulls, "_PIECES", OrderedDict())  # found afresh, not remembered
     outcome(build_zone, grid, _loc(c, n, r_max, section, loop), j)
     assert calls
     for a in calls:
@@ -315,3 +318,28 @@ def test_fox_zones_match_the_reference(shared_models):
             assert_same_zone(got, ref)
             zones += 1
     assert zones >= 3 and errors >= 1
+
+
+def test_a_remembered_zone_piece_is_used_only_for_the_same_grid_values(bodies, monkeypatch):
+    """build_zone remembers pieces by the lattice and the bricks they read: the same request gives
+    the same zone without a fill; a changed brick inside the zone's box makes it fill again."""
+    body, c, n, r_max, section, loop, kind = CASES["straight"]
+    grid = bodies[body].copy()
+    j = design_joint(JointSpec(type=kind), r_max, D, a_min=0.0)
+    loc = _loc(c, n, r_max, section, loop)
+    calls = []
+    piece = zk.zone_piece
+    monkeypatch.setattr(zk, "zone_piece", lambda *a: calls.append(a) or piece(*a))
+    monkeypatch.setattr(hulls, "_PIECES", OrderedDict())
+    first = build_zone(grid, loc, j)
+    n_first = len(calls)
+    again = build_zone(grid, loc, j)
+    assert len(calls) == n_first and again.sdf is first.sdf
+    centres = grid.origin + grid.voxel * BRICK * (grid.coords[:len(grid.bricks)] + 0.5)
+    slot = int(np.argmin(np.linalg.norm(centres - np.asarray(c), axis=1)))  # the surface brick nearest c
+    grid.bricks[slot] -= np.float32(0.5 * grid.voxel)
+    changed = build_zone(grid, loc, j)
+    assert len(calls) > n_first
+    monkeypatch.setattr(hulls, "_PIECES", OrderedDict())
+    fresh = build_zone(grid, loc, j)
+    assert np.array_equal(changed.sdf, fresh.sdf) and changed.radius == fresh.radius

@@ -29,8 +29,10 @@ grid's lattice.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -291,10 +293,17 @@ def build_zone(grid: SparseGrid, loc: JointLocation, joint: Joint, *,
         dz = (z_top - z_lo) / (K - 1)
         zs = z_lo + dz * np.arange(K)
         k0 = int(np.argmin(np.abs(zs)))
-        # the 6-connected piece of {F < 0, rho <= reach} holding the centre (flood fill)
-        comp, status, rho_top = _zk.zone_piece(grid.index, grid.tile, grid.bricks, np.float32(grid.band),
-                                               grid.origin, grid.voxel, c, n, u, v, zs, ax, rho, reach,
-                                               reach - 1.5 * step, k0, m)
+        key = _piece_key(grid, c, n, u, v, half, z_lo, z_top, step, m, reach)
+        piece = _PIECES.get(key)
+        if piece is None:
+            # the 6-connected piece of {F < 0, rho <= reach} holding the centre (flood fill)
+            piece = [*_zk.zone_piece(grid.index, grid.tile, grid.bricks, np.float32(grid.band), grid.origin,
+                                     grid.voxel, c, n, u, v, zs, ax, rho, reach, reach - 1.5 * step, k0, m),
+                     None]
+            _remember(key, piece)
+        else:
+            _PIECES.move_to_end(key)
+        comp, status, rho_top = piece[:3]
         if status == _zk.PIECE_CENTRE_OUTSIDE:
             raise ZoneError("the joint centre is not inside the solid")
         if status == _zk.PIECE_TOO_WIDE:
@@ -305,9 +314,51 @@ def build_zone(grid: SparseGrid, loc: JointLocation, joint: Joint, *,
             break
         radius = rho_max
     # grown by two lattice steps within each cross-section, then its exact signed distance
-    sd = _zk.signed_edt(_zk.dilate_in_plane(comp), (dz, step, step))
+    if piece[3] is None:
+        piece[3] = np.ascontiguousarray(_zk.signed_edt(_zk.dilate_in_plane(comp), (dz, step, step)),
+                                        dtype=np.float64)
+        _remember(key, piece)
+    sd = piece[3]
     return Zone(u, v, float(ax[0]), float(ax[0]), float(z_lo), float(step), float(dz),
                 np.ascontiguousarray(sd, dtype=np.float64), float(rho_max), float(z_lo), float(z_top))
+
+
+#: the zone pieces found lately (build_zone), by the inputs and the grid values they read: a joint
+#: re-optimised at a shrunk r_max (§5.4), or placed again, often asks for the same piece; at most
+#: _PIECES_BYTES of them, the least recently used dropped first
+_PIECES: "OrderedDict[bytes, list]" = OrderedDict()
+_PIECES_BYTES = 256 * 2**20
+
+
+def _piece_key(grid: SparseGrid, c, n, u, v, half: float, z_lo: float, z_top: float, step: float, m: int,
+               reach: float) -> bytes:
+    """A digest of what a zone piece depends on: the lattice, and every brick and tile its box holds."""
+    h = hashlib.blake2b(digest_size=20)
+    for x in (grid.voxel, grid.band, half, z_lo, z_top, step, float(m), reach):
+        h.update(np.float64(x).tobytes())
+    for arr in (grid.origin, c, n, u, v):
+        h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
+    corners = np.array([c + a * u + b * v + z * n for a in (-half, half) for b in (-half, half)
+                        for z in (z_lo, z_top)])
+    lo, hi = _brick_range(grid, corners.min(axis=0) - grid.voxel, corners.max(axis=0) + grid.voxel)
+    box = tuple(slice(int(lo[i]), int(hi[i]) + 1) for i in range(3))
+    idx = np.ascontiguousarray(grid.index[box])
+    h.update(np.asarray(lo, dtype=np.int64).tobytes())
+    h.update(np.asarray(idx.shape, dtype=np.int64).tobytes())
+    h.update(idx.tobytes())
+    h.update(np.ascontiguousarray(grid.tile[box]).tobytes())
+    h.update(np.ascontiguousarray(grid.bricks[idx[idx >= 0]]).tobytes())
+    return h.digest()
+
+
+def _remember(key: bytes, piece: list) -> None:
+    _PIECES[key] = piece
+    _PIECES.move_to_end(key)
+    size = lambda p: sum(a.nbytes for a in (p[0], p[3]) if a is not None)  # noqa: E731
+    total = sum(size(p) for p in _PIECES.values())
+    while total > _PIECES_BYTES and len(_PIECES) > 1:
+        _, old = _PIECES.popitem(last=False)
+        total -= size(old)
 
 
 def _brick_range(grid: SparseGrid, lo: np.ndarray, hi: np.ndarray):
