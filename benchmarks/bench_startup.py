@@ -16,7 +16,8 @@ to one of:
 The interpreter's start and exit are the process's wall time outside that clock (the exit's
 garbage collection over every object left included). A second that is both (a module imported
 while a kernel loads) counts once, for the innermost. The figures printed are
-each one's minimum over the runs, and the run with the least wall time. ``--bytecode`` keeps
+each one's minimum over the runs, and the run with the least wall time (with its CPU time, all
+threads, and the load average when it ended: the machine may be shared). ``--bytecode`` keeps
 compiled bytecode in a temporary folder (``PYTHONPYCACHEPREFIX``), as a normal install does,
 where the environment sets ``PYTHONDONTWRITEBYTECODE``.
 """
@@ -26,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -98,17 +100,20 @@ def _carve_args(out: str) -> list[str]:
 
 def _run(out: str, env: dict) -> dict:
     """One measured carve in its own process."""
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     res = subprocess.run([sys.executable, "-c", _PROBE] + _carve_args(out), cwd=ROOT, env=env,
                          capture_output=True, text=True)
     wall = time.perf_counter() - t
+    ru2 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (ru2.ru_utime - ru.ru_utime) + (ru2.ru_stime - ru.ru_stime)
     line = [ln for ln in res.stderr.splitlines() if ln.startswith("BENCH_STARTUP")]
     if res.returncode != 0 or not line:
         raise SystemExit(f"carve failed (rc {res.returncode}):\n{res.stderr[-2000:]}")
     inside, imports, loads, n, _ = line[-1].split()[1:]
     inside, imports, loads = float(inside), float(imports), float(loads)
     stages = json.loads(Path(out).with_name(Path(out).stem + ".report.json").read_text())["seconds"]
-    return {"wall_s": wall, "interpreter_s": wall - inside, "imports_s": imports, "kernel_loads_s": loads,
+    return {"wall_s": wall, "cpu_s": cpu, "load": os.getloadavg()[0], "interpreter_s": wall - inside, "imports_s": imports, "kernel_loads_s": loads,
             "kernels_loaded": int(n), "work_s": inside - imports - loads, "stages_total_s": stages.get("total"),
             "simplify_s": stages.get("simplify")}
 
@@ -126,19 +131,20 @@ def main() -> None:
         subprocess.run([sys.executable, "-m", "sdfjoint"] + _carve_args(out) + ["--quiet"], cwd=ROOT, env=env,
                        check=True, capture_output=True)
         runs = [_run(out, env) for _ in range(args.runs)]
-    keys = ["wall_s", "interpreter_s", "imports_s", "kernel_loads_s", "work_s", "simplify_s"]
+    keys = ["wall_s", "cpu_s", "interpreter_s", "imports_s", "kernel_loads_s", "work_s", "simplify_s"]
     best = {k: min(r[k] for r in runs) for k in keys}
     fastest = min(runs, key=lambda r: r["wall_s"])
     print(f"warm carve of {EXAMPLE} at {HEIGHT} mm, {args.runs} runs, {os.cpu_count()} cores"
           + (", bytecode cached" if args.bytecode else ""))
     print(f"{'':16s} {'min':>7s} {'fastest run':>12s}")
-    names = {"wall_s": "wall", "interpreter_s": "start and exit", "imports_s": "imports",
+    names = {"wall_s": "wall", "cpu_s": "cpu (all threads)", "interpreter_s": "start and exit", "imports_s": "imports",
              "kernel_loads_s": "kernel loads", "work_s": "work", "simplify_s": "  of it simplify"}
     for k in keys:
         print(f"{names[k]:16s} {best[k]:7.2f} {fastest[k]:12.2f}")
     start = fastest["interpreter_s"] + fastest["imports_s"] + fastest["kernel_loads_s"]
     print(f"start-up and exit (interpreter, imports, {fastest['kernels_loaded']} kernel loads) {start:.2f} s, "
-          f"work {fastest['work_s']:.2f} s of the fastest run's {fastest['wall_s']:.2f} s")
+          f"work {fastest['work_s']:.2f} s of the fastest run's {fastest['wall_s']:.2f} s "
+          f"(load average {fastest['load']:.1f} when it ended)")
     Path(args.json).write_text(json.dumps({"command": f"sdfjoint carve {EXAMPLE} -o OUT.stl --height {HEIGHT}",
                                            "cores": os.cpu_count(), "bytecode_cached": args.bytecode,
                                            "min": {k: round(v, 3) for k, v in best.items()},
