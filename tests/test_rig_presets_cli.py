@@ -48,11 +48,10 @@ def test_the_default_preset_builds_knees_as_deep_hinges_folding_backwards(mixamo
     rp = rep["rig_preset"]
     assert rp["mode"] == "auto" and rp["preset"] == "mixamo" and rep["settings"]["rig"] == "auto"
     by_bone = {j["bone"].split(":")[-1]: j for j in rp["joints"]}
-    folds = ["RightLeg"] + [n for n in ("LeftForeArm", "RightForeArm") if built[n]["type"] == "deep_hinge"]
-    for name in folds:
+    for name in ("RightLeg", "LeftForeArm", "RightForeArm"):
         j = built[name]
-        # knees swing at least 135° forward; elbows that gave way in §5.4 at least the narrowed swing
-        assert j["type"] == "deep_hinge" and j["parameters"]["gamma_f_deg"] >= (135.0 if "Leg" in name else 120.0)
+        # knees and elbows swing at least 135° forward (an elbow narrowed in §5.4 to 135°)
+        assert j["type"] == "deep_hinge" and j["parameters"]["gamma_f_deg"] >= 135.0
         _, _, f = joint_frame(np.array(j["normal"]), np.radians(j["frame_rotation_deg"]))
         assert np.dot(f, FORWARD) * (1 if "Arm" in name else -1) > 0.9, name
         assert by_bone[name]["built"]["type"] == "deep_hinge"

@@ -67,7 +67,7 @@ FOLD_TYPE = "deep_hinge"
 FOLD_GAMMA_F_DEG = 140.0
 FOLD_GAMMA_B_DEG = 5.0
 #: a fold in a collision group where §5.4 excluded a joint first narrows to this forward swing
-FOLD_NARROW_GAMMA_F_DEG = 120.0
+FOLD_NARROW_GAMMA_F_DEG = 135.0
 #: hips and shoulders: balls with these openings
 HIP_BETA_DEG = 30.0
 SHOULDER_BETA_DEG = 10.0
