@@ -19,7 +19,7 @@ from sdfjoint.joints.deep_hinge import (DeepHinge, child_interval, child_section
                                         deep_hinge_areas, optimize_deep_hinge, parent_section)
 from sdfjoint.joints.settings import JointSpec
 
-from fixtures.carved import CarvedJoint
+from fixtures.carved import CarvedJoint, assert_area, zone_points
 
 VOX = 0.1
 #: section areas match their analytic values within this many voxels times the section's perimeter
@@ -47,11 +47,6 @@ def carved(request):
     return _carved(*CASES[request.param])
 
 
-def _close(measured, analytic, perim, tol_vox=AREA_TOL_VOX):
-    tol = tol_vox * VOX * perim
-    assert abs(measured - analytic) <= tol, (measured, analytic, tol)
-
-
 def test_two_parts_with_gap_d(carved):
     assert carved.j.feasible
     assert carved.n_labels == 2 and carved.child_label != carved.parent_label
@@ -71,27 +66,27 @@ def test_critical_areas_match_the_carved_sections(carved):
         area, per = cv.section(cv.c + side * (0.5 * j.b - 0.5 * j.d) * cv.a, cv.f, cv.n, j.R, cv.parent_label,
                                keep=lambda S, T: np.hypot(S, T) < 0.5 * (j.p + j.R))
         total, perim = total + area, perim + per
-    _close(total, a1, perim)
+    assert_area(total, a1, perim, AREA_TOL_VOX, VOX)
     # A2: the knuckle's ring at the axis' plane
     area, per = cv.section_z(0.0, cv.child_label)
-    _close(area, a2, per)
+    assert_area(area, a2, per, AREA_TOL_VOX, VOX)
     # the child's and the parent's sections on planes two voxels or more from the round faces'
     # tangents (there a section changes as the square root of the distance: sub-voxel rounding)
     for z0 in (0.5 * j.r, 0.5 * (j.r + j.L), j.R + 2 * VOX, 1.5 * j.R):
         area, per = cv.section_z(z0, cv.child_label)
         s = float(child_section(z0, *args))
-        _close(area, s, per)
+        assert_area(area, s, per, AREA_TOL_VOX, VOX)
         assert s >= a4 - 1e-6
     for z0 in (0.0, -0.5 * j.p, -0.5 * (j.p + j.L), -j.R - 2 * VOX, -1.5 * j.R):
         area, per = cv.section_z(z0, cv.parent_label)
         s = float(parent_section(z0, *args))
-        _close(area, s, per)
+        assert_area(area, s, per, AREA_TOL_VOX, VOX)
         assert s >= a3 - 1e-6
     # and A3, A4 on their own planes
     _, (z3, z4) = deep_hinge_areas(*args)
     for z0, label, a in ((float(z3), cv.parent_label, a3), (float(z4), cv.child_label, a4)):
         area, per = cv.section_z(z0, label)
-        _close(area, a, per, AREA_TOL_VOX_SINGULAR)
+        assert_area(area, a, per, AREA_TOL_VOX_SINGULAR, VOX)
 
 
 def test_child_folds_through_135_degrees_and_no_further(carved):
@@ -179,12 +174,8 @@ def test_design_and_bad_settings():
 def test_compiled_hull_matches_the_numpy_model(carved):
     """Inside the zone the compiled hull is the numpy model's, and it splits the body into PK and CK."""
     j, cv = carved.j, carved
-    rng = np.random.default_rng(7)
-    lo, hi = cv.hull.zone.z_lo + 0.3, cv.hull.zone.z_top - 0.3
-    m = 40000
-    rr = (j.r_max - 0.3) * np.sqrt(rng.random(m))
-    t = 2 * math.pi * rng.random(m)
-    pts = np.stack([rr * np.cos(t), rr * np.sin(t), lo + (hi - lo) * rng.random(m)], axis=1)
+    pts = zone_points(cv)
+    m = len(pts)
     far = np.ones(m, dtype=bool)
     if len(cv.hull.bump_centres()):
         far = np.linalg.norm(pts[:, None] - cv.hull.bump_centres()[None], axis=2).min(axis=1) > 1.5

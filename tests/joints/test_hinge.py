@@ -15,7 +15,7 @@ from sdfjoint.errors import SettingsError
 from sdfjoint.joints.hinge import Hinge, hinge_areas, hinge_geometry, optimize_hinge, parent_section
 from sdfjoint.joints.frame import joint_frame
 
-from fixtures.carved import CarvedJoint
+from fixtures.carved import CarvedJoint, assert_area, zone_points
 
 VOX = 0.1
 #: section areas match their analytic values within this many voxels times the section's perimeter
@@ -59,8 +59,7 @@ def carved(request):
 
 
 def _close(measured, analytic, perim, tol_vox=AREA_TOL_VOX):
-    tol = tol_vox * VOX * perim
-    assert abs(measured - analytic) <= tol, (measured, analytic, tol)
+    assert_area(measured, analytic, perim, tol_vox, VOX)
 
 
 def test_two_separate_parts_with_gap_d(carved):
@@ -304,12 +303,7 @@ def _keeps_reference(j, x, y, z):
 def test_hull_kernel_matches_a_numpy_reference(carved):
     """Inside the zone the kernel's hull is exactly what neither part keeps."""
     j, cv = carved.j, carved
-    rng = np.random.default_rng(7)
-    lo, hi = cv.hull.zone.z_lo + 0.3, cv.hull.zone.z_top - 0.3
-    m = 40000
-    rr = (j.r_max - 0.3) * np.sqrt(rng.random(m))
-    t = 2 * math.pi * rng.random(m)
-    pts = np.stack([rr * np.cos(t), rr * np.sin(t), lo + (hi - lo) * rng.random(m)], axis=1)
+    pts = zone_points(cv)
     s = cv.hull.sdf(pts)
     q = pts - cv.c
     parent, child = _keeps_reference(j, q @ cv.a, q @ cv.f, q @ cv.n)

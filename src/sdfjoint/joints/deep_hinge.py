@@ -74,9 +74,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import SettingsError
-from .hinge import _params_uv, hinge_turns, pin_play, rim_bumps
+from .hinge import PinnedHinge, _params_uv, hinge_turns, pin_play, rim_bumps
 from . import _row
-from .registry import KERNEL_DEEP_HINGE, Joint, register_joint
+from .registry import KERNEL_DEEP_HINGE, register_joint
 
 #: the largest forward swing a deep hinge is designed for (the sectors must keep an angle)
 MAX_SWING_DEG = 160.0
@@ -194,24 +194,18 @@ def _smallest(section, span, R, r, b, r_max, d, gamma_f, gamma_b):
     best = np.full(R.shape[0], np.inf)
     best_t = np.zeros(R.shape[0])
     rows = np.arange(R.shape[0])
-    for _ in range(_Z_LEVELS):
-        t = lo + (hi - lo) * u
+    def keep_lowest(t):
         s = section(t * span, R, r, b, r_max, d, gamma_f, gamma_b)
         k = np.argmin(s, axis=1)
-        sk = s[rows, k]
-        better = sk < best
-        best = np.where(better, sk, best)
-        best_t = np.where(better, t[rows, k], best_t)
+        better = s[rows, k] < best
+        return np.where(better, s[rows, k], best), np.where(better, t[rows, k], best_t)
+
+    for _ in range(_Z_LEVELS):
+        best, best_t = keep_lowest(lo + (hi - lo) * u)
         w = (hi - lo)[:, 0] / (_Z_SAMPLES - 1)
         lo = np.maximum(best_t - w, 0.0)[:, None]
         hi = np.minimum(best_t + w, 1.0)[:, None]
-    t = np.clip(np.hstack([r - d, r, R - d, R]) / span, 0.0, 1.0)
-    s = section(t * span, R, r, b, r_max, d, gamma_f, gamma_b)
-    k = np.argmin(s, axis=1)
-    sk = s[rows, k]
-    better = sk < best
-    best = np.where(better, sk, best)
-    best_t = np.where(better, t[rows, k], best_t)
+    best, best_t = keep_lowest(np.clip(np.hstack([r - d, r, R - d, R]) / span, 0.0, 1.0))
     return best, best_t * span[:, 0]
 
 
@@ -264,31 +258,22 @@ def _sector_sdf(y, z, t1: float, t2: float):
 
 @register_joint("deep_hinge")
 @dataclass(kw_only=True)
-class DeepHinge(Joint):
+class DeepHinge(PinnedHinge):
     """A cut-away clevis hinge (mm, radians): forward swing γf up to MAX_SWING_DEG.
 
     ``R``: slot radius (the knuckle and the prongs' ends are R − d), ``r``: the
     knuckle's hole (the pin is r − d), ``b``: slot width; friction bumps on the knuckle's rim.
     """
 
-    gamma_f: float
-    gamma_b: float
-    R: float = float("nan")
-    r: float = float("nan")
-    b: float = float("nan")
-
     kernel = KERNEL_DEEP_HINGE
     max_range_deg = MAX_SWING_DEG
 
+    default_bumps = DEFAULT_BUMPS
+
     @classmethod
-    def design(cls, spec, r_max: float, d: float, *, a_min: float, bump_radius: float,
-               bumps: int | None) -> "DeepHinge":
-        """The (R, r, b) maximising min(A1, A2, A3, A4) at r_max for the spec's swings."""
-        j = optimize_deep_hinge(r_max, d, gamma_f=math.radians(spec.gamma_f_deg),
-                                gamma_b=math.radians(spec.gamma_b_deg), a_min=a_min)
-        if bump_radius > 0:
-            j.bump_radius, j.bump_count = bump_radius, DEFAULT_BUMPS if bumps is None else bumps
-        return j
+    def optimise(cls, r_max: float, d: float, gamma_f: float, gamma_b: float, a_min: float) -> "DeepHinge":
+        """The (R, r, b) maximising min(A1, A2, A3, A4) at r_max (:func:`optimize_deep_hinge`)."""
+        return optimize_deep_hinge(r_max, d, gamma_f=gamma_f, gamma_b=gamma_b, a_min=a_min)
 
     # -- geometry ------------------------------------------------------------------------
     @property

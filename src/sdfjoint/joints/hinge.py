@@ -82,6 +82,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -238,15 +239,9 @@ def hinge_areas(R, r, b, r_max: float, d: float, gamma_f: float, gamma_b: float)
     return (np.where(ok, a1, nan), np.where(ok, a2, nan), np.where(ok, a3, nan))
 
 
-@register_joint("hinge")
 @dataclass(kw_only=True)
-class Hinge(Joint):
-    """Optimised hinge parameters (mm, radians) and their critical areas (mm²).
-
-    ``R``: slot radius (the knuckle is R − d), ``r``: the knuckle's hole (the pin
-    is r − d), ``b``: slot width (the knuckle is b − 2d) — eq. 5's (R, r, b).
-    Friction bumps (§5.3) sit on the knuckle's rim.
-    """
+class PinnedHinge(Joint):
+    """The fields of a hinge turning on a pin in a knuckle (mm, radians): swings γf, γb and eq. 5's (R, r, b)."""
 
     gamma_f: float
     gamma_b: float
@@ -254,19 +249,42 @@ class Hinge(Joint):
     r: float = float("nan")
     b: float = float("nan")
 
+    #: friction bumps when the joint settings do not say (§5.3)
+    default_bumps: ClassVar[int] = 0
+
+    @classmethod
+    def optimise(cls, r_max: float, d: float, gamma_f: float, gamma_b: float, a_min: float) -> "PinnedHinge":
+        """The type's (R, r, b) maximising its smallest critical area at r_max for the swings (radians)."""
+        raise NotImplementedError
+
+    @classmethod
+    def design(cls, spec, r_max: float, d: float, *, a_min: float, bump_radius: float,
+               bumps: int | None) -> "PinnedHinge":
+        """:meth:`optimise` at r_max with the spec's swings ``gamma_f_deg`` and ``gamma_b_deg``."""
+        j = cls.optimise(r_max, d, math.radians(spec.gamma_f_deg), math.radians(spec.gamma_b_deg), a_min)
+        return with_bumps(j, bump_radius, cls.default_bumps if bumps is None else bumps)
+
+
+@register_joint("hinge")
+@dataclass(kw_only=True)
+class Hinge(PinnedHinge):
+    """Optimised hinge parameters (mm, radians) and their critical areas (mm²).
+
+    ``R``: slot radius (the knuckle is R − d), ``r``: the knuckle's hole (the pin
+    is r − d), ``b``: slot width (the knuckle is b − 2d) — eq. 5's (R, r, b).
+    Friction bumps (§5.3) sit on the knuckle's rim.
+    """
+
     kernel = KERNEL_HINGE
     #: γ < 90° (T must exist); towards 90° T starts 1 / cos γ up the child and the cut runs far along it
     max_range_deg = 80.0
 
+    default_bumps = DEFAULT_BUMPS
+
     @classmethod
-    def design(cls, spec, r_max: float, d: float, *, a_min: float, bump_radius: float,
-               bumps: int | None) -> "Hinge":
-        """Eq. 5 at r_max with the spec's swings ``gamma_f_deg`` and ``gamma_b_deg``."""
-        j = optimize_hinge(r_max, d, gamma_f=math.radians(spec.gamma_f_deg),
-                           gamma_b=math.radians(spec.gamma_b_deg), a_min=a_min)
-        if bump_radius > 0:
-            j.bump_radius, j.bump_count = bump_radius, DEFAULT_BUMPS if bumps is None else bumps
-        return j
+    def optimise(cls, r_max: float, d: float, gamma_f: float, gamma_b: float, a_min: float) -> "Hinge":
+        """Eq. 5 at r_max (:func:`optimize_hinge`)."""
+        return optimize_hinge(r_max, d, gamma_f=gamma_f, gamma_b=gamma_b, a_min=a_min)
 
     # -- derived geometry ---------------------------------------------------------------
     def _g(self) -> dict:
@@ -406,6 +424,13 @@ class Hinge(Joint):
                 "gamma_f_deg": deg(self.gamma_f), "gamma_b_deg": deg(self.gamma_b)}
 
 
+
+
+def with_bumps(j: Joint, bump_radius: float, count: int) -> Joint:
+    """``j`` with ``count`` friction bumps of radius r_b (§5.3); none where r_b is 0."""
+    if bump_radius > 0:
+        j.bump_radius, j.bump_count = bump_radius, count
+    return j
 
 
 def rim_bumps(j: Joint, center, n, f, L: float, lo: float, hi: float) -> np.ndarray:
