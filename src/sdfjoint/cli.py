@@ -482,6 +482,9 @@ def _cmd_inspect(args) -> int:
     from .tools.inspection import joints_by_height
 
     info["joints_by_height"] = joints_by_height(mesh, seg, args.height)
+    from .rig.presets import carve_preset
+
+    info["rig_preset"] = carve_preset("auto", args.input, mesh).text()  # what `carve --rig auto` would ask
     if args.json:
         write_json(info, args.json)
     print(format_summary(info))

@@ -165,3 +165,16 @@ def test_inspect_prints_heights(cylinder, tmp_path, capsys):
     assert "heights    100 mm →" in out and "of 2 joints designed" in out
     info = json.loads((tmp_path / "c.json").read_text())
     assert [h["height_mm"] for h in info["joints_by_height"]] == [100.0, 150.0, 200.0, 250.0, 300.0]
+
+
+def test_inspect_names_the_rig_preset_a_carve_would_use(cylinder, tmp_path, capsys):
+    from sdfjoint.synthetic import skinned_humanoid
+
+    humanoid = skinned_humanoid(tmp_path / "h.glb", naming="unreal", pose="A")
+    assert main(["inspect", str(humanoid), "--height", "200", "--png", str(tmp_path / "h.png"),
+                 "--json", str(tmp_path / "h.json")]) == 0
+    out = capsys.readouterr().out
+    assert "rig        rig preset unreal: knees and elbows deep hinges" in out
+    assert json.loads((tmp_path / "h.json").read_text())["rig_preset"].startswith("rig preset unreal")
+    assert main(["inspect", str(cylinder), "--height", "60", "--png", str(tmp_path / "c.png")]) == 0
+    assert "rig        no rig preset (no humanoid naming recognised)" in capsys.readouterr().out

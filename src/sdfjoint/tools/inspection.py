@@ -273,6 +273,8 @@ def format_summary(summary: dict) -> str:
         if not t["kept"]:
             line += f": {t['reason']}"
         lines.append(line)
+    if summary.get("rig_preset"):
+        lines.append(f"rig        {summary['rig_preset']} (carve --rig auto)")
     hs = summary.get("joints_by_height")
     if hs:
         lines.append("heights    " + ", ".join(f"{h['height_mm']:.0f} mm → {h['joints']}" for h in hs)
