@@ -406,11 +406,11 @@ def _sq_edt(feature, want, s0, s1, s2, root):
     return g
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def _inside_part(mask, din, lo, out):
     """out = −sqrt(din) on the mask (din on the box from lo)."""
     K, M0, M1 = din.shape
-    for k in nb.prange(K):
+    for k in range(K):
         for i in range(M0):
             for j in range(M1):
                 if mask[k + lo[0], i + lo[1], j + lo[2]]:

@@ -33,10 +33,10 @@ def face_bodies(faces, vertex_body, body, n):
     return out
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def remap_bodies(body, remap):
     """``body[q] = remap[body[q] + 1]`` in place."""
-    for q in nb.prange(body.shape[0]):
+    for q in range(body.shape[0]):
         body[q] = remap[body[q] + 1]
 
 

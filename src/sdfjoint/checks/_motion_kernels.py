@@ -498,7 +498,7 @@ def _one_pose(pf, lo, vox, band, pts, depth, center, rots, shifts, table, bw, zo
     return best
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def point_bounds(table1, bw, vox, cap, diag, pts, depth, center):
     """Per point: ρ (voxels from c), and the bound of :func:`_bound` at that ρ over every z
     (``table1[b]``: the minimum of ``table[b, :]``), the same for every rotation about c."""
@@ -506,7 +506,7 @@ def point_bounds(table1, bw, vox, cap, diag, pts, depth, center):
     out = np.empty(n)
     rho_out = np.empty(n)
     inv = 1.0 / vox
-    for p in nb.prange(n):
+    for p in range(n):
         x = (pts[p, 0] - center[0]) * inv
         y = (pts[p, 1] - center[1]) * inv
         z = (pts[p, 2] - center[2]) * inv
@@ -566,13 +566,13 @@ def class_voxels(cls, which, count):
     return out
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def within(pts, centres, r, tol):
     """Per point (N, 3): 1 where min over ``centres`` (k, 3) of the distance is <= r − tol, 0 where it is
     > r + tol, 2 between (for the caller to settle in its own arithmetic)."""
     n = pts.shape[0]
     out = np.empty(n, dtype=np.uint8)
-    for p in nb.prange(n):
+    for p in range(n):
         best = np.inf
         for b in range(centres.shape[0]):
             dx = pts[p, 0] - centres[b, 0]
@@ -586,11 +586,11 @@ def within(pts, centres, r, tol):
     return out
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def voxel_world(ijk, lo, origin, voxel):
     """``origin + voxel * (ijk + lo)`` (``SparseGrid.voxel_to_world`` of box indices, the same arithmetic)."""
     out = np.empty((ijk.shape[0], 3))
-    for p in nb.prange(ijk.shape[0]):
+    for p in range(ijk.shape[0]):
         for a in range(3):
             out[p, a] = origin[a] + voxel * np.float64(ijk[p, a] + lo[a])
     return out

@@ -67,7 +67,7 @@ def _run_table():
 RUNS, NRUN = _run_table()
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _label_brick(br, level, out, runs_t, nrun_t, rlo, rhi, par, lab, rstart, lsize, inside):
     """Local components (0..n-1) of the inside voxels of one brick into ``out``, -1 outside; n.
 
@@ -297,7 +297,7 @@ def _face_label(local, s, axis, fixed, u, v):
     return local[s, u, v, fixed]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _brick_pairs(index, local, offset, counts, tile_node, coords, s, pairs, n, write, seen):
     """Node pairs joined across the faces of brick s: with the brick beyond each upper face, and with
     the inside tile beyond any face; each distinct pair once per face (``seen``: scratch of B*B

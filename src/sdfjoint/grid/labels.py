@@ -138,7 +138,8 @@ def components(grid: SparseGrid, *, level: float = 0.0,
     nt = int(inside_tiles.sum())
     tile_node[inside_tiles] = n_local + np.arange(nt)
     parent = np.arange(n_local + nt, dtype=np.int64)
-    _k.global_union_parallel(grid.index, local, offset, counts, tile_node, grid.coords.astype(np.int64), parent)
+    coords = grid.coords.astype(np.int64, order="C")  # C order: one compiled kernel for every grid
+    _k.global_union_parallel(grid.index, local, offset, counts, tile_node, coords, parent)
     root = np.empty_like(parent)
     _k.roots(parent, root)
     # voxel count per node

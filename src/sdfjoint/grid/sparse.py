@@ -276,8 +276,9 @@ class SparseGrid:
         if len(slots) == 0:
             return float("-inf")
         out = np.empty(len(slots))
+        # coords in C order: one compiled kernel for every grid
         _k.max_at_crossings(self.index, self.tile, self.bricks, np.float32(self.band),
-                            self.coords.astype(np.int64), slots, other.index, other.tile,
+                            self.coords.astype(np.int64, order="C"), slots, other.index, other.tile,
                             other.bricks, np.float32(other.band), shift, out)
         return float(out.max())
 

@@ -160,7 +160,7 @@ def brick_bits(bricks, level, eps, bits, flags):
         flags[s] = f
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _slots(index, tile, band, b0, b1, b2, sl, tv):
     """Slots of the 2x2x2 bricks a block reads (-1: tile or outside) and their tile values."""
     nb0, nb1, nb2 = index.shape
@@ -178,7 +178,7 @@ def _slots(index, tile, band, b0, b1, b2, sl, tv):
         tv[i] = t
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _rows(bits, sl, tv, lo, rows):
     """rows[x, y] bit z (x, y, z = 0 .. B): the block's sample (x, y, z) is inside."""
     tm = np.empty(8, dtype=np.int64)
@@ -201,13 +201,13 @@ def _rows(bits, sl, tv, lo, rows):
             rows[x, y] = r
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _row_quad(rows, x, y):
     """The inside bits of rows (x, y), (x + 1, y), (x, y + 1) and (x + 1, y + 1): a column of cells."""
     return rows[x, y], rows[x + 1, y], rows[x, y + 1], rows[x + 1, y + 1]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _crossed_cells(r, rx, ry, rxy):
     """Bit z set where cell z of a column (rows r, rx, ry, rxy of inside bits at
     (x, y), (x+1, y), (x, y+1), (x+1, y+1)) has corners of both signs."""
@@ -216,7 +216,7 @@ def _crossed_cells(r, rx, ry, rxy):
     return (o4 | (o4 >> 1)) & ~(a4 & (a4 >> 1)) & 0xFF
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _cell_case(r, rx, ry, rxy, z):
     """The marching-cubes case (8 corner bits) of cell z of that column."""
     return (((r >> z) & 3) | (((rx >> z) & 3) << 2) | (((rxy >> z) & 3) << 4)
@@ -262,7 +262,7 @@ def count_blocks(index, tile, bits, band, level, eps, blocks, ntri, spread, rowm
             nt[q] = ct
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _value(bricks, sl, tv, lo, hi, x, y, z):
     """Nudged sample (x, y, z = 0 .. B) of a block."""
     i = (x >> 3) | ((y >> 3) << 1) | ((z >> 3) << 2)
@@ -275,7 +275,7 @@ _AXIS0 = sum(1 << (3 * z) for z in range(B))  # row mask bits of the edges along
 _AXIS1 = _AXIS0 << 1
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _load_row(bricks, sl, tv, lo, hi, x, y, out, off, n):
     """out[off + z] = nudged sample (x, y, z) of a block, z = 0 .. n - 1 (x, y <= B, n <= B + 1)."""
     i = (x >> 3) | ((y >> 3) << 1)

@@ -256,7 +256,7 @@ def _box_d2(px, py, pz, bmin, bmax, node):
                  bmax[node, 0], bmax[node, 1], bmax[node, 2])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _nearest(px, py, pz, stri, sface, bmin, bmax, child, start, count, best):
     """Nearest triangle to p closer than ``sqrt(best)``: (d2, qx, qy, qz, face), face -1 if none.
 

@@ -18,7 +18,7 @@ from ..mesh._winding_kernels import (DELTA_U, DELTA_W, _along, _axis_bins, _cros
 from ..mesh.query import edge_cross
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _axis_pair(axis, x, y, z, x2, y2, z2, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
     """Signed crossings of the rays +-``axis`` from two points, walking their bin once when both
     points fall in it."""
@@ -54,7 +54,7 @@ def _point_total_pair(x, y, z, x2, y2, z2, tv, h, nbs, boff0, btri0, boff1, btri
     return t1, t2
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _separates(x, y, z, nx, ny, nz, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
     """Is one of x + n and x - n inside (six-ray winding > 1/2) and the other
     outside (< 1/2)? A side with w = 1/2 exactly (an open sheet inside a
@@ -69,13 +69,13 @@ def _separates(x, y, z, nx, ny, nz, tv, h, nbs, boff0, btri0, boff1, btri1, boff
 _PIECE_MARGIN = 1e-4
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _span(lo, hi, shift, h, n):
     """Bins [i0, i1] (clamped to [0, n)) that shifted coordinates in [lo, hi] fall in."""
     return max(int(np.floor((lo + shift) / h)), 0), min(int(np.floor((hi + shift) / h)), n - 1)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _piece_box(pieces, f, lo, hi):
     """Bounding box of piece f grown by ``_PIECE_MARGIN`` (into lo, hi)."""
     for d in range(3):
@@ -148,19 +148,19 @@ def _piece_fill(pieces, f, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2,
         aoff[axis + 1] = k
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def candidate_bounds(pieces, cls, h, nbs, boff0, boff1, boff2, bound):
     """:func:`_piece_bound` of each mixed piece (``cls == 1``; 0 for the others)."""
-    for f in nb.prange(pieces.shape[0]):
+    for f in range(pieces.shape[0]):
         bound[f] = _piece_bound(pieces, f, h, nbs, boff0, boff1, boff2) if cls[f] == 1 else 0
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def candidate_lists(pieces, cls, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2,
                     start, lst, aoff):
     """:func:`_piece_fill` of each mixed piece f from ``lst[start[f]]`` on (an
     empty range for the others)."""
-    for f in nb.prange(pieces.shape[0]):
+    for f in range(pieces.shape[0]):
         if cls[f] == 1:
             _piece_fill(pieces, f, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2,
                         lst, start[f], aoff[f])
@@ -195,7 +195,7 @@ def _separates_listed(x, y, z, nx, ny, nz, tv, h, nbs, lst, off):
     return (tp > 3 and tm < 3) or (tp < 3 and tm > 3)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _unit_normal(tv, f):
     nx, ny, nz = edge_cross(tv[f, 0, 0], tv[f, 0, 1], tv[f, 0, 2], tv[f, 1, 0], tv[f, 1, 1], tv[f, 1, 2],
                             tv[f, 2, 0], tv[f, 2, 1], tv[f, 2, 2])
@@ -205,7 +205,7 @@ def _unit_normal(tv, f):
     return nx / nn, ny / nn, nz / nn, nn
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _face_sample(pieces, f, smp, gx, gy, gz):
     """Sample ``smp`` (0..6) of face f for the buried test: its centroid (0), a corner (1..3) or an
     edge midpoint (4..6), each pulled 5 % towards the centroid ``g`` so that it lies inside the face."""
@@ -223,7 +223,7 @@ def _face_sample(pieces, f, smp, gx, gy, gz):
     return gx + 0.95 * (tx - gx), gy + 0.95 * (ty - gy), gz + 0.95 * (tz - gz)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _separates_closed(x, y, z, nx, ny, nz, axis, tv, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
     """:func:`_separates` on a watertight mesh, from the two rays +-``axis`` only.
 
@@ -236,7 +236,7 @@ def _separates_closed(x, y, z, nx, ny, nz, axis, tv, h, nbs, boff0, btri0, boff1
     return (tp > 1 and tm < 1) or (tp < 1 and tm > 1)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _classify_piece(pieces, f, tv, eps, closed, h, nbs, boff0, btri0, boff1, btri1, boff2, btri2):
     """2 (boundary), 1 (mixed) or 0 (buried) for piece f, see :func:`classify`; ``closed``: each probe
     from the two rays along the axis of the piece's largest normal component, as

@@ -520,7 +520,7 @@ def build_fabrication_grid(
     _sgk.sign_tiles(grid.index, grid.tile, grid.bricks, shape, *csr, tie, tile_tie)
     del csr
     n_ties = int(np.count_nonzero(tie))
-    cells = np.argwhere(tile_tie).astype(np.int64)
+    cells = np.argwhere(tile_tie).astype(np.int64, order="C")  # C order: one compiled kernel
     n_tile_ties = int(np.count_nonzero(grid.index[tuple(cells.T)] < 0)) if len(cells) else 0
     if len(cells):
         # tiles first (coarse, 8 voxels a sweep), then voxels

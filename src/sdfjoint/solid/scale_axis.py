@@ -194,18 +194,18 @@ def _count_negative(bricks):
     return n
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def _lattice_points(lat, origin, h, out):
     """out = origin + h * lat (world positions of lattice points, as numpy would round them)."""
-    for i in nb.prange(lat.shape[0]):
+    for i in range(lat.shape[0]):
         for a in range(3):
             out[i, a] = origin[a] + h * np.float64(lat[i, a])
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def _features(x, q, dist, d, f):
     """d = dist (0 where not finite), f = (x - q) / max(d, 1e-300) as float32."""
-    for i in nb.prange(x.shape[0]):
+    for i in range(x.shape[0]):
         di = dist[i]
         if not np.isfinite(di):
             di = 0.0
