@@ -97,7 +97,7 @@ def test_label_tile_is_one_watertight_body_with_raised_text():
     (["--clearances", "0.3,abc"], "--clearances must be numbers"),
     (["--clearances", "0.3", "--radii", "-2"], "--radii must be positive"),
     (["--clearances", "0.3", "--voxel", "0.5"], "--voxel must be > 0 and below"),
-    (["--types", "ball,socket"], "--types must list joint types of ball, hinge, got 'socket'"),
+    (["--types", "ball,socket"], "--types must list joint types of ball, hinge, deep_hinge, got 'socket'"),
     (["--clearances", "0.1,0.2,0.3,0.4", "--radii", "2,3,4,5,6,7,8,9"], "give fewer"),
 ])
 def test_bad_options_are_one_line_no_output(tmp_path, capsys, args, message):
@@ -125,7 +125,7 @@ def test_cli_writes_plate_and_legend(tmp_path, capsys):
 
 
 def test_types_are_the_registered_joint_types():
-    with pytest.raises(SettingsError, match="types must list joint types of ball, hinge, got 'pin'"):
+    with pytest.raises(SettingsError, match="types must list joint types of ball, hinge, deep_hinge, got 'pin'"):
         plan(clearance=0.3, min_area=10.0, types=("ball", "pin"))
     specs, _ = plan(clearance=0.3, min_area=10.0, types=("ball",))
     assert {s.type for s in specs} == {"ball"}
