@@ -37,7 +37,7 @@ keys of a :class:`~sdfjoint.joints.settings.JointSpec`:
 
 A hinge whose swing exceeds what ``"hinge"`` builds (its ``max_range_deg``)
 asks for ``"deep_hinge"`` (:data:`DEEP_HINGE`, beyond the paper: a hinge that
-swings past 90° forward) where that type is registered.  Both are clamped to
+swings past 90° forward).  Both are clamped to
 the joint type's ``max_range_deg`` and then, by
 :func:`fit_range`, to the largest range whose joint is feasible and strong
 enough (A_min) at the location; each clamp is reported.
@@ -249,7 +249,7 @@ def animation_range(jm: JointMotion, n: np.ndarray) -> AnimationRange:
         notes.append(f"the animations' axis is {tilt:.0f}° out of the plane ⊥ n; the hinge turns about its "
                      "projection")
     type_ = "hinge" if kind == "hinge" else "ball"
-    if type_ == "hinge" and max(gf, gb) > _max_range("hinge") and DEEP_HINGE in _registered():
+    if type_ == "hinge" and max(gf, gb) > _max_range("hinge"):
         type_ = DEEP_HINGE
         why += (f"; its swing ({max(gf, gb):.1f}°) is beyond the hinge's {_max_range('hinge'):g}°: a deep hinge "
                 f"(up to {_max_range(DEEP_HINGE):g}°)")
@@ -258,7 +258,7 @@ def animation_range(jm: JointMotion, n: np.ndarray) -> AnimationRange:
                          gamma_b_seen_deg=gb, axis=a, axis_tilt_deg=tilt, why=why, notes=notes)
     # each key is clamped to the type asked if it has the key, else to the first type that has it (a
     # settings file may change the type)
-    clamp_by = {k: t for t, keys in reversed(RANGE_KEYS.items()) if t in _registered() for k in keys}
+    clamp_by = {k: t for t, keys in reversed(RANGE_KEYS.items()) for k in keys}
     clamp_by.update({k: type_ for k in RANGE_KEYS[type_]})
     for key, t in clamp_by.items():
         top = _max_range(t)
@@ -269,12 +269,6 @@ def animation_range(jm: JointMotion, n: np.ndarray) -> AnimationRange:
                 rng.clamped.append(f"{_key_name(key)} {seen:.1f}° -> {top:g}°: the {t} design is built "
                                    f"up to {top:g}°")
     return rng
-
-
-def _registered() -> tuple[str, ...]:
-    from ..joints.registry import joint_type_names
-
-    return joint_type_names()
 
 
 def _key_name(key: str) -> str:

@@ -288,17 +288,6 @@ def _fold(bone: int, role: str, names, parents, kids, roles, origins, forward) -
     return expected, "forward", bend, notes
 
 
-def _fold_keys() -> dict:
-    """A knee's or an elbow's keys: the deep hinge, or where that type is not registered the plain
-    hinge with the swing it builds (its ``max_range_deg``)."""
-    from ..joints.registry import joint_type, joint_type_names
-
-    if FOLD_TYPE in joint_type_names():
-        return {"type": FOLD_TYPE, "gamma_f_deg": FOLD_GAMMA_F_DEG, "gamma_b_deg": FOLD_GAMMA_B_DEG}
-    top = joint_type("hinge").max_range_deg
-    return {"type": "hinge", "gamma_f_deg": min(FOLD_GAMMA_F_DEG, float(top)), "gamma_b_deg": FOLD_GAMMA_B_DEG}
-
-
 def rig_preset(mode: str, names: Sequence[str], parents: Sequence[int], origins: np.ndarray | None = None,
                centroids: np.ndarray | None = None) -> RigPreset:
     """The preset of `mode` (:data:`MODES`) for a rig, and the joint it asks of each major joint (module docstring).
@@ -355,7 +344,7 @@ def rig_preset(mode: str, names: Sequence[str], parents: Sequence[int], origins:
             fold, source, bend, notes = _fold(i, r.role, names, parents, kids, roles,
                                               None if origins is None else np.asarray(origins, dtype=np.float64),
                                               forward)
-            keys = _fold_keys()
+            keys = {"type": FOLD_TYPE, "gamma_f_deg": FOLD_GAMMA_F_DEG, "gamma_b_deg": FOLD_GAMMA_B_DEG}
         elif r.role in ("thigh", "upper_arm"):
             fold, source, bend, notes = None, None, None, []
             keys = {"type": "ball", "beta_deg": HIP_BETA_DEG if r.role == "thigh" else SHOULDER_BETA_DEG}
