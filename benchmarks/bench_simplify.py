@@ -12,8 +12,9 @@ candidate at each error bound, and the result is measured, not assumed:
 
     .venv/bin/python benchmarks/bench_simplify.py PRINT.stl [--errors 0.02 0.05] [--json out.json]
 
-Candidates: meshoptimizer (``simplify`` with an absolute error target) and manifold3d
-(``Manifold.simplify(tolerance)``); both optional imports.
+Candidates: sdfjoint's own edge collapses (``sdfjoint.mesh.simplify._collapse_part``, what the carve
+uses), meshoptimizer (``simplify`` with an absolute error target) and manifold3d
+(``Manifold.simplify(tolerance)``, the carve's fallback); the last two are optional imports.
 """
 
 from __future__ import annotations
@@ -55,7 +56,13 @@ def _manifold(v, f, err):
     return np.asarray(out.vert_properties[:, :3], dtype=np.float64), np.asarray(out.tri_verts, dtype=np.int64)
 
 
-CANDIDATES = {"meshoptimizer": _meshopt, "manifold3d": _manifold}
+def _sdfjoint(v, f, err):
+    from sdfjoint.mesh.simplify import _collapse_part
+
+    return _collapse_part(v, f, err)
+
+
+CANDIDATES = {"sdfjoint": _sdfjoint, "meshoptimizer": _meshopt, "manifold3d": _manifold}
 
 
 def main() -> int:

@@ -41,6 +41,7 @@ def test_a_box_from_the_grid_simplifies_to_few_triangles_with_no_error():
     assert res.triangles_before == len(raw.faces) > 2000
     assert res.triangles_after == len(out.faces) < 0.05 * len(raw.faces)
     assert res.deviation_max_mm < 1e-4  # flat faces and chamfers: planes stay planes
+    assert res.library == "sdfjoint"  # the edge collapses passed; Manifold was not needed
     assert _closed(out) and (part == 0).all()
     assert trimesh.Trimesh(out.vertices, out.faces).volume == pytest.approx(
         trimesh.Trimesh(raw.vertices, raw.faces).volume, rel=1e-6)
@@ -52,6 +53,7 @@ def test_a_sphere_keeps_its_radius_within_the_error(err):
     r_raw = np.linalg.norm(raw.vertices, axis=1)
     mc = float(np.abs(r_raw - 5.0).max())  # marching cubes' own error
     out, _, res = simplify_print(raw, np.zeros(len(raw.faces), dtype=np.int64), max_error=err)
+    assert res.library == "sdfjoint"
     assert res.triangles_after < 0.5 * res.triangles_before
     assert res.deviation_max_mm <= err
     rng = np.random.default_rng(3)
@@ -80,6 +82,40 @@ def test_parts_stay_apart_and_closed():
     (a0, a1), (b0, b1) = sorted(xs)
     assert a1 < b0  # still two balls apart, one per part
     assert res.deviation_max_mm <= 0.05
+
+
+def _torus(p, big=4.0, small=1.5):
+    q = np.sqrt(p[..., 0] ** 2 + p[..., 1] ** 2) - big
+    return np.sqrt(q ** 2 + p[..., 2] ** 2) - small
+
+
+@pytest.mark.parametrize("err, most", [(0.0, 1.0), (0.01, 0.8), (0.05, 0.5)])
+def test_collapses_keep_vertices_in_place_the_handle_and_the_bound(err, most):
+    from sdfjoint.mesh.simplify import VALENCE_MAX, _collapse_part
+
+    raw = _mesh_of(_torus, np.array([-6.5, -6.5, -2.5]), np.array([6.5, 6.5, 2.5]))
+    v, f = _collapse_part(raw.vertices, raw.faces, err)
+    out = type(raw)(v, f)
+    assert _closed(out) and out.face_components()[1] == 1
+    assert len(v) - len(f) // 2 == 0  # still one handle (genus 1)
+    # kept vertices are raw vertices, exactly where marching cubes put them
+    raw_set = {tuple(x) for x in raw.vertices}
+    assert all(tuple(x) in raw_set for x in v)
+    if err == 0.0:  # a torus has no flat star: nothing moves, nothing goes
+        assert len(f) == len(raw.faces)
+        return
+    assert len(f) < most * len(raw.faces)
+    assert np.bincount(f.ravel()).max() <= max(VALENCE_MAX, np.bincount(raw.faces.ravel()).max())
+    dev = surface_deviation(out, raw, window=2 * err, samples=50_000)
+    assert dev["max_mm"] <= err
+
+
+def test_collapses_leave_a_part_too_small_to_simplify_as_it_is():
+    from sdfjoint.mesh.simplify import _collapse_part
+
+    box = trimesh.creation.box()  # 12 faces, 8 vertices, every star folded
+    v, f = _collapse_part(box.vertices, box.faces, 0.5)
+    assert len(f) == 12 and len(v) == 8
 
 
 def test_a_budget_raises_the_bound_until_the_print_fits():
@@ -129,7 +165,7 @@ def test_carve_writes_simplified_stl_ply_and_part_files(tmp_path):
     assert main(["carve", str(glb), "-o", str(out), "--height", "45", "--split-parts", str(parts_dir), "-q"]) == 0
     rep = json.loads((tmp_path / "chain.report.json").read_text())
     sp = rep["simplify"]
-    assert sp["library"] == "manifold3d" and sp["max_error_mm"] == pytest.approx(0.0375)
+    assert sp["library"] == "sdfjoint" and sp["max_error_mm"] == pytest.approx(0.0375)
     assert sp["triangles_after"] < 0.2 * sp["triangles_before"]
     assert sp["deviation_max_mm"] <= sp["max_error_mm"]
     assert rep["output"]["triangles"] == sp["triangles_after"] and rep["output"]["file_bytes"] == out.stat().st_size

@@ -3,21 +3,29 @@
 Marching cubes cuts every flat facet of the carved solid into voxel-sized
 triangles, so a print's triangle count follows the grid's resolution, not
 its shape. Each part is simplified on its own (parts never share a vertex,
-so they cannot merge), large prints in a pool of processes over the cores,
-by Manifold's edge collapses (manifold3d, ``Manifold.simplify``), whose
-error stays within a tolerance measured against the nearby face planes and
-whose result is manifold by construction. A part whose result
-is not closed and manifold, has another number of surfaces or more handles,
-or whose measured deviation exceeds the bound, is simplified again within
-half and a quarter of it, and kept raw when those fail too (handles
-narrower than the bound may close, and are counted).
-The deviation is then measured, not assumed: :func:`surface_deviation`
-samples both surfaces densely and measures each sample's exact distance to
-the other (a two-sided Hausdorff estimate).
+so they cannot merge), large prints in a pool of processes over the cores.
 
-Manifold rather than meshoptimizer, which can overshoot its error bound and
-leave parts open (``benchmarks/bench_simplify.py`` compares the two on
-error and topology).
+* **Edge collapses** (:func:`sdfjoint.mesh._simplify_kernels.collapse_within`):
+  vertices stay where marching cubes put them and are removed one at a time
+  into a neighbour, while the mesh stays closed and manifold (the link
+  condition), no face flips, and the surface moves by less than the bound,
+  as each face's summed estimate says. Most of a print is flat facets whose
+  marching-cubes vertices lie in one plane; their removal moves nothing.
+* **Fallback**: a part whose collapses fail the checks below is simplified
+  by Manifold's own collapses (manifold3d, ``Manifold.simplify``) within the
+  bound, half and a quarter of it, and kept raw when those fail too.
+* **Checks**: the result is closed and manifold, has as many surfaces as
+  before and no more handles (handles narrower than the bound may close, and
+  are counted), and its measured deviation is within the bound:
+  :func:`surface_deviation` samples both surfaces densely and measures each
+  sample's exact distance to the other (a two-sided Hausdorff estimate).
+
+The edge collapses rather than a library's because they take about half
+Manifold's time on marching cubes' output at the same bound, and keep every
+bound and part that Manifold keeps; Manifold rather than
+meshoptimizer as the fallback, since meshoptimizer can overshoot its error
+bound and leave parts open (``benchmarks/bench_simplify.py`` compares the
+three on time, error and topology).
 """
 
 
@@ -30,7 +38,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..errors import MissingDependencyError, SettingsError
+from ..errors import SettingsError
 
 log = logging.getLogger(__name__)
 
@@ -63,6 +71,8 @@ class Simplification:
     seconds : float
         Simplification time, the deviation measure included.
     library : str
+        Who simplified: ``sdfjoint`` (the edge collapses), ``manifold3d`` (the
+        fallback), both joined by ``+`` when parts needed each, ``none``.
     """
 
     max_error_mm: float
@@ -74,7 +84,7 @@ class Simplification:
     parts_kept_raw: int = 0
     handles_closed: int = 0
     seconds: float = 0.0
-    library: str = "manifold3d"
+    library: str = "sdfjoint"
 
     def to_json(self) -> dict:
         d = asdict(self)
@@ -98,46 +108,81 @@ def default_max_error(voxel: float, d: float) -> float:
 
 
 def _import_manifold():
+    """manifold3d, or None when it is not installed (the fallback is then skipped)."""
     try:
         import manifold3d
-    except ImportError as exc:  # pragma: no cover - depends on the install
-        raise MissingDependencyError(
-            "simplifying the print needs manifold3d (pip install manifold3d), "
-            "or pass --max-error 0 to write the raw marching cubes mesh") from exc
+    except ImportError:  # pragma: no cover - depends on the install
+        return None
     return manifold3d
 
 
 #: The deviation of a surface from itself (:func:`surface_deviation`'s keys).
 _NO_DEVIATION = {"max_mm": 0.0, "mean_mm": 0.0, "to_raw_max_mm": 0.0, "from_raw_max_mm": 0.0, "beyond_window": 0}
 
-#: Each part is tried at the bound, then at these fractions of it, before it is kept raw.
-_RETRIES = (1.0, 0.5, 0.25)
+#: What each part is simplified with, in turn, until a result passes: (method, fraction of the bound).
+_ATTEMPTS = (("collapses", 1.0), ("manifold3d", 1.0), ("manifold3d", 0.5), ("manifold3d", 0.25))
+
+#: The edge collapses' bound is raised in these steps (fractions of it): the smallest moves first.
+COLLAPSE_STEPS = (0.1, 0.3, 0.6, 1.0)
+#: A star is flat when its faces' normals lie within this angle of its mean normal (degrees).
+FLAT_DEG = 1.0
+#: A collapse may turn no face's normal by more than this (degrees).
+NORMAL_TURN_DEG = 20.0
+#: The most faces a collapse may leave around a vertex.
+VALENCE_MAX = 24
+
+
+def _collapse_part(v: np.ndarray, f: np.ndarray, err: float) -> tuple[np.ndarray, np.ndarray]:
+    """One closed part simplified by edge collapses within ``err`` mm (kept vertices do not move).
+
+    A new face must keep twice its area above a thousandth of the raw part's
+    median squared edge, so no collapse leaves a sliver that rounding to
+    the file's float32 could flatten.
+    """
+    from . import _simplify_kernels as _sk
+
+    V = np.ascontiguousarray(v, dtype=np.float64)
+    F = np.ascontiguousarray(f, dtype=np.int64)
+    e = V[F[:, 1]] - V[F[:, 0]]
+    min_cross = 1e-3 * float(np.median((e * e).sum(axis=1)))
+    faces, alive = _sk.collapse_within(V, F, float(err) * np.asarray(COLLAPSE_STEPS, dtype=np.float64),
+                                       math.cos(math.radians(FLAT_DEG)), math.cos(math.radians(NORMAL_TURN_DEG)),
+                                       min_cross, VALENCE_MAX)
+    kept = faces[alive]
+    used = np.unique(kept)
+    return V[used], np.searchsorted(used, kept)
 
 
 def _simplify_checked(args) -> tuple:
     """A part simplified within ``err`` and measured (a pool's task).
 
-    Returns ``(vertices, faces, ok, handles closed, deviation, samples)``:
-    the first result, at the bound or at a retry's smaller one, that passes
-    the topology check (:func:`_handles_closed`) and whose measured deviation
-    from the raw part (:func:`surface_deviation`, ``samples`` each way) is
-    within ``err``; the raw part (``ok`` False, deviation 0) when none does.
+    Returns ``(vertices, faces, method, handles closed, deviation, samples)``:
+    the first of :data:`_ATTEMPTS` whose result passes the topology check
+    (:func:`_handles_closed`) and whose measured deviation from the raw part
+    (:func:`surface_deviation`, ``samples`` each way) is within ``err``; the
+    raw part (method None, deviation 0) when none does.
     """
     from .extract import PrintMesh
 
     v, f, err, samples = args
-    m3 = _import_manifold()
     raw = PrintMesh(v, f)
     surfaces = raw.face_components()[1]
-    for frac in _RETRIES:
-        sv, sf = _simplify_part(m3, v, f, err * frac)
+    m3 = None
+    for method, frac in _ATTEMPTS:
+        if method == "collapses":
+            sv, sf = _collapse_part(v, f, err * frac)
+        else:
+            m3 = m3 or _import_manifold()
+            if m3 is None:
+                break
+            sv, sf = _simplify_part(m3, v, f, err * frac)
         closed = _handles_closed(v, f, surfaces, sv, sf)
         if closed is None:
             continue
         dev = surface_deviation(PrintMesh(sv, sf), raw, window=2.0 * err, samples=samples)
         if dev["max_mm"] <= err:
-            return sv, sf, True, closed, dev, samples
-    return v, f, False, 0, dict(_NO_DEVIATION), samples
+            return sv, sf, method, closed, dev, samples
+    return v, f, None, 0, dict(_NO_DEVIATION), samples
 
 
 #: Prints with more triangles than this are simplified by a pool of processes, one part per task.
@@ -175,7 +220,8 @@ def _simplify_parts(parts, err: float, samples: int, progress=None) -> list:
 
 
 def _simplify_part(m3, v: np.ndarray, f: np.ndarray, err: float) -> tuple[np.ndarray, np.ndarray]:
-    """One closed part simplified within ``err`` mm (Manifold's collapses may also move kept vertices, within it)."""
+    """One closed part simplified by Manifold within ``err`` mm (its collapses may also move kept vertices,
+    within it)."""
     mesh = m3.Mesh(vert_properties=np.ascontiguousarray(v, dtype=np.float32),
                    tri_verts=np.ascontiguousarray(f, dtype=np.uint32))
     out = m3.Manifold(mesh).simplify(float(err)).to_mesh()
@@ -215,14 +261,15 @@ def _handles_closed(v: np.ndarray, f: np.ndarray, surfaces: int, sv: np.ndarray,
 
 
 def _split(mesh, face_part: np.ndarray):
-    """Each part's own vertices and faces (parts share no vertex)."""
+    """Each part's own vertices (in the mesh's order) and faces (parts share no vertex)."""
     n_parts = int(face_part.max()) + 1
-    order = np.argsort(face_part, kind="stable")
-    cuts = np.searchsorted(face_part[order], np.arange(n_parts + 1))
+    used = np.zeros(len(mesh.vertices), dtype=bool)
     for p in range(n_parts):
-        fp = mesh.faces[order[cuts[p]:cuts[p + 1]]]
-        used = np.unique(fp)
-        yield mesh.vertices[used], np.searchsorted(used, fp)
+        fp = mesh.faces[face_part == p]
+        used[:] = False
+        used[fp] = True
+        remap = np.cumsum(used, dtype=np.int64) - 1
+        yield mesh.vertices[used], remap[fp]
 
 
 def simplify_print(mesh, face_part: np.ndarray, *, max_error: float, max_triangles: int | None = None,
@@ -245,7 +292,10 @@ def simplify_print(mesh, face_part: np.ndarray, *, max_error: float, max_triangl
     error_cap : float, optional
         The largest bound a budget may ask for (default ``4 * max_error``).
     samples : int
-        Samples of the deviation measure each way, over all parts.
+        Samples of the deviation measure each way, over all parts, at most
+        half the raw print's triangles (at least 20,000): a raw triangle is
+        a fraction of a voxel, so that is still several samples per voxel of
+        surface, and a small print is not sampled more densely than a large one.
 
     Returns
     -------
@@ -262,19 +312,22 @@ def simplify_print(mesh, face_part: np.ndarray, *, max_error: float, max_triangl
     n_before = int(len(mesh.faces))
     if max_error == 0 or n_before == 0:
         return mesh, face_part, Simplification(float(max_error), n_before, n_before, library="none")
-    _import_manifold()  # says what is missing before the work starts
     cap = 4.0 * max_error if error_cap is None else float(error_cap)
     t0 = time.perf_counter()
+    samples = min(int(samples), max(20_000, n_before // 2))
     parts = list(_split(mesh, face_part))
     err = float(max_error)
     while True:
         verts, faces, labels = [], [], []
         base, raw_kept, handles = 0, 0, 0
+        methods: set[str] = set()
         dev_max = dev_to_raw = dev_sum = 0.0
         n_samples = 0
-        for p, (sv, sf, ok, closed, dev, ns) in enumerate(_simplify_parts(parts, err, samples, progress)):
+        for p, (sv, sf, method, closed, dev, ns) in enumerate(_simplify_parts(parts, err, samples, progress)):
             handles += closed
-            if not ok:
+            if method:
+                methods.add(method)
+            else:
                 raw_kept += 1
                 log.warning("part %d: no simplification within %.4g mm passed the checks; kept raw", p, err)
             dev_max = max(dev_max, dev["max_mm"])
@@ -294,8 +347,13 @@ def simplify_print(mesh, face_part: np.ndarray, *, max_error: float, max_triangl
                     max_triangles)
     res = PrintMesh(np.concatenate(verts), np.concatenate(faces))
     part = np.concatenate(labels)
+    library = "+".join(_LIBRARY[m] for m in ("collapses", "manifold3d") if m in methods) or _LIBRARY["collapses"]
     return res, part, Simplification(err, n_before, int(len(res.faces)), dev_max, dev_sum / max(n_samples, 1),
-                                     dev_to_raw, raw_kept, handles, time.perf_counter() - t0)
+                                     dev_to_raw, raw_kept, handles, time.perf_counter() - t0, library)
+
+
+#: The report's name for each method of :data:`_ATTEMPTS`.
+_LIBRARY = {"collapses": "sdfjoint", "manifold3d": "manifold3d"}
 
 
 def _sample_surface(mesh, n: int, rng: np.random.Generator, chunk: int = 1 << 20) -> np.ndarray:
@@ -308,8 +366,14 @@ def _sample_surface(mesh, n: int, rng: np.random.Generator, chunk: int = 1 << 20
     v, f = mesh.vertices, mesh.faces
     area = np.empty(len(f))
     for s in range(0, len(f), chunk):
-        t = v[f[s:s + chunk]]
-        area[s:s + chunk] = np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
+        fc = f[s:s + chunk]
+        a = v[fc[:, 0]]
+        e1 = v[fc[:, 1]] - a
+        e2 = v[fc[:, 2]] - a
+        cx = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
+        cy = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
+        cz = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+        area[s:s + chunk] = np.sqrt(cx * cx + cy * cy + cz * cz)
     total = float(area.sum())
     corners = v if len(v) <= n else v[rng.integers(0, len(v), n)]
     if total <= 0 or n <= 0:
