@@ -36,6 +36,19 @@ def test_waves_compile_a_modules_kernel_imports_first():
     assert sorted(at) == sorted(kernels.load_signatures())
 
 
+def test_a_module_holding_others_back_compiles_first():
+    sigs = kernels.load_signatures()
+    deps = kernels._deps(sigs)
+    level = kernels._priorities(sigs, deps)
+    assert sorted(level) == sorted(sigs)
+    for mod, imports in deps.items():
+        for dep in imports:  # what a module imports holds it back, so it ranks above it
+            assert level[dep] > level[mod]
+    # only modules that decorate kernels count, not the one that reads their sources
+    assert "sdfjoint.kernels" not in kernels.kernel_modules()
+    assert set(sigs) <= set(kernels.kernel_modules())
+
+
 def test_an_empty_cache_misses_a_module_until_it_is_compiled(tmp_path):
     mod = "sdfjoint.grid._kernels"
     probe = f"from sdfjoint import kernels; m = kernels.missing([{mod!r}]); print(m.kernels, m.total, m.seconds)"

@@ -15,10 +15,10 @@ numba's on-disk cache, so a run compiles only what changed since the last one.
 * **Compiling ahead.** :data:`SIGNATURES` lists every kernel with the argument
   types a run calls it with (recorded by ``benchmarks/bench_compile.py
   --record``). :func:`compile_all` compiles them from that list in a few
-  processes, one wave of modules at a time in import order (a module's callees
-  in other modules are compiled in an earlier wave, so no two processes write
-  one cache file); ``scripts/setup`` runs it (``sdfjoint kernels --compile``,
-  which also shows where the cache is and ``--clear`` empties it).
+  processes, a module once the kernel modules it imports are done (so no two
+  processes write one cache file), the one holding the most work back first;
+  ``scripts/setup`` runs it (``sdfjoint kernels --compile``, which also shows
+  where the cache is and ``--clear`` empties it).
 * **Saying so.** :func:`missing` lists the kernels whose cache is absent or
   stale and estimates how long compiling them takes, so that a run can say
   "compiling kernels once (about N s)" before it starts; :class:`CompileClock`
@@ -30,6 +30,7 @@ from __future__ import annotations
 import importlib
 import os
 import pickle
+import re
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -59,9 +60,13 @@ def source_hash() -> str:
     h = hashlib.sha256()
     for path in sorted(_PKG.rglob("*.py")):
         text = path.read_bytes()
-        if b"njit(" in text:
+        if _KERNEL_DECORATOR.search(text):
             h.update(str(path.relative_to(_PKG)).encode() + b"\0" + text)
     return h.hexdigest()[:12]
+
+
+#: a line that decorates a function with numba's njit: what makes a module a kernel module
+_KERNEL_DECORATOR = re.compile(rb"^[ \t]*@[\w.]*njit\(", re.M)
 
 
 def _chosen() -> bool:
@@ -122,7 +127,7 @@ def kernel_modules() -> list[str]:
     """The package's modules that define numba kernels (by their source, without importing them)."""
     out = []
     for path in sorted(_PKG.rglob("*.py")):
-        if "njit(" in path.read_text(encoding="utf-8"):
+        if _KERNEL_DECORATOR.search(path.read_bytes()):
             rel = path.relative_to(_PKG.parent).with_suffix("")
             out.append(".".join(rel.parts))
     return out
@@ -208,8 +213,8 @@ def missing(modules: list[str] | None = None) -> Missing:
     return Missing(n, total, secs)
 
 
-def _waves(sigs: dict) -> list[list[str]]:
-    """Kernel modules in waves: each module after every kernel module it imports."""
+def _deps(sigs: dict) -> dict[str, set[str]]:
+    """Each kernel module's kernel modules that it imports (read from its source)."""
     import ast
 
     names = set(sigs)
@@ -227,6 +232,13 @@ def _waves(sigs: dict) -> list[list[str]]:
                         if cand in names and cand != name:
                             found.add(cand)
         deps[name] = found
+    return deps
+
+
+def _waves(sigs: dict) -> list[list[str]]:
+    """Kernel modules in waves: each module after every kernel module it imports."""
+    deps = _deps(sigs)
+    names = set(deps)
     waves, done = [], set()
     while len(done) < len(names):
         wave = sorted(n for n in names - done if deps[n] <= done)
@@ -235,6 +247,23 @@ def _waves(sigs: dict) -> list[list[str]]:
         waves.append(wave)
         done |= set(wave)
     return waves
+
+
+def _priorities(sigs: dict, deps: dict) -> dict[str, float]:
+    """Each module's recorded compile seconds plus the longest chain of modules waiting on it
+    (list scheduling's bottom level: the module that holds the most work back goes first)."""
+    cost = {m: sum(t for entries in sigs[m].values() for _, t in entries) for m in sigs}
+    users = {m: [u for u in deps if m in deps[u]] for m in deps}
+    level: dict[str, float] = {}
+
+    def bottom(m, seen=()):
+        if m not in level:
+            level[m] = cost[m] + max((bottom(u, seen + (m,)) for u in users[m] if u not in seen), default=0.0)
+        return level[m]
+
+    for m in deps:
+        bottom(m)
+    return level
 
 
 def _compile_module(name: str, entries: dict) -> tuple[str, int, float, dict]:
@@ -262,26 +291,41 @@ def _compile_module(name: str, entries: dict) -> tuple[str, int, float, dict]:
 def compile_all(jobs: int | None = None, progress=None) -> tuple[int, float, dict]:
     """Compile every recorded kernel into the cache with ``jobs`` processes (default: all cores).
 
-    Returns how many signatures were compiled or found cached, the seconds it
-    took, and each one's time in its process (a cache hit takes ~0 s).
+    A module starts once every kernel module it imports is done (so no two
+    processes write one cache file), and of the modules ready, the one that
+    holds the most work back starts first (:func:`_priorities`), so a core
+    idles only when nothing is ready. Returns how many signatures were
+    compiled or found cached, the seconds it took, and each one's time in
+    its process (a cache hit takes ~0 s).
     """
     import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, wait
 
     sigs = load_signatures()
     jobs = max(1, jobs or os.cpu_count() or 1)
+    deps = _deps(sigs)
+    level = _priorities(sigs, deps)
     t0 = time.perf_counter()
     n = 0
     times = {}
-    done_mods = 0
+    pending, done, running = set(sigs), set(), {}
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-        for wave in _waves(sigs):
-            for name, k, _, t in pool.map(_compile_module, wave, [sigs[w] for w in wave]):
+        while pending or running:
+            ready = sorted((m for m in pending if deps[m] <= done), key=lambda m: (-level[m], m))
+            if not ready and not running:  # a cycle (test_structure forbids them): start the rest
+                ready = sorted(pending)
+            for m in ready[:jobs - len(running)]:
+                pending.discard(m)
+                running[pool.submit(_compile_module, m, sigs[m])] = m
+            finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
+            for fut in finished:
+                done.add(running.pop(fut))
+                name, k, _, t = fut.result()
                 n += k
                 times[name] = t
-                done_mods += 1
                 if progress:
-                    progress(done_mods, len(sigs), time.perf_counter() - t0)
+                    progress(len(done), len(sigs), time.perf_counter() - t0)
     return n, time.perf_counter() - t0, times
 
 
