@@ -194,17 +194,6 @@ def _collapse_error(V, v, u, n, sa, sb, flat, nx, ny, nz, far, cos_normal, min_c
     otherwise it is the larger of u's distance from the old faces' planes and
     v's distance from the new faces.
     """
-    if flat:
-        for j in range(n):
-            a = sa[j]
-            b = sb[j]
-            if a == u or b == u:
-                continue
-            cx, cy, cz = _cross(V, u, a, b)
-            cl = (cx * cx + cy * cy + cz * cz) ** 0.5
-            if cl <= min_cross or cx * nx + cy * ny + cz * nz < cos_normal * cl:
-                return -1.0
-        return 2.0 * far
     err = 0.0
     vd2 = np.inf
     for j in range(n):
@@ -214,13 +203,21 @@ def _collapse_error(V, v, u, n, sa, sb, flat, nx, ny, nz, far, cos_normal, min_c
             continue
         cx, cy, cz = _cross(V, u, a, b)
         cl = (cx * cx + cy * cy + cz * cz) ** 0.5
+        if cl <= min_cross:
+            return -1.0
+        if flat:
+            if cx * nx + cy * ny + cz * nz < cos_normal * cl:
+                return -1.0
+            continue
         mx, my, mz = _cross(V, v, a, b)
         ml = (mx * mx + my * my + mz * mz) ** 0.5
-        if cl <= min_cross or ml <= 0.0 or cx * mx + cy * my + cz * mz < cos_normal * cl * ml:
+        if ml <= 0.0 or cx * mx + cy * my + cz * mz < cos_normal * cl * ml:
             return -1.0
         err = max(err, abs((V[u, 0] - V[v, 0]) * mx + (V[u, 1] - V[v, 1]) * my + (V[u, 2] - V[v, 2]) * mz) / ml)
         vd2 = min(vd2, dist2_point_triangle(V[v, 0], V[v, 1], V[v, 2], V[u, 0], V[u, 1], V[u, 2],
                                             V[a, 0], V[a, 1], V[a, 2], V[b, 0], V[b, 1], V[b, 2]))
+    if flat:
+        return 2.0 * far
     return max(err, vd2 ** 0.5)
 
 
