@@ -43,6 +43,12 @@ def test_a_box_from_the_grid_simplifies_to_few_triangles_with_no_error():
     assert res.deviation_max_mm < 1e-4  # flat faces and chamfers: planes stay planes
     assert res.library == "sdfjoint"  # the edge collapses passed; Manifold was not needed
     assert _closed(out) and (part == 0).all()
+    # no edge longer than EDGE_MAX of the raw part's median edges (the gap search reaches that far)
+    from sdfjoint.mesh.simplify import EDGE_MAX
+
+    longest = np.linalg.norm(out.vertices[out.faces[:, [1, 2, 0]]] - out.vertices[out.faces], axis=2).max()
+    median = np.sqrt(np.median(((raw.vertices[raw.faces[:, 1]] - raw.vertices[raw.faces[:, 0]]) ** 2).sum(axis=1)))
+    assert 0.5 * EDGE_MAX * median < longest <= EDGE_MAX * median * (1 + 1e-9)
     assert trimesh.Trimesh(out.vertices, out.faces).volume == pytest.approx(
         trimesh.Trimesh(raw.vertices, raw.faces).volume, rel=1e-6)
 

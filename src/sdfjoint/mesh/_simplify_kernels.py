@@ -183,12 +183,13 @@ def _flat_star(V, v, n, sa, sb, cos_flat):
 
 
 @nb.njit(cache=True)
-def _collapse_error(V, v, u, n, sa, sb, flat, nx, ny, nz, far, cos_normal, min_cross):
+def _collapse_error(V, v, u, n, sa, sb, flat, nx, ny, nz, far, cos_normal, min_cross, max_edge2):
     """How far collapsing v into its neighbour u moves the surface (mm), or -1 when it must not be done.
 
     Every face (v, a, b) of the star off edge vu becomes (u, a, b); it must
-    keep twice its area above ``min_cross`` and its normal within the angle
-    of ``cos_normal`` of the old face's (of the star's, when it is flat).
+    keep twice its area above ``min_cross``, its normal within the angle of
+    ``cos_normal`` of the old face's (of the star's, when it is flat) and its
+    new edge ua no longer than ``sqrt(max_edge2)``.
     A flat star and its new faces both lie within ``far`` of v's plane and
     cover the same polygon (no face flipped), so the move is at most 2 far;
     otherwise it is the larger of u's distance from the old faces' planes and
@@ -201,6 +202,8 @@ def _collapse_error(V, v, u, n, sa, sb, flat, nx, ny, nz, far, cos_normal, min_c
         b = sb[j]
         if a == u or b == u:
             continue
+        if (V[a, 0] - V[u, 0]) ** 2 + (V[a, 1] - V[u, 1]) ** 2 + (V[a, 2] - V[u, 2]) ** 2 > max_edge2:
+            return -1.0
         cx, cy, cz = _cross(V, u, a, b)
         cl = (cx * cx + cy * cy + cz * cz) ** 0.5
         if cl <= min_cross:
@@ -222,7 +225,7 @@ def _collapse_error(V, v, u, n, sa, sb, flat, nx, ny, nz, far, cos_normal, min_c
 
 
 @nb.njit(cache=True)
-def collapse_within(V, F, bounds, cos_flat, cos_normal, min_cross, valence_max):
+def collapse_within(V, F, bounds, cos_flat, cos_normal, min_cross, max_edge2, valence_max):
     """Edge collapses of a closed, oriented, manifold mesh (V, F) within a rising bound.
 
     For each bound of ``bounds`` (mm, rising) the vertices are visited in
@@ -298,7 +301,8 @@ def collapse_within(V, F, bounds, cos_flat, cos_normal, min_cross, valence_max):
                     nc = n
                 else:  # the least error first
                     for j in range(n):
-                        e = _collapse_error(V, v, sa[j], n, sa, sb, flat, nx, ny, nz, far, cos_normal, min_cross)
+                        e = _collapse_error(V, v, sa[j], n, sa, sb, flat, nx, ny, nz, far, cos_normal, min_cross,
+                                            max_edge2)
                         if e >= 0.0 and carried + e <= bound:
                             i = nc
                             while i > 0 and cerr[i - 1] > carried + e:
@@ -310,7 +314,8 @@ def collapse_within(V, F, bounds, cos_flat, cos_normal, min_cross, valence_max):
                             nc += 1
                 for i in range(nc):
                     u = sa[cand[i]]
-                    if flat and _collapse_error(V, v, u, n, sa, sb, flat, nx, ny, nz, far, cos_normal, min_cross) < 0.0:
+                    if flat and _collapse_error(V, v, u, n, sa, sb, flat, nx, ny, nz, far, cos_normal, min_cross,
+                                                max_edge2) < 0.0:
                         continue
                     x = sb[cand[i]]
                     y = -1

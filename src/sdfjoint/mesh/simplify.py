@@ -130,6 +130,9 @@ FLAT_DEG = 1.0
 NORMAL_TURN_DEG = 20.0
 #: The most faces a collapse may leave around a vertex.
 VALENCE_MAX = 24
+#: The longest edge a collapse may make, in the raw part's median edges: the print's gap search
+#: (:func:`sdfjoint.checks.parts.part_gaps`) reaches as far as the longest triangle.
+EDGE_MAX = 40.0
 
 
 def _collapse_part(v: np.ndarray, f: np.ndarray, err: float) -> tuple[np.ndarray, np.ndarray]:
@@ -137,17 +140,18 @@ def _collapse_part(v: np.ndarray, f: np.ndarray, err: float) -> tuple[np.ndarray
 
     A new face must keep twice its area above a thousandth of the raw part's
     median squared edge, so no collapse leaves a sliver that rounding to
-    the file's float32 could flatten.
+    the file's float32 could flatten, and its edges within :data:`EDGE_MAX`
+    median edges.
     """
     from . import _simplify_kernels as _sk
 
     V = np.ascontiguousarray(v, dtype=np.float64)
     F = np.ascontiguousarray(f, dtype=np.int64)
     e = V[F[:, 1]] - V[F[:, 0]]
-    min_cross = 1e-3 * float(np.median((e * e).sum(axis=1)))
+    edge2 = float(np.median((e * e).sum(axis=1))) if len(F) else 0.0
     faces, alive = _sk.collapse_within(V, F, float(err) * np.asarray(COLLAPSE_STEPS, dtype=np.float64),
                                        math.cos(math.radians(FLAT_DEG)), math.cos(math.radians(NORMAL_TURN_DEG)),
-                                       min_cross, VALENCE_MAX)
+                                       1e-3 * edge2, EDGE_MAX ** 2 * edge2, VALENCE_MAX)
     kept = faces[alive]
     used = np.unique(kept)
     return V[used], np.searchsorted(used, kept)
