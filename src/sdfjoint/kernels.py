@@ -252,17 +252,11 @@ def _waves(sigs: dict) -> list[list[str]]:
 def _priorities(sigs: dict, deps: dict) -> dict[str, float]:
     """Each module's recorded compile seconds plus the longest chain of modules waiting on it
     (list scheduling's bottom level: the module that holds the most work back goes first)."""
-    cost = {m: sum(t for entries in sigs[m].values() for _, t in entries) for m in sigs}
-    users = {m: [u for u in deps if m in deps[u]] for m in deps}
     level: dict[str, float] = {}
-
-    def bottom(m, seen=()):
-        if m not in level:
-            level[m] = cost[m] + max((bottom(u, seen + (m,)) for u in users[m] if u not in seen), default=0.0)
-        return level[m]
-
-    for m in deps:
-        bottom(m)
+    for wave in reversed(_waves(sigs)):  # every module after the ones that import it
+        for m in wave:
+            cost = sum(t for entries in sigs[m].values() for _, t in entries)
+            level[m] = cost + max((level.get(u, 0.0) for u in deps if m in deps[u]), default=0.0)
     return level
 
 

@@ -119,8 +119,9 @@ def _import_manifold():
 #: The deviation of a surface from itself (:func:`surface_deviation`'s keys).
 _NO_DEVIATION = {"max_mm": 0.0, "mean_mm": 0.0, "to_raw_max_mm": 0.0, "from_raw_max_mm": 0.0, "beyond_window": 0}
 
-#: What each part is simplified with, in turn, until a result passes: (method, fraction of the bound).
-_ATTEMPTS = (("collapses", 1.0), ("manifold3d", 1.0), ("manifold3d", 0.5), ("manifold3d", 0.25))
+#: What each part is simplified with, in turn, until a result passes: (method, fraction of the bound);
+#: ``sdfjoint`` is the edge collapses. The report's ``library`` names the methods the parts needed.
+_ATTEMPTS = (("sdfjoint", 1.0), ("manifold3d", 1.0), ("manifold3d", 0.5), ("manifold3d", 0.25))
 
 #: The edge collapses' bound is raised in these steps (fractions of it): the smallest moves first.
 COLLAPSE_STEPS = (0.1, 0.3, 0.6, 1.0)
@@ -173,7 +174,7 @@ def _simplify_checked(args) -> tuple:
     surfaces = raw.face_components()[1]
     m3 = None
     for method, frac in _ATTEMPTS:
-        if method == "collapses":
+        if method == "sdfjoint":
             sv, sf = _collapse_part(v, f, err * frac)
         else:
             m3 = m3 or _import_manifold()
@@ -266,14 +267,9 @@ def _handles_closed(v: np.ndarray, f: np.ndarray, surfaces: int, sv: np.ndarray,
 
 def _split(mesh, face_part: np.ndarray):
     """Each part's own vertices (in the mesh's order) and faces (parts share no vertex)."""
-    n_parts = int(face_part.max()) + 1
-    used = np.zeros(len(mesh.vertices), dtype=bool)
-    for p in range(n_parts):
-        fp = mesh.faces[face_part == p]
-        used[:] = False
-        used[fp] = True
-        remap = np.cumsum(used, dtype=np.int64) - 1
-        yield mesh.vertices[used], remap[fp]
+    for p in range(int(face_part.max()) + 1):
+        sub = mesh.submesh(face_part == p)
+        yield sub.vertices, sub.faces
 
 
 def simplify_print(mesh, face_part: np.ndarray, *, max_error: float, max_triangles: int | None = None,
@@ -351,13 +347,10 @@ def simplify_print(mesh, face_part: np.ndarray, *, max_error: float, max_triangl
                     max_triangles)
     res = PrintMesh(np.concatenate(verts), np.concatenate(faces))
     part = np.concatenate(labels)
-    library = "+".join(_LIBRARY[m] for m in ("collapses", "manifold3d") if m in methods) or _LIBRARY["collapses"]
+    library = "+".join(m for m, _ in dict(_ATTEMPTS).items() if m in methods) or _ATTEMPTS[0][0]
     return res, part, Simplification(err, n_before, int(len(res.faces)), dev_max, dev_sum / max(n_samples, 1),
                                      dev_to_raw, raw_kept, handles, time.perf_counter() - t0, library)
 
-
-#: The report's name for each method of :data:`_ATTEMPTS`.
-_LIBRARY = {"collapses": "sdfjoint", "manifold3d": "manifold3d"}
 
 
 def _sample_surface(mesh, n: int, rng: np.random.Generator, chunk: int = 1 << 20) -> np.ndarray:
